@@ -1,0 +1,1 @@
+// Placeholder: owned by the detector work package; replaced by its implementation.

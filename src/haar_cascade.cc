@@ -1,0 +1,1 @@
+// Placeholder: owned by the haar_cascade work package; replaced by its implementation.

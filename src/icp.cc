@@ -1,0 +1,1 @@
+// Placeholder: owned by the icp work package; replaced by its implementation.

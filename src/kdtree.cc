@@ -1,0 +1,1 @@
+// Placeholder: owned by the kdtree work package; replaced by its implementation.

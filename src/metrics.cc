@@ -1,0 +1,1 @@
+// Placeholder: owned by the metrics work package; replaced by its implementation.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the model_io work package; replaced by its implementation.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the raster work package; replaced by its implementation.

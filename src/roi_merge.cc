@@ -1,0 +1,1 @@
+// Placeholder: owned by the roi_merge work package; replaced by its implementation.

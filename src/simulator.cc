@@ -1,0 +1,1 @@
+// Placeholder: owned by the simulator work package; replaced by its implementation.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the template_matcher work package; replaced by its implementation.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the cascade_trainer work package; replaced by its tests.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the cli work package; replaced by its tests.

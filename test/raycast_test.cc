@@ -1,0 +1,1 @@
+// Placeholder: owned by the raycast work package; replaced by its tests.

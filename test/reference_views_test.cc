@@ -1,0 +1,1 @@
+// Placeholder: owned by the reference_views work package; replaced by its tests.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the scan_log work package; replaced by its tests.

@@ -1,0 +1,1 @@
+// Placeholder: owned by the svg work package; replaced by its tests.
