@@ -90,33 +90,17 @@ if(RACKDET_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  rackdet_add_gtest(rackdet_core_tests
-    SOURCES
-      test/scan_test.cc
-      test/raycast_test.cc
-      test/simulator_test.cc
-      test/raster_test.cc
-      test/thread_pool_test.cc
-      test/template_matcher_test.cc
-      test/roi_merge_test.cc
-      test/haar_cascade_test.cc
-      test/cascade_trainer_test.cc
-      test/kdtree_test.cc
-      test/icp_test.cc
-      test/reference_views_test.cc
-      test/detector_test.cc
-      test/metrics_test.cc
-    LIBS rackdet_core rackdet_io)
-  rackdet_add_gtest(rackdet_io_tests
-    SOURCES
-      test/scan_log_test.cc
-      test/model_io_test.cc
-      test/svg_test.cc
-    LIBS rackdet_io)
-  rackdet_add_gtest(rackdet_cli_tests
-    SOURCES
-      test/cli_test.cc
-    LIBS rackdet_cli)
+  # One test binary per stage (test/<stage>_test.cc), so each builds and runs on its own.
+  set(RACKDET_CORE_TESTS scan raycast simulator raster thread_pool template_matcher roi_merge
+    haar_cascade cascade_trainer kdtree icp reference_views detector metrics)
+  set(RACKDET_IO_TESTS scan_log model_io svg)
+  foreach(stage IN LISTS RACKDET_CORE_TESTS)
+    rackdet_add_gtest(${stage}_test SOURCES test/${stage}_test.cc LIBS rackdet_core rackdet_io)
+  endforeach()
+  foreach(stage IN LISTS RACKDET_IO_TESTS)
+    rackdet_add_gtest(${stage}_test SOURCES test/${stage}_test.cc LIBS rackdet_io)
+  endforeach()
+  rackdet_add_gtest(rackdet_cli_tests SOURCES test/cli_test.cc LIBS rackdet_cli)
   target_compile_definitions(rackdet_cli_tests PRIVATE
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(rackdet_cli_tests rackdet)
