@@ -1,0 +1,63 @@
+// Scan sources for the daemon's event loop: a recorded log played as if live, a Hokuyo over
+// SCIP 2.0, a SICK over CoLa-A. Non-blocking: the loop polls fd() and calls back.
+//
+// Contract: all methods are called from the loop's thread only. None blocks. After any call
+// the loop re-reads fd() and want_write() (a reconnect changes the descriptor). Events are
+// delivered through the callbacks given at construction, from within those calls.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "rackdet/types.h"
+
+namespace rackdet {
+
+struct SensorEvents {
+  /// A complete, decoded scan. `stamp` is host time [s] (CLOCK_REALTIME epoch seconds
+  /// for live sensors; the recorded stamp for replay).
+  std::function<void(Scan&& scan)> on_scan;
+  /// Connected (true) or lost (false), with a human-readable reason.
+  std::function<void(bool connected, const std::string& detail)> on_connection;
+  /// A recoverable input error (bad checksum, garbage, malformed record). Counted by the
+  /// daemon and logged with a repeat count, never per scan.
+  std::function<void(const std::string& error)> on_input_error;
+  /// End of a non-looping replay.
+  std::function<void()> on_end;
+};
+
+struct SensorInputOptions {
+  double reconnect_min_s = 0.2;   ///< [s] first reconnect delay
+  double reconnect_max_s = 5.0;   ///< [s] backoff cap
+  double stale_timeout_s = 1.0;   ///< [s] connected but no scan for this long: reconnect
+  double connect_timeout_s = 2.0; ///< [s]
+};
+
+class SensorInput {
+ public:
+  virtual ~SensorInput() = default;
+  /// Begins connecting / opening. `now` is CLOCK_MONOTONIC seconds.
+  virtual void Start(double now) = 0;
+  /// Descriptor to poll, or -1 while there is none (e.g. waiting to reconnect).
+  virtual int fd() const = 0;
+  /// True while the input waits for fd() to become writable (non-blocking connect).
+  virtual bool want_write() const { return false; }
+  virtual void OnReadable(double now) = 0;
+  virtual void OnWritable(double /*now*/) {}
+  /// Called by the loop's timer at least every 50 ms: backoff, staleness, pacing.
+  virtual void OnTick(double now) = 0;
+  /// Stops and closes; no callbacks after this.
+  virtual void Stop() = 0;
+  /// e.g. "scip2://127.0.0.1:10940 (UST-10LX, 1081 beams)".
+  virtual std::string Describe() const = 0;
+};
+
+/// Parses the URI (`replay:PATH[?rate=R][&loop=1]`, `scip2://HOST:PORT`,
+/// `cola-a://HOST:PORT`) and makes the input. Throws std::invalid_argument with the
+/// reason for a malformed or unknown URI.
+std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const SensorInputOptions& options,
+                                             SensorEvents events);
+
+}  // namespace rackdet
