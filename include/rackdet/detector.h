@@ -23,4 +23,24 @@ struct SearchHint {
   double yaw_window = 0.35;         ///< [rad] heading window half-size around the prior
 };
 
+/// What one Detect() call found, with the cost of each stage.
+struct DetectionResult {
+  std::vector<Detection> detections;  ///< best first
+  int candidates = 0;  ///< 1st classifier candidates (all rack types)
+  int rois = 0;        ///< after the ROI merge
+  int accepted = 0;    ///< passed the cascade
+  double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;  ///< [ms] thread CPU
+};
+
+// The Detector class (declared below by the lead once the stages land):
+//   class Detector {
+//    public:
+//     DetectionResult Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint = {}) const;
+//     std::vector<std::string> rack_names() const;
+//   };
+// and in the io library (include/rackdet/detector_io.h):
+//   std::unique_ptr<Detector> LoadDetector(const std::string& models_dir,
+//                                          const std::vector<std::string>& racks /*empty: all*/,
+//                                          const DetectorConfig& config);
+
 }  // namespace rackdet

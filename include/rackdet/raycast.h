@@ -32,7 +32,30 @@ struct RaycastScene {
   void AddBox(const Pose2& T_world_box, double half_x, double half_y, int object = -1);
   /// Adds a rack's legs and panels at T_world_rack, all tagged with `object`.
   void AddRack(const RackModel& rack, const Pose2& T_world_rack, int object);
+  /// Adds a rack like AddRack, but tags each part on its own: leg k gets
+  /// RackPartObject(rack_index, k), every panel RackPartObject(rack_index, kRackPanelPart).
+  /// Needs rack.legs.size() <= kRackPanelPart.
+  void AddRackParts(const RackModel& rack, const Pose2& T_world_rack, int rack_index);
+
+  std::size_t size() const { return circles.size() + segments.size(); }
 };
+
+// Object ids of rack parts (what AddRackParts and the simulator tag with):
+//   object = rack_index * kRackObjectStride + part, part = leg index (0..14) or
+//   kRackPanelPart (15) for panels. Ids < 0 are not rack parts (-1 = clutter, walls).
+constexpr int kRackObjectStride = 16;
+constexpr int kRackPanelPart = 15;
+inline int RackPartObject(int rack_index, int part) {
+  return rack_index * kRackObjectStride + part;
+}
+/// The rack index of a rack-part object id, -1 for anything else.
+inline int ObjectRackIndex(int object) { return object < 0 ? -1 : object / kRackObjectStride; }
+/// The leg index of a rack-part object id, -1 for panels and anything else.
+inline int ObjectLegIndex(int object) {
+  if (object < 0) return -1;
+  const int part = object % kRackObjectStride;
+  return part == kRackPanelPart ? -1 : part;
+}
 
 struct RayHit {
   double range = std::numeric_limits<double>::infinity();  ///< [m] inf = nothing hit
@@ -43,5 +66,12 @@ struct RayHit {
 /// The nearest intersection of the ray origin + t * direction (t >= 0, |direction| = 1)
 /// with the scene. Only the faces a ray can reach are ever returned, so occlusion is exact.
 RayHit CastRay(const RaycastScene& scene, const Point2& origin, const Point2& direction);
+
+/// Casts a fan of rays from one origin, ray k along world angle `angles[k]` [rad] (direction
+/// (cos, sin)). Returns exactly what CastRay returns ray by ray (same ranges, same object on
+/// ties), but bins the primitives by the angle they subtend from `origin`, so a scan costs
+/// about O(rays + primitives) instead of O(rays * primitives).
+std::vector<RayHit> CastRays(const RaycastScene& scene, const Point2& origin,
+                             const std::vector<double>& angles);
 
 }  // namespace rackdet
