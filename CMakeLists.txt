@@ -19,6 +19,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCVModules REQUIRED)
 find_package(FLANNHeaders REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)
+find_package(LZ4 REQUIRED)
 
 # --- rackdet::core: pure computation, no files, no sockets, no threads it was not given.
 add_library(rackdet_core
@@ -34,6 +36,7 @@ add_library(rackdet_core
   src/kdtree.cc
   src/icp.cc
   src/reference_views.cc
+  src/oracle_fit.cc
   src/detector.cc
   src/metrics.cc
 )
@@ -50,20 +53,34 @@ rackdet_set_warnings(rackdet_core)
 # --- rackdet::io: file formats, pictures (later drivers, sockets, config).
 add_library(rackdet_io
   src/scan_log.cc
+  src/detector_io.cc
+  src/internal/gzip_stream.cc
   src/model_io.cc
+  src/reference_io.cc
+  src/cascade_io.cc
   src/svg.cc
+  src/rosbag_reader.cc
+  src/carmen_reader.cc
+  src/scan_source.cc
+  src/scip2.cc
+  src/cola_a.cc
+  src/sensor_input.cc
+  src/sensor_emulators.cc
 )
 add_library(rackdet::io ALIAS rackdet_io)
 target_include_directories(rackdet_io PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(rackdet_io PUBLIC rackdet_core PRIVATE ZLIB::ZLIB)
+target_link_libraries(rackdet_io PUBLIC rackdet_core PRIVATE ZLIB::ZLIB BZip2::BZip2 LZ4::LZ4)
 rackdet_set_warnings(rackdet_io)
 
 # --- The command-line tool: subcommands in src/cli, wired together by src/tools.
 add_library(rackdet_cli STATIC
   src/cli/args.cc
+  src/cli/paths.cc
+  src/cli/detector_options.cc
+  src/cli/evaluation.cc
   src/cli/simulate_command.cc
   src/cli/info_command.cc
   src/cli/render_command.cc
@@ -72,6 +89,8 @@ add_library(rackdet_cli STATIC
   src/cli/replay_command.cc
   src/cli/eval_command.cc
   src/cli/bench_command.cc
+  src/cli/convert_command.cc
+  src/cli/emulate_command.cc
 )
 target_include_directories(rackdet_cli PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(rackdet_cli PUBLIC rackdet_io rackdet_core)
@@ -93,7 +112,8 @@ if(RACKDET_BUILD_TESTS)
   # One test binary per stage (test/<stage>_test.cc), so each builds and runs on its own.
   set(RACKDET_CORE_TESTS scan raycast simulator raster thread_pool template_matcher roi_merge
     haar_cascade cascade_trainer kdtree icp reference_views detector metrics)
-  set(RACKDET_IO_TESTS scan_log model_io svg)
+  set(RACKDET_IO_TESTS scan_log model_io svg rosbag_reader carmen_reader scan_source
+    scip2 cola_a sensor_input)
   foreach(stage IN LISTS RACKDET_CORE_TESTS)
     rackdet_add_gtest(${stage}_test SOURCES test/${stage}_test.cc LIBS rackdet_core rackdet_io)
   endforeach()
@@ -104,6 +124,57 @@ if(RACKDET_BUILD_TESTS)
   target_compile_definitions(rackdet_cli_tests PRIVATE
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(rackdet_cli_tests rackdet)
+endif()
+
+# --- rackdetd: the daemon. rackdet_protocol (JSON, socket messages) is shared with
+# `rackdet listen`; rackdet_daemon holds the loop, config (toml++) and systemd notify.
+find_package(tomlplusplus REQUIRED)
+find_library(RACKDET_SYSTEMD_LIBRARY systemd)
+find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
+add_library(rackdet_protocol STATIC src/daemon/json.cc src/daemon/protocol.cc)
+target_include_directories(rackdet_protocol PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(rackdet_protocol PUBLIC rackdet_core)
+rackdet_set_warnings(rackdet_protocol)
+add_library(rackdet_daemon STATIC
+  src/config.cc
+  src/daemon/log.cc
+  src/daemon/client.cc
+  src/daemon/worker.cc
+  src/daemon/notify.cc
+  src/daemon/daemon.cc
+  src/daemon/cli.cc
+  src/daemon/detector_processor.cc
+)
+target_include_directories(rackdet_daemon PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(rackdet_daemon PUBLIC rackdet_protocol rackdet_io rackdet_core
+  PRIVATE tomlplusplus::tomlplusplus)
+if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
+  target_link_libraries(rackdet_daemon PRIVATE ${RACKDET_SYSTEMD_LIBRARY})
+  target_include_directories(rackdet_daemon SYSTEM PRIVATE ${RACKDET_SYSTEMD_INCLUDE_DIR})
+  target_compile_definitions(rackdet_daemon PRIVATE RACKDET_HAVE_SYSTEMD=1)
+else()
+  message(STATUS "libsystemd not found: rackdetd is built without sd_notify")
+endif()
+rackdet_set_warnings(rackdet_daemon)
+add_executable(rackdetd src/tools/rackdetd_main.cc)
+target_link_libraries(rackdetd PRIVATE rackdet_daemon)
+target_compile_definitions(rackdetd PRIVATE RACKDET_VERSION="${PROJECT_VERSION}")
+rackdet_set_warnings(rackdetd)
+target_sources(rackdet_cli PRIVATE src/cli/listen_command.cc)
+target_link_libraries(rackdet_cli PUBLIC rackdet_protocol rackdet_daemon)
+if(RACKDET_BUILD_TESTS)
+  rackdet_add_gtest(protocol_test SOURCES test/protocol_test.cc LIBS rackdet_daemon)
+  rackdet_add_gtest(config_test SOURCES test/config_test.cc LIBS rackdet_daemon)
+  # The daemon with a fake detector (and a fake timed input), for the loop's integration tests.
+  add_executable(rackdetd_fake test/daemon_fake_main.cc)
+  target_link_libraries(rackdetd_fake PRIVATE rackdet_daemon)
+  rackdet_set_warnings(rackdetd_fake)
+  rackdet_add_gtest(daemon_test SOURCES test/daemon_test.cc LIBS rackdet_daemon)
+  target_compile_definitions(daemon_test PRIVATE
+    RACKDET_DAEMON_BINARY="$<TARGET_FILE:rackdetd>"
+    RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
+    RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+  add_dependencies(daemon_test rackdetd rackdetd_fake)
 endif()
 
 if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)

@@ -1,1 +1,291 @@
-// Placeholder: owned by the detector work package; replaced by its implementation.
+#include "rackdet/detector.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "rackdet/thread_pool.h"
+
+namespace rackdet {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+bool IcpMethod(DetectionMethod m) {
+  return m == DetectionMethod::kFHaarSingleIcp || m == DetectionMethod::kProposed;
+}
+
+}  // namespace
+
+const char* MethodName(DetectionMethod m) {
+  switch (m) {
+    case DetectionMethod::kTraditionalHaar: return "haar";
+    case DetectionMethod::kFHaar: return "f-haar";
+    case DetectionMethod::kFHaarSingleIcp: return "f-haar-icp";
+    case DetectionMethod::kProposed: return "proposed";
+  }
+  return "?";
+}
+
+bool ParseMethod(const std::string& name, DetectionMethod* m) {
+  for (DetectionMethod c : {DetectionMethod::kTraditionalHaar, DetectionMethod::kFHaar,
+                            DetectionMethod::kFHaarSingleIcp, DetectionMethod::kProposed}) {
+    if (name == MethodName(c)) {
+      *m = c;
+      return true;
+    }
+  }
+  return false;
+}
+
+double CanonicalYaw(double yaw, double period, const std::optional<double>& prior) {
+  if (prior) return *prior + AngleDiff(yaw, *prior, period);
+  // (-period/2, period/2]; for an asymmetric rack that is WrapAngle's (-pi, pi].
+  return AngleDiff(yaw, 0.0, period);
+}
+
+Detector::Detector(std::vector<RackPipeline> racks, const DetectorConfig& config) : config_(config) {
+  if (racks.empty()) throw std::invalid_argument("Detector needs at least one rack type");
+  racks_.reserve(racks.size());
+  for (std::size_t i = 0; i < racks.size(); ++i) {
+    RackPipeline& p = racks[i];
+    if (p.cascade.stage_count() == 0) {
+      throw std::invalid_argument("rack " + p.model.name + ": the cascade has no stages");
+    }
+    if (std::abs(p.cascade.resolution() - config.raster.resolution) > 1e-9) {
+      throw std::invalid_argument("rack " + p.model.name + ": the cascade was trained at " +
+                                  std::to_string(p.cascade.resolution()) +
+                                  " m/cell but the raster resolution is " +
+                                  std::to_string(config.raster.resolution));
+    }
+    std::vector<ReferenceView> views = ViewpointReferences(p.references);
+    std::vector<ReferenceView> outline = OutlineReferences(p.references);
+    if (views.empty()) views.push_back(BuildOutlineReference(p.model, ReferenceViewConfig{}));
+    if (outline.empty()) outline.push_back(BuildOutlineReference(p.model, ReferenceViewConfig{}));
+    TemplateMatcher matcher(p.model, static_cast<int>(i), config.raster, config.matcher);
+    MultiReferenceIcp multi(std::move(views), config.icp);
+    MultiReferenceIcp single(std::move(outline), config.icp);
+    models_.push_back(p.model);
+    racks_.push_back(Rack{std::move(p), std::move(matcher), std::move(multi), std::move(single)});
+  }
+}
+
+std::vector<std::string> Detector::rack_names() const {
+  std::vector<std::string> names;
+  for (const RackModel& m : models_) names.push_back(m.name);
+  return names;
+}
+
+bool Detector::Wanted(int rack_index, const SearchHint& hint) const {
+  return hint.rack.empty() || hint.rack == models_[static_cast<std::size_t>(rack_index)].name;
+}
+
+DetectionResult Detector::Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint) const {
+  return DetectPoints(ScanToPoints(scan), pool, hint);
+}
+
+// The Traditional Haar baseline of Table I: no 1st classifier, so the cascade is evaluated
+// at every raster cell for every heading. For each heading the points are turned into the
+// heading's frame and binned on a grid whose cells are the window's cells, so the window at
+// a grid offset is exactly ExtractWindow() at that cell's pose, and one integral image of
+// the grid serves every offset (Haar features are differences of rectangle sums, which do
+// not change when the same constant offset is added to the whole summed-area table).
+std::vector<Candidate> Detector::SlideCascade(int rack_index, const Points2& points) const {
+  const Rack& rack = racks_[static_cast<std::size_t>(rack_index)];
+  const double res = config_.raster.resolution;
+  const double half = config_.raster.half_extent;
+  const int headings = rack.matcher.heading_count();
+  const double step = rack.matcher.heading_step();
+  // Rotated points leave the square, so the grid covers its circumscribed square.
+  const int grid = static_cast<int>(std::ceil(2 * half * std::sqrt(2.0) / res)) + kWindowCols;
+  const double origin = -0.5 * grid * res;
+  const int stride = grid + 1;
+  std::vector<std::vector<Candidate>> per_heading(static_cast<std::size_t>(headings));
+  for (int k = 0; k < headings; ++k) {
+    const double yaw = k * step;
+    const double c = std::cos(yaw), s = std::sin(yaw);
+    std::vector<std::uint8_t> occ(static_cast<std::size_t>(grid) * grid, 0);
+    for (const Point2& p : points) {
+      // p_heading = R(-yaw) p
+      const double u = (c * p.x() + s * p.y() - origin) / res;
+      const double v = (-s * p.x() + c * p.y() - origin) / res;
+      if (u < 0 || v < 0 || u >= grid || v >= grid) continue;
+      occ[static_cast<std::size_t>(static_cast<int>(v)) * grid + static_cast<int>(u)] = 1;
+    }
+    std::vector<std::int32_t> sat(static_cast<std::size_t>(stride) * (grid + 1), 0);
+    for (int row = 0; row < grid; ++row) {
+      std::int32_t acc = 0;
+      for (int col = 0; col < grid; ++col) {
+        acc += occ[static_cast<std::size_t>(row) * grid + col];
+        sat[static_cast<std::size_t>(row + 1) * stride + col + 1] =
+            sat[static_cast<std::size_t>(row) * stride + col + 1] + acc;
+      }
+    }
+    IntegralImage ii;
+    for (int row0 = 0; row0 + kWindowRows <= grid; ++row0) {
+      for (int col0 = 0; col0 + kWindowCols <= grid; ++col0) {
+        // The window's centre in the heading frame, then in the sensor frame: only centres
+        // within the raster's extent are searched, as for the 1st classifier.
+        const double cx = origin + (col0 + kWindowCols / 2.0) * res;
+        const double cy = origin + (row0 + kWindowRows / 2.0) * res;
+        const double x = c * cx - s * cy, y = s * cx + c * cy;
+        if (std::abs(x) >= half || std::abs(y) >= half) continue;
+        for (int r = 0; r < kIntegralRows; ++r) {
+          const std::int32_t* src = &sat[static_cast<std::size_t>(row0 + r) * stride + col0];
+          std::copy(src, src + kIntegralCols, &ii.sum[static_cast<std::size_t>(r) * kIntegralCols]);
+        }
+        const CascadeResult cr = rack.pipeline.cascade.Evaluate(ii);
+        if (!cr.accepted) continue;
+        Candidate cand;
+        cand.rack_index = rack_index;
+        cand.T_sensor_rack = Pose2(x, y, WrapAngle(yaw));
+        cand.score = cr.score;
+        cand.heading_index = k;
+        cand.col = col0;
+        cand.row = row0;
+        per_heading[static_cast<std::size_t>(k)].push_back(cand);
+      }
+    }
+  }
+  std::vector<Candidate> all;
+  for (auto& v : per_heading) all.insert(all.end(), v.begin(), v.end());
+  std::sort(all.begin(), all.end());
+  return all;
+}
+
+Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points, bool* ok) const {
+  Detection d;
+  d.rack = rack.pipeline.model.name;
+  d.T_sensor_rack = roi.T_sensor_rack;
+  d.score = roi.cascade_score;
+  d.match_score = roi.match_score;
+  *ok = true;
+  if (!IcpMethod(config_.method)) return d;
+  const MultiReferenceIcp& icp =
+      config_.method == DetectionMethod::kProposed ? rack.multi_icp : rack.single_icp;
+  const IcpResult r = icp.Refine(points, roi.T_sensor_rack);
+  d.T_sensor_rack = r.T_sensor_rack;
+  d.fit_error = r.fit_error;
+  d.reference = r.reference;
+  d.reference_name = r.reference_name;
+  d.icp_iterations = r.iterations;
+  d.inliers = r.inliers;
+  d.converged = r.converged;
+  const double shift = std::hypot(r.T_sensor_rack.x - roi.T_sensor_rack.x,
+                                  r.T_sensor_rack.y - roi.T_sensor_rack.y);
+  *ok = r.converged && r.inliers >= config_.min_inliers && r.fit_error <= config_.max_fit_error &&
+        shift <= config_.max_icp_shift;
+  return d;
+}
+
+DetectionResult Detector::DetectPoints(const Points2& points, ThreadPool& pool, const SearchHint& hint) const {
+  DetectionResult result;
+  const int rack_count = static_cast<int>(racks_.size());
+  std::vector<double> periods;
+  for (const RackModel& m : models_) periods.push_back(m.YawPeriod());
+
+  // 1st classifier (or, for the Traditional Haar baseline, the sliding cascade).
+  std::vector<Candidate> candidates;
+  auto t0 = Clock::now();
+  if (config_.method == DetectionMethod::kTraditionalHaar) {
+    for (int r = 0; r < rack_count; ++r) {
+      if (!Wanted(r, hint)) continue;
+      const std::vector<Candidate> c = SlideCascade(r, points);
+      candidates.insert(candidates.end(), c.begin(), c.end());
+    }
+    result.cascade_ms = MsSince(t0);
+  } else {
+    const BinaryImage image = Rasterize(points, config_.raster);  // Eq. (4)
+    result.raster_ms = MsSince(t0);
+    t0 = Clock::now();
+    const SearchHint* window = hint.T_sensor_rack ? &hint : nullptr;
+    for (int r = 0; r < rack_count; ++r) {
+      if (!Wanted(r, hint)) continue;
+      const std::vector<Candidate> c = racks_[static_cast<std::size_t>(r)].matcher.Match(image, pool, window);
+      candidates.insert(candidates.end(), c.begin(), c.end());
+    }
+    result.match_ms = MsSince(t0);
+  }
+  result.candidates = static_cast<int>(candidates.size());
+
+  // Merge ROIs: one region per rack hypothesis, with its best pose.
+  t0 = Clock::now();
+  std::sort(candidates.begin(), candidates.end());
+  const std::vector<Candidate> rois = MergeCandidates(candidates, config_.merge, periods);
+  result.merge_ms = MsSince(t0);
+
+  // 2nd classifier: the cascade on the 25x21 window aligned with each ROI's heading. The
+  // sliding baseline has already applied it.
+  t0 = Clock::now();
+  result.rois.resize(rois.size());
+  const bool slid = config_.method == DetectionMethod::kTraditionalHaar;
+  pool.ParallelFor(static_cast<int>(rois.size()), [&](int i) {
+    const Candidate& c = rois[static_cast<std::size_t>(i)];
+    RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
+    o.rack_index = c.rack_index;
+    o.T_sensor_rack = c.T_sensor_rack;
+    if (slid) {
+      o.cascade_score = c.score;
+      o.accepted = true;
+      return;
+    }
+    o.match_score = c.score;
+    const HaarCascade& cascade = racks_[static_cast<std::size_t>(c.rack_index)].pipeline.cascade;
+    const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, c.T_sensor_rack, cascade.resolution()));
+    o.cascade_score = cr.score;
+    o.accepted = cr.accepted;
+  });
+  if (!slid) result.cascade_ms = MsSince(t0);
+
+  // Pose refinement of the accepted ROIs, one slot each.
+  t0 = Clock::now();
+  std::vector<Detection> refined(rois.size());
+  std::vector<char> ok(rois.size(), 0);
+  pool.ParallelFor(static_cast<int>(rois.size()), [&](int i) {
+    const RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
+    if (!o.accepted) return;
+    bool good = false;
+    refined[static_cast<std::size_t>(i)] = Refine(racks_[static_cast<std::size_t>(o.rack_index)], o, points, &good);
+    ok[static_cast<std::size_t>(i)] = good;
+  });
+  result.icp_ms = MsSince(t0);
+  for (const RoiOutcome& o : result.rois) result.accepted += o.accepted ? 1 : 0;
+
+  // One detection per rack: the best-scored wins (ties: lower fit error, then ROI order).
+  std::vector<int> order;
+  for (int i = 0; i < static_cast<int>(rois.size()); ++i) {
+    if (ok[static_cast<std::size_t>(i)]) order.push_back(i);
+  }
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    const Detection& da = refined[static_cast<std::size_t>(a)];
+    const Detection& db = refined[static_cast<std::size_t>(b)];
+    if (da.score != db.score) return da.score > db.score;
+    return da.fit_error < db.fit_error;
+  });
+  for (int i : order) {
+    Detection d = refined[static_cast<std::size_t>(i)];
+    bool duplicate = false;
+    for (const Detection& kept : result.detections) {
+      if (std::hypot(kept.T_sensor_rack.x - d.T_sensor_rack.x, kept.T_sensor_rack.y - d.T_sensor_rack.y) <
+          config_.duplicate_radius) {
+        duplicate = true;
+        break;
+      }
+    }
+    if (duplicate) continue;
+    const double period = periods[static_cast<std::size_t>(result.rois[static_cast<std::size_t>(i)].rack_index)];
+    std::optional<double> prior;
+    if (hint.T_sensor_rack) prior = hint.T_sensor_rack->yaw;
+    d.T_sensor_rack.yaw = CanonicalYaw(d.T_sensor_rack.yaw, period, prior);
+    result.detections.push_back(d);
+  }
+  return result;
+}
+
+}  // namespace rackdet

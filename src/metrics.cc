@@ -31,16 +31,6 @@ void Footprint(const RackModel& rack, double* half_x, double* half_y) {
   *half_y = hy;
 }
 
-double DistanceToLeg(const RackLeg& leg, const Point2& p) {
-  const Point2 d = p - leg.center;
-  const double h = leg.size / 2;
-  if (leg.shape == RackLeg::Shape::kRound) return std::abs(d.norm() - h);
-  // Distance to a square's boundary, from inside or outside.
-  const double qx = std::abs(d.x()) - h, qy = std::abs(d.y()) - h;
-  if (qx <= 0 && qy <= 0) return -std::max(qx, qy);
-  return std::hypot(std::max(qx, 0.0), std::max(qy, 0.0));
-}
-
 }  // namespace
 
 Band BandOf(const RackModel& rack, const Pose2& T_sensor_rack) {
@@ -55,22 +45,6 @@ Band BandOf(const RackModel& rack, const Pose2& T_sensor_rack) {
   return Band::kFar;
 }
 
-double DistanceToLegs(const RackModel& rack, const Point2& p_rack) {
-  double best = std::numeric_limits<double>::infinity();
-  for (const RackLeg& leg : rack.legs) best = std::min(best, DistanceToLeg(leg, p_rack));
-  return best;
-}
-
-Points2 PointsOnLegs(const RackModel& rack, const Pose2& T_sensor_rack, const Points2& points_sensor,
-                     double max_distance) {
-  const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
-  Points2 out;
-  for (const Point2& p : points_sensor) {
-    if (DistanceToLegs(rack, T_rack_sensor * p) <= max_distance) out.push_back(p);
-  }
-  return out;
-}
-
 int VisibleLegs(const RackModel& rack, const Pose2& T_sensor_rack, const Points2& points_sensor,
                 double max_distance, int min_points) {
   const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
@@ -78,7 +52,7 @@ int VisibleLegs(const RackModel& rack, const Pose2& T_sensor_rack, const Points2
   for (const Point2& p : points_sensor) {
     const Point2 q = T_rack_sensor * p;
     for (std::size_t i = 0; i < rack.legs.size(); ++i) {
-      if (DistanceToLeg(rack.legs[i], q) <= max_distance) ++hits[i];
+      if (std::abs(SignedDistanceToLeg(rack.legs[i], q)) <= max_distance) ++hits[i];
     }
   }
   return static_cast<int>(std::count_if(hits.begin(), hits.end(), [&](int h) { return h >= min_points; }));

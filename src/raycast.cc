@@ -17,6 +17,7 @@ double Cross(const Point2& a, const Point2& b) { return a.x() * b.y() - a.y() * 
 double IntersectCircle(const RaycastScene::Circle& c, const Point2& origin, const Point2& dir) {
   const Point2 f = origin - c.center;
   const double b = f.dot(dir);
+  if (b > 0.0) return kInf;  // moving away from the centre: outside it can never hit
   const double cc = f.squaredNorm() - c.radius * c.radius;
   if (cc <= 0.0) return kInf;
   const double disc = b * b - cc;
@@ -31,14 +32,20 @@ double IntersectCircle(const RaycastScene::Circle& c, const Point2& origin, cons
 // rounding gap at a shared corner).
 double IntersectSegment(const RaycastScene::Segment& s, const Point2& origin, const Point2& dir) {
   const Point2 e = s.b - s.a;
-  const double denom = Cross(dir, e);
-  if (std::abs(denom) < 1e-15 * e.norm()) return kInf;
+  double denom = Cross(dir, e);
+  if (denom * denom <= 1e-30 * e.squaredNorm()) return kInf;
   const Point2 w = s.a - origin;
-  const double t = Cross(w, e) / denom;
-  const double u = Cross(w, dir) / denom;
+  double t_num = Cross(w, e);
+  double u_num = Cross(w, dir);
+  // t = t_num / denom, u = u_num / denom; the tests are done before dividing.
+  if (denom < 0.0) {
+    denom = -denom;
+    t_num = -t_num;
+    u_num = -u_num;
+  }
   constexpr double kTol = 1e-12;
-  if (t < 0.0 || u < -kTol || u > 1.0 + kTol) return kInf;
-  return t;
+  if (t_num < 0.0 || u_num < -kTol * denom || u_num > (1.0 + kTol) * denom) return kInf;
+  return t_num / denom;
 }
 
 // The primitive p of the scene's combined order: circles first, then segments. Brute force
@@ -59,6 +66,7 @@ void TestPrimitive(const RaycastScene& scene, std::size_t p, const Point2& origi
   if (t < best.range) {
     best.range = t;
     best.object = object;
+    best.primitive = static_cast<int>(p);
   }
 }
 

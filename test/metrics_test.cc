@@ -73,7 +73,7 @@ TEST(Metrics, LegDistancesAndVisibility) {
               T_sensor_rack * Point2(-0.575, -0.45), T_sensor_rack * Point2(0.0, 0.0)};
   EXPECT_EQ(VisibleLegs(r, T_sensor_rack, pts, 0.01, 2), 1);
   EXPECT_EQ(VisibleLegs(r, T_sensor_rack, pts, 0.01, 1), 2);
-  EXPECT_EQ(PointsOnLegs(r, T_sensor_rack, pts, 0.01).size(), 3u);
+  EXPECT_EQ(SelectPointsOnLegs(r, pts, T_sensor_rack, 0.01).size(), 3u);
 }
 
 TEST(Metrics, ConfusionPrRocAuc) {

@@ -8,39 +8,108 @@
 #include <string>
 #include <vector>
 
+#include "rackdet/haar_cascade.h"
+#include "rackdet/icp.h"
+#include "rackdet/raster.h"
+#include "rackdet/reference_views.h"
+#include "rackdet/roi_merge.h"
+#include "rackdet/template_matcher.h"
 #include "rackdet/types.h"
 
 namespace rackdet {
 
 class ThreadPool;
 
-/// Optional prior for one scan: restrict the search to one rack type and/or a window
-/// around a prior pose (the daemon's `set_target`).
-struct SearchHint {
-  std::string rack;                 ///< empty: every rack type
-  std::optional<Pose2> T_sensor_rack;  ///< prior pose
-  double radius = 0.5;              ///< [m] search window half-size around the prior
-  double yaw_window = 0.35;         ///< [rad] heading window half-size around the prior
+/// The four methods of the paper's Table I. kProposed is the product; the others are the
+/// baselines that `rackdet bench` measures beside it on the same scans.
+enum class DetectionMethod {
+  kTraditionalHaar,  ///< the cascade slid over the whole raster at every heading
+  kFHaar,            ///< the cascade only in the 1st classifier's merged ROIs
+  kFHaarSingleIcp,   ///< F-Haar + ICP against one reference (the rack's whole outline)
+  kProposed,         ///< F-Haar + multi-reference ICP, eqs. (7)-(9)
+};
+const char* MethodName(DetectionMethod m);
+/// Parses "haar", "f-haar", "f-haar-icp", "proposed"; false if unknown.
+bool ParseMethod(const std::string& name, DetectionMethod* m);
+
+/// What one ROI went through: for the cascade's PR and ROC curves and for pictures.
+struct RoiOutcome {
+  int rack_index = 0;
+  Pose2 T_sensor_rack;        ///< the ROI's coarse pose
+  double match_score = 0.0;   ///< eq. (5)
+  double cascade_score = 0.0; ///< HaarCascade's score (accepted iff >= accept_score)
+  bool accepted = false;      ///< passed the cascade
 };
 
 /// What one Detect() call found, with the cost of each stage.
 struct DetectionResult {
   std::vector<Detection> detections;  ///< best first
+  std::vector<RoiOutcome> rois;       ///< every ROI the cascade judged
   int candidates = 0;  ///< 1st classifier candidates (all rack types)
-  int rois = 0;        ///< after the ROI merge
-  int accepted = 0;    ///< passed the cascade
-  double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;  ///< [ms] thread CPU
+  int accepted = 0;    ///< ROIs that passed the cascade
+  /// [ms] wall-clock time of each stage on the calling thread (the matcher's includes its
+  /// wait for the pool).
+  double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;
 };
 
-// The Detector class (declared below by the lead once the stages land):
-//   class Detector {
-//    public:
-//     DetectionResult Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint = {}) const;
-//     std::vector<std::string> rack_names() const;
-//   };
-// and in the io library (include/rackdet/detector_io.h):
-//   std::unique_ptr<Detector> LoadDetector(const std::string& models_dir,
-//                                          const std::vector<std::string>& racks /*empty: all*/,
-//                                          const DetectorConfig& config);
+/// Every stage's parameters, defaults in the structs; parsed and validated in one place
+/// (config.h) at start-up.
+struct DetectorConfig {
+  RasterConfig raster;
+  TemplateMatcherConfig matcher;
+  RoiMergeConfig merge;
+  IcpConfig icp;
+  DetectionMethod method = DetectionMethod::kProposed;
+  int min_inliers = 8;              ///< an ICP fit with fewer inlier pairs is rejected
+  double max_fit_error = 0.025;     ///< [m] an ICP fit with a larger RMS error is rejected
+  double max_icp_shift = 0.20;      ///< [m] ICP moving a ROI further than this is rejected
+  double duplicate_radius = 0.30;   ///< [m] detections closer than this are one rack
+};
+
+/// One rack type's trained pieces: the model, its cascade and its reference views.
+struct RackPipeline {
+  RackModel model;
+  HaarCascade cascade;
+  std::vector<ReferenceView> references;  ///< viewpoint views plus the "outline" one
+};
+
+/// The whole detector for a set of rack types.
+///
+/// Contract: built once at start-up (template banks, k-d trees); Detect() is const and may
+/// be called from several threads at once with different pools. Results do not depend on
+/// the pool's size: the matcher writes one slot per heading and every later stage one slot
+/// per ROI, and all orderings break ties by index.
+class Detector {
+ public:
+  Detector(std::vector<RackPipeline> racks, const DetectorConfig& config);
+
+  DetectionResult Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint = {}) const;
+  /// The same on points already in the sensor frame.
+  DetectionResult DetectPoints(const Points2& points_sensor, ThreadPool& pool,
+                               const SearchHint& hint = {}) const;
+
+  std::vector<std::string> rack_names() const;
+  const std::vector<RackModel>& models() const { return models_; }
+  const DetectorConfig& config() const { return config_; }
+
+ private:
+  struct Rack {
+    RackPipeline pipeline;
+    TemplateMatcher matcher;
+    MultiReferenceIcp multi_icp;   // the viewpoint references
+    MultiReferenceIcp single_icp;  // the outline reference alone
+  };
+  bool Wanted(int rack_index, const SearchHint& hint) const;
+  std::vector<Candidate> SlideCascade(int rack_index, const Points2& points) const;
+  Detection Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points, bool* ok) const;
+
+  DetectorConfig config_;
+  std::vector<Rack> racks_;
+  std::vector<RackModel> models_;
+};
+
+/// Yaw of a rack with n-fold symmetry expressed in (-period/2, period/2], or, given a prior,
+/// the equivalent yaw closest to it.
+double CanonicalYaw(double yaw, double period, const std::optional<double>& prior = std::nullopt);
 
 }  // namespace rackdet

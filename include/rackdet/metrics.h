@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "rackdet/oracle_fit.h"  // DistanceToLegs, SelectPointsOnLegs
 #include "rackdet/types.h"
 
 namespace rackdet {
@@ -30,11 +31,6 @@ constexpr int kBandCount = 5;
 const char* BandName(Band b);
 Band BandOf(const RackModel& rack, const Pose2& T_sensor_rack);
 
-/// Distance from a point (rack frame) to the nearest leg surface of the rack.
-double DistanceToLegs(const RackModel& rack, const Point2& p_rack);
-/// The scan points (sensor frame) within `max_distance` of the rack's legs at T_sensor_rack.
-Points2 PointsOnLegs(const RackModel& rack, const Pose2& T_sensor_rack, const Points2& points_sensor,
-                     double max_distance);
 /// Number of legs with at least `min_points` scan points within `max_distance` of them.
 int VisibleLegs(const RackModel& rack, const Pose2& T_sensor_rack, const Points2& points_sensor,
                 double max_distance, int min_points);

@@ -11,8 +11,9 @@
 // Per-beam object ids (`beam_objects`, one int per beam of the scan):
 //   >= 0              a true surface return from rack part RackPartObject(rack_index, part)
 //                     (raycast.h: rack_index = object / 16, leg = object % 16, 15 = panel);
-//                     rack_index is the rack's index in the scenario's rack list, which is
-//                     SimFrame::truth_rack_index for the racks in a frame's truth.
+//                     rack_index is the placed rack's index in the scene (SimulateScenario:
+//                     SimFrame::truth_rack_index gives it for each truth rack; 0 is the
+//                     target rack in dock-approach and under-rack).
 //   kBeamClutter (-1) a true surface return from anything else (walls, boxes, people, tables)
 //   kBeamNoReturn     no point: no echo (inf), dropout, or invalid (nan, below range_min)
 //   kBeamArtifact     a point that lies on no surface: a mixed pixel or a spurious return
@@ -110,7 +111,7 @@ struct ScenarioConfig {
   std::string target_rack = "rack-a";  ///< rack type docked to / under (dock, under-rack)
   std::uint64_t seed = 1;
   int scans = 300;
-  int min_leg_returns = 3;          ///< returns for a leg to count as visible
+  int min_leg_returns = 2;          ///< returns for a leg to count as visible
 };
 
 struct SimFrame {

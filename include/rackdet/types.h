@@ -170,4 +170,13 @@ struct Detection {
   Pose2 T_rack_sensor() const { return T_sensor_rack.Inverse(); }
 };
 
+/// Optional prior for one scan: restrict the search to one rack type and/or a window
+/// around a prior pose (the daemon's `set_target`).
+struct SearchHint {
+  std::string rack;                 ///< empty: every rack type
+  std::optional<Pose2> T_sensor_rack;  ///< prior pose
+  double radius = 0.5;              ///< [m] search window half-size around the prior
+  double yaw_window = 0.35;         ///< [rad] heading window half-size around the prior
+};
+
 }  // namespace rackdet

@@ -19,5 +19,9 @@ int RunReference(const Args& args, std::ostream& out, std::ostream& err);
 int RunReplay(const Args& args, std::ostream& out, std::ostream& err);
 int RunEval(const Args& args, std::ostream& out, std::ostream& err);
 int RunBench(const Args& args, std::ostream& out, std::ostream& err);
+int RunEmulate(const Args& args, std::ostream& out, std::ostream& err);
+int RunConvert(const Args& args, std::ostream& out, std::ostream& err);
+/// `rackdet listen`: prints rackdetd's poses as they arrive (src/cli/listen_command.cc).
+int RunListen(const Args& args, std::ostream& out, std::ostream& err);
 
 }  // namespace rackdet::cli

@@ -1,13 +1,225 @@
-// Placeholder: owned by the eval work package.
+// rackdet eval LOG... : detections against the logs' truth lines. Recall, precision, F1,
+// false detections per 1000 scans, pose RMSE and 95th percentiles per scene and distance
+// band with the oracle floor beside them, and the cascade alone (confusion matrix, PR and
+// ROC curves with AUC), as text, JSON (--json FILE) and SVG plots (--plots DIR).
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <ostream>
 
+#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/detector_options.h"
+#include "cli/evaluation.h"
+#include "daemon/json.h"
+#include "rackdet/scan_log.h"
+#include "rackdet/svg.h"
+#include "rackdet/thread_pool.h"
 
 namespace rackdet::cli {
 
-int RunEval(const Args&, std::ostream&, std::ostream& err) {
-  err << "rackdet eval: not built yet\n";
-  return 1;
+namespace {
+
+constexpr const char* kUsage =
+    "usage: rackdet eval LOG... [--json FILE] [--plots DIR] [--no-oracle] [--max-scans N]\n"
+    "                    [--config FILE] [--models DIR] [--racks a,b] [--threads N] [--method M]\n"
+    "Compares the detector's output with the logs' truth lines.\n";
+
+std::string Fmt(const char* fmt, double v) {
+  if (!std::isfinite(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, fmt, v);
+  return buf;
+}
+
+void PrintBandTable(std::ostream& out, const std::string& scene, const SceneStats& s, bool oracle) {
+  char line[512];
+  for (int b = 0; b < kBandCount; ++b) {
+    const BandStats& band = s.bands[static_cast<std::size_t>(b)];
+    if (band.counted == 0 && band.errors.count() == 0) continue;
+    const PoseErrorStats& e = band.errors;
+    const PoseErrorStats& o = band.oracle;
+    const double recall = band.counted ? double(band.found) / double(band.counted) : std::nan("");
+    std::snprintf(line, sizeof line, "%-34s %-6s %6ld %7s  %6s %6s %6s  %6s %6s %6s", scene.c_str(),
+                  BandName(static_cast<Band>(b)), band.counted, Fmt("%.2f%%", 100 * recall).c_str(),
+                  Fmt("%.2f", 1000 * e.RmseX()).c_str(), Fmt("%.2f", 1000 * e.RmseY()).c_str(),
+                  Fmt("%.3f", RadToDeg(e.RmseYaw())).c_str(), Fmt("%.2f", 1000 * e.P95X()).c_str(),
+                  Fmt("%.2f", 1000 * e.P95Y()).c_str(), Fmt("%.3f", RadToDeg(e.P95Yaw())).c_str());
+    out << line;
+    if (oracle && o.count() > 0) {
+      std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", Fmt("%.2f", 1000 * o.RmseX()).c_str(),
+                    Fmt("%.2f", 1000 * o.RmseY()).c_str(), Fmt("%.3f", RadToDeg(o.RmseYaw())).c_str(),
+                    Fmt("%.2f", e.RmseX() / o.RmseX()).c_str(), Fmt("%.2f", e.RmseY() / o.RmseY()).c_str(),
+                    Fmt("%.2f", e.RmseYaw() / o.RmseYaw()).c_str());
+      out << line;
+    }
+    out << '\n';
+  }
+}
+
+void WriteStatsJson(daemon::JsonWriter& w, const SceneStats& s) {
+  w.BeginObject();
+  w.Key("scans").Int(s.scans);
+  w.Key("truth").Int(s.truth);
+  w.Key("detections").Int(s.detections);
+  w.Key("recall_counted").Int(s.counted());
+  w.Key("recall_found").Int(s.found());
+  w.Key("recall").Number(s.Recall());
+  w.Key("precision").Number(s.Precision());
+  const double p = s.Precision(), r = s.Recall();
+  w.Key("f1").Number(p + r > 0 ? 2 * p * r / (p + r) : std::nan(""));
+  w.Key("false_detections").Int(s.false_detections);
+  w.Key("false_per_1000_scans").Number(s.FalsePer1000());
+  w.Key("bands").BeginObject();
+  for (int b = 0; b < kBandCount; ++b) {
+    const BandStats& band = s.bands[static_cast<std::size_t>(b)];
+    if (band.counted == 0 && band.errors.count() == 0) continue;
+    w.Key(BandName(static_cast<Band>(b))).BeginObject();
+    w.Key("counted").Int(band.counted);
+    w.Key("found").Int(band.found);
+    w.Key("matched").Uint(band.errors.count());
+    const auto pose = [&](const char* key, const PoseErrorStats& e) {
+      w.Key(key).BeginObject();
+      w.Key("rmse_x_mm").Number(1000 * e.RmseX());
+      w.Key("rmse_y_mm").Number(1000 * e.RmseY());
+      w.Key("rmse_yaw_deg").Number(RadToDeg(e.RmseYaw()));
+      w.Key("p95_x_mm").Number(1000 * e.P95X());
+      w.Key("p95_y_mm").Number(1000 * e.P95Y());
+      w.Key("p95_yaw_deg").Number(RadToDeg(e.P95Yaw()));
+      w.EndObject();
+    };
+    pose("error", band.errors);
+    if (band.oracle.count() > 0) pose("oracle", band.oracle);
+    w.EndObject();
+  }
+  w.EndObject();
+  w.EndObject();
+}
+
+void WriteCurveJson(daemon::JsonWriter& w, const std::vector<std::pair<double, double>>& curve) {
+  w.BeginArray();
+  for (const auto& [x, y] : curve) w.BeginArray().Number(x).Number(y).EndArray();
+  w.EndArray();
+}
+
+}  // namespace
+
+int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
+  std::set<std::string> options = DetectorOptionNames();
+  for (const char* o : {"json", "plots", "max-scans", "topic"}) options.insert(o);
+  ArgParser args(options, {"help", "no-oracle"});
+  args.Parse(argv);
+  if (args.Has("help")) {
+    out << kUsage;
+    return 0;
+  }
+  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + kUsage);
+  const DetectorSetup setup = ReadDetectorSetup(args);
+  const auto detector = MakeDetector(setup);
+  ThreadPool pool(setup.threads);
+  const bool oracle = !args.Has("no-oracle");
+  const long max_scans = args.GetInt("max-scans", 0);
+  Evaluation eval(detector->models(), MatchConfig{}, oracle);
+  std::uint64_t skipped = 0;
+  for (const std::string& path : args.positional()) {
+    const auto source = OpenAnyScanSource(path, args.Get("topic", ""));
+    const std::string scene = SceneName(path);
+    long n = 0;
+    while (auto rec = source->Next()) {
+      if (max_scans > 0 && n++ >= max_scans) break;
+      const Points2 points = ScanToPoints(rec->scan);
+      eval.Add(scene, *rec, points, detector->DetectPoints(points, pool));
+    }
+    skipped += source->skipped();
+  }
+
+  // Text report.
+  out << "method: " << MethodName(setup.config.method) << ", models: " << setup.models_dir << "\n\n";
+  out << "Detection by scene (recall: racks within 3 m with >= 3 legs visible)\n";
+  char line[512];
+  std::snprintf(line, sizeof line, "%-34s %6s %7s %8s %9s %7s %7s %9s\n", "scene", "scans", "truth",
+                "recall", "precision", "F1", "false", "false/1k");
+  out << line;
+  const auto scene_row = [&](const std::string& name, const SceneStats& s) {
+    const double p = s.Precision(), r = s.Recall();
+    std::snprintf(line, sizeof line, "%-34s %6ld %7ld %8s %9s %7s %7ld %9s\n", name.c_str(), s.scans, s.truth,
+                  Fmt("%.2f%%", 100 * r).c_str(), Fmt("%.2f%%", 100 * p).c_str(),
+                  Fmt("%.3f", p + r > 0 ? 2 * p * r / (p + r) : std::nan("")).c_str(), s.false_detections,
+                  Fmt("%.2f", s.FalsePer1000()).c_str());
+    out << line;
+  };
+  for (const auto& [name, s] : eval.scenes()) scene_row(name, s);
+  const SceneStats total = eval.Total();
+  scene_row("TOTAL", total);
+
+  out << "\nPose error of matched racks (sensor frame; x, y [mm], yaw [deg], modulo the rack's symmetry)\n";
+  std::snprintf(line, sizeof line, "%-34s %-6s %6s %7s  %6s %6s %6s  %6s %6s %6s", "scene", "band", "racks",
+                "recall", "rmse_x", "rmse_y", "rmse_t", "p95_x", "p95_y", "p95_t");
+  out << line;
+  if (oracle) {
+    std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", "orc_x", "orc_y", "orc_t", "x/orc", "y/orc",
+                  "t/orc");
+    out << line;
+  }
+  out << '\n';
+  for (const auto& [name, s] : eval.scenes()) PrintBandTable(out, name, s, oracle);
+  PrintBandTable(out, "TOTAL", total, oracle);
+
+  // The cascade alone.
+  const std::vector<ScoredLabel>& labels = eval.roi_labels();
+  const ConfusionMatrix cm = Confusion(labels);
+  const auto pr = PrCurve(labels);
+  const auto roc = RocCurve(labels);
+  const double auc = AreaUnder(roc);
+  out << "\nCascade alone, on the merged ROIs (positive: a truth rack of that type within 0.25 m, 15 deg)\n";
+  std::snprintf(line, sizeof line,
+                "  ROIs %zu | TP %ld  FP %ld  TN %ld  FN %ld | precision %s  recall %s  F1 %s | ROC AUC %s\n",
+                labels.size(), cm.tp, cm.fp, cm.tn, cm.fn, Fmt("%.4f", cm.Precision()).c_str(),
+                Fmt("%.4f", cm.Recall()).c_str(), Fmt("%.4f", cm.F1()).c_str(), Fmt("%.4f", auc).c_str());
+  out << line;
+  if (skipped > 0) out << "\n" << skipped << " malformed record(s) skipped\n";
+
+  if (const auto json_path = args.Get("json")) {
+    daemon::JsonWriter w;
+    w.BeginObject();
+    w.Key("method").String(MethodName(setup.config.method));
+    w.Key("scenes").BeginObject();
+    for (const auto& [name, s] : eval.scenes()) {
+      w.Key(name);
+      WriteStatsJson(w, s);
+    }
+    w.EndObject();
+    w.Key("total");
+    WriteStatsJson(w, total);
+    w.Key("cascade").BeginObject();
+    w.Key("rois").Uint(labels.size());
+    w.Key("confusion").BeginObject().Key("tp").Int(cm.tp).Key("fp").Int(cm.fp).Key("tn").Int(cm.tn).Key("fn").Int(cm.fn).EndObject();
+    w.Key("precision").Number(cm.Precision());
+    w.Key("recall").Number(cm.Recall());
+    w.Key("f1").Number(cm.F1());
+    w.Key("roc_auc").Number(auc);
+    w.Key("pr_curve");
+    WriteCurveJson(w, pr);
+    w.Key("roc_curve");
+    WriteCurveJson(w, roc);
+    w.EndObject();
+    w.EndObject();
+    std::ofstream f(*json_path);
+    f << w.str() << '\n';
+    if (!f) throw std::runtime_error(*json_path + ": cannot write");
+  }
+  if (const auto dir = args.Get("plots")) {
+    std::filesystem::create_directories(*dir);
+    WriteSvgFile(*dir + "/pr.svg", RenderLinePlotSvg("Cascade precision-recall on merged ROIs", "recall",
+                                                     "precision", {{"cascade", pr}}));
+    WriteSvgFile(*dir + "/roc.svg",
+                 RenderLinePlotSvg("Cascade ROC on merged ROIs (AUC " + Fmt("%.4f", auc) + ")",
+                                   "false positive rate", "true positive rate",
+                                   {{"cascade", roc}, {"chance", {{0.0, 0.0}, {1.0, 1.0}}}}));
+  }
+  (void)err;
+  return 0;
 }
 
 }  // namespace rackdet::cli

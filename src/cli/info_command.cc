@@ -1,13 +1,149 @@
-// Placeholder: owned by the info work package.
+// rackdet info LOG...: what a recording holds, read once from start to end.
+#include <cmath>
+#include <cstdio>
+#include <map>
 #include <ostream>
+#include <string>
 
+#include "cli/args.h"
 #include "cli/commands.h"
+#include "rackdet/scan_log.h"
+#include "rackdet/scan_source.h"
 
 namespace rackdet::cli {
+namespace {
 
-int RunInfo(const Args&, std::ostream&, std::ostream& err) {
-  err << "rackdet info: not built yet\n";
-  return 1;
+constexpr const char* kUsage =
+    "usage: rackdet info LOG... [--topic T]\n"
+    "\n"
+    "Prints, per recording (native scan log plain or gzip, ROS bag, CARMEN log): the format,\n"
+    "each sensor (name, field of view, beams, angular step, range limits, rate), the scan\n"
+    "count and duration, the truth racks by type, and the fraction of beams without a valid\n"
+    "range (no echo: inf or beyond range_max; error: nan or below range_min).\n"
+    "\n"
+    "  --topic T   a ROS bag's LaserScan topic or a CARMEN laser record type (default: all)\n";
+
+std::string Fmt(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), format, v);
+  return buf;
+}
+
+std::string Percent(std::uint64_t part, std::uint64_t whole) {
+  return whole == 0 ? "n/a" : Fmt("%.2f%%", 100.0 * static_cast<double>(part) / static_cast<double>(whole));
+}
+
+struct SensorStats {
+  std::uint64_t scans = 0;
+  std::uint64_t beams = 0;
+  std::uint64_t no_echo = 0;  // inf, or beyond range_max
+  std::uint64_t error = 0;    // nan, -inf, or below range_min
+  double first_stamp = 0.0, last_stamp = 0.0;  // [s]
+};
+
+void Accumulate(const Scan& scan, SensorStats* s) {
+  if (s->scans == 0) s->first_stamp = scan.stamp;
+  s->last_stamp = scan.stamp;
+  ++s->scans;
+  s->beams += scan.ranges.size();
+  for (std::size_t i = 0; i < scan.ranges.size(); ++i) {
+    if (scan.IsValid(i)) continue;
+    const float r = scan.ranges[i];
+    if (r > scan.range_max) {
+      ++s->no_echo;  // also +inf
+    } else {
+      ++s->error;
+    }
+  }
+}
+
+void PrintSensor(const SensorSpec& spec, const SensorStats* stats, std::ostream& out) {
+  const double span = spec.angle_increment * std::max(0, spec.beam_count - 1);
+  const double a0 = spec.angle_min, a1 = spec.angle_min + span;
+  out << "  sensor      " << spec.name << "  FOV " << Fmt("%.1f", RadToDeg(std::fabs(span))) << " deg ("
+      << Fmt("%.1f", RadToDeg(std::min(a0, a1))) << " .. " << Fmt("%.1f", RadToDeg(std::max(a0, a1)))
+      << ")  " << spec.beam_count << " beams  step " << Fmt("%.3f", RadToDeg(std::fabs(spec.angle_increment)))
+      << " deg  range " << Fmt("%.3f", spec.range_min) << " .. " << Fmt("%.3f", spec.range_max) << " m  ";
+  if (spec.scan_period > 0.0) {
+    out << "rate " << Fmt("%.2f", 1.0 / spec.scan_period) << " Hz";
+  } else {
+    out << "rate unknown";
+  }
+  out << "\n";
+  if (stats == nullptr || stats->scans == 0) {
+    out << "  scans       0\n";
+    return;
+  }
+  const double duration = stats->last_stamp - stats->first_stamp;
+  out << "  scans       " << stats->scans << "  duration " << Fmt("%.3f", duration) << " s  stamps "
+      << Fmt("%.6f", stats->first_stamp) << " .. " << Fmt("%.6f", stats->last_stamp);
+  if (stats->scans > 1 && duration > 0.0) {
+    out << "  measured " << Fmt("%.2f", static_cast<double>(stats->scans - 1) / duration) << " Hz";
+  }
+  out << "\n";
+  out << "  beams       " << stats->beams << "  invalid " << Percent(stats->no_echo + stats->error, stats->beams)
+      << " (no echo " << Percent(stats->no_echo, stats->beams) << ", error "
+      << Percent(stats->error, stats->beams) << ")\n";
+}
+
+void Describe(const std::string& path, const std::string& topic, std::ostream& out) {
+  std::string why;
+  const ScanFormat format = DetectScanFormat(path, &why);
+  auto source = OpenAnyScanSource(path, topic);
+  std::map<std::string, SensorStats> stats;  // by sensor name, in name order
+  std::map<std::string, std::uint64_t> truth;  // truth lines by rack type
+  std::uint64_t truth_lines = 0;
+  while (auto rec = source->Next()) {
+    Accumulate(rec->scan, &stats[rec->sensor]);
+    for (const TruthRack& t : rec->truth) {
+      ++truth[t.rack];
+      ++truth_lines;
+    }
+  }
+  out << path << "  (" << ScanFormatName(format) << ")\n";
+  const auto sensors = source->sensors();
+  for (const SensorSpec& spec : sensors) {
+    const auto it = stats.find(spec.name);
+    PrintSensor(spec, it == stats.end() ? nullptr : &it->second, out);
+  }
+  if (sensors.empty()) out << "  sensor      none\n  scans       0\n";
+  out << "  truth       ";
+  if (truth.empty()) {
+    out << "none\n";
+  } else {
+    out << truth_lines << " lines:";
+    bool first = true;
+    for (const auto& [rack, n] : truth) {
+      out << (first ? " " : ", ") << rack << " " << n;
+      first = false;
+    }
+    out << "\n";
+  }
+  if (source->skipped() > 0) out << "  skipped     " << source->skipped() << " malformed records\n";
+}
+
+}  // namespace
+
+int RunInfo(const Args& args, std::ostream& out, std::ostream& err) {
+  ArgParser parser({"topic"}, {"help"});
+  parser.Parse(args);
+  if (parser.Has("help")) {
+    out << kUsage;
+    return 0;
+  }
+  if (parser.positional().empty()) throw UsageError("expected at least one LOG\n" + std::string(kUsage));
+  const std::string topic = parser.Get("topic", "");
+  int rc = 0;
+  for (std::size_t i = 0; i < parser.positional().size(); ++i) {
+    if (i > 0) out << "\n";
+    try {
+      Describe(parser.positional()[i], topic, out);
+    } catch (const std::exception& e) {
+      err << "rackdet info: " << e.what() << "\n";
+      rc = 1;
+    }
+  }
+  return rc;
 }
 
 }  // namespace rackdet::cli

@@ -1,13 +1,83 @@
-// Placeholder: owned by the replay work package.
+// rackdet replay LOG... : the detector over recorded scans, one JSON object per scan in
+// input order (the contract other tools are written against):
+//   {"stamp": s, "detections": [{"rack": "rack-a", "x": m, "y": m, "yaw": rad, "score": n, ...}]}
+// Poses are T_sensor_rack, in the sensor frame (the frame of the logs' truth lines).
+#include <iostream>
 #include <ostream>
 
+#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/detector_options.h"
+#include "daemon/json.h"
+#include "rackdet/scan_log.h"
+#include "rackdet/thread_pool.h"
 
 namespace rackdet::cli {
 
-int RunReplay(const Args&, std::ostream&, std::ostream& err) {
-  err << "rackdet replay: not built yet\n";
-  return 1;
+namespace {
+
+constexpr const char* kUsage =
+    "usage: rackdet replay LOG... [--config FILE] [--models DIR] [--racks a,b] [--threads N]\n"
+    "                      [--method proposed|f-haar-icp|f-haar|haar] [--topic T]\n"
+    "Runs the detector over each scan of each log (native scan log, ROS bag, CARMEN log)\n"
+    "and prints one JSON object per scan, in input order, to standard output.\n";
+
+void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t index,
+                   const LogRecord& rec, const DetectionResult& result) {
+  w.BeginObject();
+  w.Key("stamp").Number(rec.scan.stamp);
+  w.Key("source").String(source);
+  w.Key("scan").Uint(index);
+  w.Key("detections").BeginArray();
+  for (const Detection& d : result.detections) {
+    w.BeginObject();
+    w.Key("rack").String(d.rack);
+    w.Key("x").Number(d.T_sensor_rack.x);
+    w.Key("y").Number(d.T_sensor_rack.y);
+    w.Key("yaw").Number(d.T_sensor_rack.yaw);
+    w.Key("score").Number(d.score);
+    w.Key("match_score").Number(d.match_score);
+    w.Key("fit_error").Number(d.fit_error);
+    w.Key("reference").String(d.reference_name);
+    w.Key("icp_iterations").Int(d.icp_iterations);
+    w.Key("inliers").Int(d.inliers);
+    w.EndObject();
+  }
+  w.EndArray();
+  w.EndObject();
+}
+
+}  // namespace
+
+int RunReplay(const Args& argv, std::ostream& out, std::ostream& err) {
+  std::set<std::string> options = DetectorOptionNames();
+  options.insert("topic");
+  ArgParser args(options, {"help"});
+  args.Parse(argv);
+  if (args.Has("help")) {
+    out << kUsage;
+    return 0;
+  }
+  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + kUsage);
+  const DetectorSetup setup = ReadDetectorSetup(args);
+  const auto detector = MakeDetector(setup);
+  ThreadPool pool(setup.threads);
+  const std::string topic = args.Get("topic", "");
+  std::uint64_t skipped = 0;
+  for (const std::string& path : args.positional()) {
+    const auto source = OpenAnyScanSource(path, topic);
+    std::size_t index = 0;
+    while (auto rec = source->Next()) {
+      const DetectionResult result = detector->Detect(rec->scan, pool);
+      daemon::JsonWriter w;
+      WriteScanJson(w, path, index++, *rec, result);
+      out << w.str() << '\n';
+    }
+    skipped += source->skipped();
+  }
+  out.flush();
+  if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
+  return 0;
 }
 
 }  // namespace rackdet::cli

@@ -44,7 +44,7 @@ class GzipReadBuf : public std::streambuf {
 class GzipWriteBuf : public std::streambuf {
  public:
   /// `level` 1 (fast) .. 9 (small). Throws std::runtime_error if the file cannot be created.
-  explicit GzipWriteBuf(const std::string& path, int level = 6, std::size_t buffer_size = 1 << 16);
+  explicit GzipWriteBuf(const std::string& path, int level = 1, std::size_t buffer_size = 1 << 16);
   ~GzipWriteBuf() override;
   GzipWriteBuf(const GzipWriteBuf&) = delete;
   GzipWriteBuf& operator=(const GzipWriteBuf&) = delete;

@@ -30,7 +30,10 @@ const std::map<std::string, Entry>& Commands() {
       {"reference", {rackdet::cli::RunReference, "build a rack's multi-view ICP references"}},
       {"replay", {rackdet::cli::RunReplay, "run the detector over scan logs, JSON Lines out"}},
       {"eval", {rackdet::cli::RunEval, "compare detections with the logs' truth"}},
+      {"emulate", {rackdet::cli::RunEmulate, "serve a scan log as a live SCIP 2.0 or CoLa-A sensor on loopback"}},
       {"bench", {rackdet::cli::RunBench, "the paper's Table I on our data: four methods, one run"}},
+      {"convert", {rackdet::cli::RunConvert, "a ROS bag, CARMEN or scan log to the native scan log"}},
+      {"listen", {rackdet::cli::RunListen, "connect to rackdetd and print rack poses as they arrive"}},
   };
   return commands;
 }

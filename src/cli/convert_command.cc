@@ -1,0 +1,108 @@
+// rackdet convert IN OUT.scanlog [--topic T]: any recording to the native scan log.
+#include <cstdio>
+#include <ostream>
+#include <string>
+
+#include "cli/args.h"
+#include "cli/commands.h"
+#include "rackdet/scan_log.h"
+
+namespace rackdet::cli {
+namespace {
+
+constexpr const char* kUsage =
+    "usage: rackdet convert IN OUT.scanlog [--topic T]\n"
+    "  IN: a rackdet scan log, a ROS 1 bag or a CARMEN log (told by content, plain or gzip)\n"
+    "  OUT: the native scan log, gzip-compressed when it ends in .gz\n"
+    "  --topic T  the LaserScan topic of a bag (or the CARMEN record type, e.g. FLASER);\n"
+    "             required when IN has several sensors\n";
+
+std::string Names(const std::vector<SensorSpec>& sensors) {
+  std::string s;
+  for (const auto& spec : sensors) s += (s.empty() ? "" : ", ") + spec.name;
+  return s;
+}
+
+bool SameGeometry(const Scan& scan, const SensorSpec& spec) {
+  return static_cast<int>(scan.ranges.size()) == spec.beam_count &&
+         scan.angle_min == spec.angle_min && scan.angle_increment == spec.angle_increment &&
+         scan.range_min == spec.range_min && scan.range_max == spec.range_max;
+}
+
+}  // namespace
+
+int RunConvert(const Args& args, std::ostream& out, std::ostream& err) {
+  ArgParser parser({"topic"}, {"help"});
+  parser.Parse(args);
+  if (parser.Has("help")) {
+    out << kUsage;
+    return 0;
+  }
+  if (parser.positional().size() != 2) {
+    throw UsageError(std::string("expected IN and OUT\n") + kUsage);
+  }
+  const std::string in_path = parser.positional()[0];
+  const std::string out_path = parser.positional()[1];
+  const std::string topic = parser.Get("topic", "");
+
+  auto source = OpenAnyScanSource(in_path, topic);
+  if (topic.empty() && source->sensors().size() > 1) {
+    throw UsageError(in_path + " has " + std::to_string(source->sensors().size()) +
+                     " sensors (" + Names(source->sensors()) + "); choose one with --topic");
+  }
+  std::optional<LogRecord> rec = source->Next();
+  if (!rec) {
+    err << "rackdet convert: " << in_path << " holds no scans (" << source->skipped()
+        << " records skipped)\n";
+    return 1;
+  }
+  // The native format has one sensor: the first scan's sensor, with its geometry.
+  SensorSpec spec;
+  for (const auto& s : source->sensors()) {
+    if (s.name == rec->sensor) spec = s;
+  }
+  spec.name = rec->sensor.empty() ? spec.name : rec->sensor;
+  spec.angle_min = rec->scan.angle_min;
+  spec.angle_increment = rec->scan.angle_increment;
+  spec.beam_count = static_cast<int>(rec->scan.ranges.size());
+  spec.range_min = rec->scan.range_min;
+  spec.range_max = rec->scan.range_max;
+  // Native sensor names are one word.
+  std::string name = spec.name;
+  for (char& c : name) {
+    if (c == ' ' || c == '\t') c = '_';
+  }
+  spec.name = name.empty() ? "sensor" : name;
+
+  std::uint64_t written = 0, dropped = 0;
+  {
+    ScanLogWriter writer(out_path, spec);
+    writer.WriteComment("converted by rackdet convert from " + in_path +
+                        (rec->sensor.empty() ? "" : " (" + rec->sensor + ")"));
+    const std::string sensor = rec->sensor;
+    for (; rec; rec = source->Next()) {
+      if (rec->sensor != sensor) {
+        if (!topic.empty()) continue;
+        writer.Close();
+        std::remove(out_path.c_str());
+        throw UsageError(in_path + " has several sensors (" + Names(source->sensors()) +
+                         "); choose one with --topic");
+      }
+      if (!SameGeometry(rec->scan, spec)) {
+        ++dropped;  // the native format fixes the geometry in its sensor line
+        continue;
+      }
+      writer.Write(rec->scan, rec->truth);
+      ++written;
+    }
+    writer.Close();
+  }
+  out << "converted " << written << " scans of " << spec.name << " from " << in_path
+      << " to " << out_path;
+  if (source->skipped() > 0) out << "; " << source->skipped() << " malformed records skipped";
+  if (dropped > 0) out << "; " << dropped << " scans with another geometry dropped";
+  out << "\n";
+  return 0;
+}
+
+}  // namespace rackdet::cli

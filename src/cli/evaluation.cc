@@ -1,0 +1,120 @@
+#include "cli/evaluation.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include "rackdet/oracle_fit.h"
+
+namespace rackdet::cli {
+
+long SceneStats::found() const {
+  long n = 0;
+  for (const BandStats& b : bands) n += b.found;
+  return n;
+}
+long SceneStats::counted() const {
+  long n = 0;
+  for (const BandStats& b : bands) n += b.counted;
+  return n;
+}
+long SceneStats::matched() const {
+  long n = 0;
+  for (const BandStats& b : bands) n += static_cast<long>(b.errors.count());
+  return n;
+}
+double SceneStats::Recall() const {
+  return counted() ? double(found()) / double(counted()) : std::nan("");
+}
+double SceneStats::Precision() const {
+  const long m = matched();
+  return m + false_detections ? double(m) / double(m + false_detections) : std::nan("");
+}
+
+Evaluation::Evaluation(std::vector<RackModel> models, const MatchConfig& match, bool oracle)
+    : models_(std::move(models)), match_(match), oracle_(oracle) {}
+
+void Evaluation::Add(const std::string& scene, const LogRecord& record, const Points2& points,
+                     const DetectionResult& result) {
+  SceneStats& s = scenes_[scene];
+  ++s.scans;
+  s.detections += static_cast<long>(result.detections.size());
+  s.truth += static_cast<long>(record.truth.size());
+
+  std::vector<bool> counts(record.truth.size(), false);
+  std::vector<Band> bands(record.truth.size(), Band::kFar);
+  for (std::size_t t = 0; t < record.truth.size(); ++t) {
+    const TruthRack& truth = record.truth[t];
+    const RackModel* rack = FindRack(models_, truth.rack);
+    if (!rack) continue;  // a rack type the detector does not know is never expected
+    bands[t] = BandOf(*rack, truth.T_sensor_rack);
+    const double range = std::hypot(truth.T_sensor_rack.x, truth.T_sensor_rack.y);
+    counts[t] = range <= match_.recall_max_range &&
+                VisibleLegs(*rack, truth.T_sensor_rack, points, match_.leg_point_distance,
+                            match_.leg_min_points) >= match_.recall_min_legs;
+    if (counts[t]) ++s.bands[static_cast<std::size_t>(bands[t])].counted;
+  }
+
+  const ScanMatch m = MatchScan(record.truth, counts, result.detections, models_, match_);
+  s.false_detections += static_cast<long>(m.false_detections.size());
+  for (const ScanMatch::Pair& p : m.matched) {
+    BandStats& b = s.bands[static_cast<std::size_t>(bands[static_cast<std::size_t>(p.truth)])];
+    if (counts[static_cast<std::size_t>(p.truth)]) ++b.found;
+    b.errors.Add(p.ex, p.ey, p.eyaw);
+    if (!oracle_) continue;
+    const TruthRack& truth = record.truth[static_cast<std::size_t>(p.truth)];
+    const RackModel* rack = FindRack(models_, truth.rack);
+    const Points2 on_legs = SelectPointsOnLegs(*rack, points, truth.T_sensor_rack, match_.leg_point_distance);
+    const Pose2 fit = OracleFit(*rack, on_legs, truth.T_sensor_rack);
+    b.oracle.Add(fit.x - truth.T_sensor_rack.x, fit.y - truth.T_sensor_rack.y,
+                 AngleDiff(fit.yaw, truth.T_sensor_rack.yaw, rack->YawPeriod()));
+  }
+
+  // The cascade alone: each ROI it judged, labelled by whether a truth rack is there.
+  for (const RoiOutcome& roi : result.rois) {
+    const RackModel& rack = models_[static_cast<std::size_t>(roi.rack_index)];
+    bool positive = false;
+    for (const TruthRack& truth : record.truth) {
+      if (truth.rack != rack.name) continue;
+      const double d = std::hypot(truth.T_sensor_rack.x - roi.T_sensor_rack.x,
+                                  truth.T_sensor_rack.y - roi.T_sensor_rack.y);
+      const double dyaw = std::abs(AngleDiff(truth.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, rack.YawPeriod()));
+      if (d <= match_.max_position_error && dyaw <= match_.max_yaw_error) positive = true;
+    }
+    roi_labels_.push_back({roi.cascade_score, positive, roi.accepted});
+  }
+}
+
+SceneStats Evaluation::Total() const {
+  SceneStats total;
+  for (const auto& [name, s] : scenes_) {
+    total.scans += s.scans;
+    total.detections += s.detections;
+    total.false_detections += s.false_detections;
+    total.truth += s.truth;
+    for (std::size_t b = 0; b < s.bands.size(); ++b) {
+      BandStats& t = total.bands[b];
+      t.counted += s.bands[b].counted;
+      t.found += s.bands[b].found;
+      for (std::size_t i = 0; i < s.bands[b].errors.count(); ++i) {
+        t.errors.Add(s.bands[b].errors.dx[i], s.bands[b].errors.dy[i], s.bands[b].errors.dyaw[i]);
+      }
+      for (std::size_t i = 0; i < s.bands[b].oracle.count(); ++i) {
+        t.oracle.Add(s.bands[b].oracle.dx[i], s.bands[b].oracle.dy[i], s.bands[b].oracle.dyaw[i]);
+      }
+    }
+  }
+  return total;
+}
+
+std::string SceneName(const std::string& path) {
+  std::string name = std::filesystem::path(path).filename().string();
+  for (const char* ext : {".gz", ".scanlog", ".log", ".bag", ".txt"}) {
+    const std::string e(ext);
+    if (name.size() > e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0) {
+      name.resize(name.size() - e.size());
+    }
+  }
+  return name;
+}
+
+}  // namespace rackdet::cli

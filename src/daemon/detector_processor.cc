@@ -1,0 +1,37 @@
+#include "daemon/detector_processor.h"
+
+#include "rackdet/detector.h"
+#include "rackdet/detector_io.h"
+#include "rackdet/thread_pool.h"
+
+namespace rackdet::daemon {
+
+namespace {
+
+/// The Detector with the pool it runs on. Process() is called by the worker thread only, so
+/// the pool is used from one thread at a time as ThreadPool requires.
+class DetectorProcessor : public ScanProcessor {
+ public:
+  DetectorProcessor(std::unique_ptr<Detector> detector, int threads)
+      : detector_(std::move(detector)), pool_(threads) {}
+
+  DetectionResult Process(const Scan& scan, const SearchHint& hint) override {
+    return detector_->Detect(scan, pool_, hint);
+  }
+  std::vector<std::string> rack_names() const override { return detector_->rack_names(); }
+
+ private:
+  std::unique_ptr<Detector> detector_;
+  ThreadPool pool_;
+};
+
+}  // namespace
+
+std::unique_ptr<ScanProcessor> MakeDetectorProcessor(const DaemonConfig& config) {
+  // [detector.raster], [detector.matcher]... map onto the stage configs there.
+  const DetectorConfig detector_config = MakeDetectorConfig(config.detector.stages);
+  auto detector = LoadDetector(config.detector.models_dir, config.detector.racks, detector_config);
+  return std::make_unique<DetectorProcessor>(std::move(detector), config.detector.threads);
+}
+
+}  // namespace rackdet::daemon

@@ -1,0 +1,56 @@
+#include "daemon/log.h"
+
+#include <cstdlib>
+
+namespace rackdet::daemon {
+
+Logger::Logger(std::FILE* out, LogLevel level, bool journal_prefix)
+    : out_(out), level_(level), journal_prefix_(journal_prefix) {}
+
+Logger Logger::ForStderr(LogLevel level) {
+  return Logger(stderr, level, std::getenv("JOURNAL_STREAM") != nullptr);
+}
+
+void Logger::Log(LogLevel level, const std::string& message) const {
+  if (!Enabled(level)) return;
+  if (journal_prefix_) {
+    // sd-daemon(3) priorities: 3 err, 4 warning, 6 info, 7 debug.
+    static constexpr int kPriority[] = {3, 4, 6, 7};
+    std::fprintf(out_, "<%d>%s\n", kPriority[static_cast<int>(level)], message.c_str());
+  } else {
+    std::fprintf(out_, "rackdetd: %s: %s\n", LogLevelName(level), message.c_str());
+  }
+  std::fflush(out_);
+}
+
+void RepeatedLog::Report(const Logger& log, LogLevel level, const std::string& message, double now) {
+  ++total_;
+  if (active_ && message == last_) {
+    ++pending_;
+    Flush(log, now);
+    return;
+  }
+  Flush(log, now, /*force=*/true);  // a different message: close the previous run first
+  log.Log(level, message);
+  last_ = message;
+  level_ = level;
+  active_ = true;
+  pending_ = 0;
+  window_start_ = now;
+}
+
+void RepeatedLog::Flush(const Logger& log, double now, bool force) {
+  if (!active_) return;
+  if (!force && now - window_start_ < interval_s_) return;
+  if (pending_ > 0) {
+    char span[32];
+    std::snprintf(span, sizeof span, "%.1f", now - window_start_);
+    log.Log(level_, last_ + " (repeated " + std::to_string(pending_) + " times in " + span + " s)");
+    pending_ = 0;
+    window_start_ = now;
+  } else {
+    active_ = false;  // quiet for a whole interval: the next occurrence is logged at once
+  }
+}
+
+}  // namespace rackdet::daemon

@@ -1,0 +1,89 @@
+// The detection worker: one thread that runs the processor on the newest scan and hands the
+// result back to the loop through an eventfd. The loop never waits for it.
+//
+// Contract: Submit/CancelPending/SetProcessor/TakeResults/idle are called from the loop's
+// thread; Process() runs on the worker's thread only, one scan at a time. At most one scan
+// waits: a newer one replaces it (the newest scan wins) and the caller counts the drop.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rackdet/detector.h"
+#include "rackdet/types.h"
+
+namespace rackdet::daemon {
+
+/// What the daemon runs on each scan: the real Detector behind an adapter, or a fake in tests.
+class ScanProcessor {
+ public:
+  virtual ~ScanProcessor() = default;
+  /// Called on the worker thread only, one scan at a time.
+  virtual DetectionResult Process(const Scan& scan, const SearchHint& hint) = 0;
+  /// The rack types it detects (the hello's "racks").
+  virtual std::vector<std::string> rack_names() const = 0;
+};
+
+struct ScanJob {
+  std::uint64_t seq = 0;
+  Scan scan;
+  SearchHint hint;
+  double received = 0.0;  ///< [s] CLOCK_MONOTONIC when the loop got the scan
+};
+
+struct ScanDone {
+  std::uint64_t seq = 0;
+  double stamp = 0.0;
+  double received = 0.0;       ///< [s] CLOCK_MONOTONIC
+  double processing_ms = 0.0;  ///< [ms] wall time of Process()
+  DetectionResult result;
+  std::string error;           ///< set if Process() threw (a bug): the loop logs it
+};
+
+class DetectionWorker {
+ public:
+  explicit DetectionWorker(std::shared_ptr<ScanProcessor> processor);
+  ~DetectionWorker();
+  DetectionWorker(const DetectionWorker&) = delete;
+  DetectionWorker& operator=(const DetectionWorker&) = delete;
+
+  /// Readable when results are ready (EFD_NONBLOCK).
+  int event_fd() const { return event_fd_; }
+  /// Hands a scan over. True if it replaced a waiting scan, which is dropped.
+  bool Submit(ScanJob job);
+  /// Drops the waiting scan, if any (never the one in hand). True if there was one.
+  bool CancelPending();
+  /// The processor for the next scans; the scan in hand finishes with the old one.
+  void SetProcessor(std::shared_ptr<ScanProcessor> processor);
+  /// Finished scans in order; resets the eventfd.
+  std::vector<ScanDone> TakeResults();
+  /// No scan waiting, none in hand, no result untaken.
+  bool idle() const;
+  /// A scan is in hand (being processed).
+  bool busy() const;
+
+ private:
+  void Run();
+
+  int event_fd_ = -1;
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::shared_ptr<ScanProcessor> processor_;
+  std::optional<ScanJob> pending_;
+  bool in_hand_ = false;
+  std::deque<ScanDone> done_;
+  bool stop_ = false;
+  std::thread thread_;  // last: started once everything above exists
+};
+
+/// CLOCK_MONOTONIC [s].
+double MonotonicNow();
+
+}  // namespace rackdet::daemon

@@ -1,0 +1,650 @@
+// Integration tests: rackdetd started as a process (rackdetd_fake: the real loop, protocol,
+// config and inputs with the deterministic fake detector of daemon_fake.h), talked to over a
+// UNIX socket in a temporary directory. Every wait is bounded; the child is killed on failure.
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "daemon/json.h"
+#include "daemon/protocol.h"
+#include "daemon_fake.h"
+#include "rackdet/scan_log.h"
+
+extern char** environ;
+
+namespace rackdet {
+namespace {
+
+namespace fs = std::filesystem;
+using daemon::JsonValue;
+
+// Under qemu everything is 10-30x slower; these bound failures only, never success.
+constexpr double kWaitS = 20.0;
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream out(path);
+  out << text;
+}
+
+class TempDir {
+ public:
+  TempDir() {
+    char tmpl[] = "/tmp/rackdetd-test-XXXXXX";
+    path_ = ::mkdtemp(tmpl);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  const std::string& path() const { return path_; }
+  std::string operator/(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+/// A daemon child process; killed (SIGKILL) by the destructor if still running.
+class DaemonProcess {
+ public:
+  DaemonProcess(const std::string& binary, const std::vector<std::string>& args, const std::string& log_path,
+                const std::vector<std::string>& extra_env = {}) {
+    std::vector<std::string> argv_s;
+    const std::string emulator = RACKDET_TEST_EMULATOR;
+    if (!emulator.empty()) argv_s.push_back(emulator);
+    argv_s.push_back(binary);
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : argv_s) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::vector<std::string> env_s;
+    for (char** e = environ; *e; ++e) {
+      if (std::strncmp(*e, "NOTIFY_SOCKET=", 14) && std::strncmp(*e, "RACKDET_FAKE_", 13)) env_s.push_back(*e);
+    }
+    env_s.insert(env_s.end(), extra_env.begin(), extra_env.end());
+    std::vector<char*> envp;
+    for (auto& e : env_s) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    posix_spawn_file_actions_addopen(&actions, 2, log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    // The test runner may block signals; the child starts with a clean mask.
+    posix_spawnattr_t attr;
+    posix_spawnattr_init(&attr);
+    sigset_t empty;
+    sigemptyset(&empty);
+    posix_spawnattr_setsigmask(&attr, &empty);
+    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK);
+    const std::string exe = argv_s[0];
+    if (posix_spawn(&pid_, exe.c_str(), &actions, &attr, argv.data(), envp.data()) != 0) pid_ = -1;
+    posix_spawn_file_actions_destroy(&actions);
+    posix_spawnattr_destroy(&attr);
+  }
+  ~DaemonProcess() {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, SIGKILL);
+      int status = 0;
+      ::waitpid(pid_, &status, 0);
+    }
+  }
+  bool started() const { return pid_ > 0; }
+  void Signal(int sig) { ::kill(pid_, sig); }
+  /// The exit code, or nullopt if still running after `timeout_s` (or killed by a signal: -sig).
+  std::optional<int> WaitExit(double timeout_s = kWaitS) {
+    const double end = Now() + timeout_s;
+    while (Now() < end) {
+      int status = 0;
+      const pid_t r = ::waitpid(pid_, &status, WNOHANG);
+      if (r == pid_) {
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return std::nullopt;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool exited_ = false;
+};
+
+/// A protocol client: line reader with bounded waits.
+class Client {
+ public:
+  /// Connects, retrying until the daemon listens (or the deadline).
+  explicit Client(const std::string& socket_path, double timeout_s = kWaitS) {
+    const double end = Now() + timeout_s;
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::strncpy(addr.sun_path, socket_path.c_str(), sizeof addr.sun_path - 1);
+    while (Now() < end) {
+      fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+      if (::connect(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0) return;
+      ::close(fd_);
+      fd_ = -1;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
+  ~Client() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  bool connected() const { return fd_ >= 0; }
+  int fd() const { return fd_; }
+
+  void Send(const std::string& line) {
+    const std::string s = line + "\n";
+    std::size_t off = 0;
+    while (off < s.size()) {
+      const ssize_t n = ::send(fd_, s.data() + off, s.size() - off, MSG_NOSIGNAL);
+      if (n <= 0) return;
+      off += static_cast<std::size_t>(n);
+    }
+  }
+
+  /// The next line, or nullopt on timeout or end of stream.
+  std::optional<std::string> ReadLine(double timeout_s = kWaitS) {
+    const double end = Now() + timeout_s;
+    for (;;) {
+      if (const auto nl = buf_.find('\n'); nl != std::string::npos) {
+        std::string line = buf_.substr(0, nl);
+        buf_.erase(0, nl + 1);
+        return line;
+      }
+      const double left = end - Now();
+      if (left <= 0 || eof_) return std::nullopt;
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, static_cast<int>(left * 1000) + 1) <= 0) continue;
+      char tmp[65536];
+      const ssize_t n = ::recv(fd_, tmp, sizeof tmp, 0);
+      if (n <= 0) {
+        eof_ = true;
+        continue;
+      }
+      buf_.append(tmp, static_cast<std::size_t>(n));
+    }
+  }
+
+  /// The next message (parsed), or nullopt.
+  std::optional<JsonValue> Read(double timeout_s = kWaitS) {
+    const auto line = ReadLine(timeout_s);
+    if (!line) return std::nullopt;
+    auto parsed = daemon::ParseJson(*line);
+    EXPECT_TRUE(parsed.value) << "not JSON: " << *line << " (" << parsed.error << ")";
+    return parsed.value;
+  }
+
+  /// Reads until a message satisfies `pred`; other messages go to `skipped` if given.
+  std::optional<JsonValue> ReadUntil(const std::function<bool(const JsonValue&)>& pred, double timeout_s = kWaitS,
+                                     std::vector<JsonValue>* skipped = nullptr) {
+    const double end = Now() + timeout_s;
+    while (Now() < end) {
+      auto m = Read(end - Now());
+      if (!m) return std::nullopt;
+      if (pred(*m)) return m;
+      if (skipped) skipped->push_back(*m);
+    }
+    return std::nullopt;
+  }
+
+  std::optional<JsonValue> Reply(const std::string& id, double timeout_s = kWaitS) {
+    return ReadUntil(
+        [&](const JsonValue& m) {
+          const JsonValue* t = m.Find("type");
+          const JsonValue* i = m.Find("id");
+          return t && t->as_string() == "reply" && i && i->is_string() && i->as_string() == id;
+        },
+        timeout_s);
+  }
+
+ private:
+  int fd_ = -1;
+  std::string buf_;
+  bool eof_ = false;
+};
+
+std::string Type(const JsonValue& m) {
+  const JsonValue* t = m.Find("type");
+  return t && t->is_string() ? t->as_string() : "";
+}
+bool IsDetection(const JsonValue& m) { return Type(m) == "detection"; }
+bool IsStatus(const JsonValue& m, const std::string& event) {
+  const JsonValue* e = m.Find("event");
+  return Type(m) == "status" && e && e->as_string() == event;
+}
+double Num(const JsonValue& m, const std::string& key) {
+  const JsonValue* v = m.Find(key);
+  return v && v->is_number() ? v->as_number() : std::nan("");
+}
+
+/// The test environment: a temp dir with a socket path, a config file and a log file.
+class DaemonTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    socket_ = dir_ / "d.sock";
+    config_ = dir_ / "rackdetd.toml";
+    log_ = dir_ / "daemon.log";
+  }
+  void TearDown() override {
+    if (HasFailure()) std::fprintf(stderr, "--- daemon log:\n%s---\n", ReadFile(log_).c_str());
+  }
+
+  std::string ConfigText(const std::string& input, const std::string& extra = "") const {
+    return "[input]\nuri = \"" + input + "\"\n[output]\nsocket = \"" + socket_ +
+           "\"\nstatus_interval_s = 0\n" + extra;
+  }
+
+  std::unique_ptr<DaemonProcess> Start(const std::string& config_text, const std::vector<std::string>& env = {},
+                                       const std::vector<std::string>& extra_args = {}) {
+    WriteFile(config_, config_text);
+    std::vector<std::string> args = {"--config", config_};
+    args.insert(args.end(), extra_args.begin(), extra_args.end());
+    auto d = std::make_unique<DaemonProcess>(RACKDET_FAKE_DAEMON_BINARY, args, log_, env);
+    EXPECT_TRUE(d->started());
+    return d;
+  }
+
+  TempDir dir_;
+  std::string socket_, config_, log_;
+};
+
+/// Compares a detection message with FakeProcessor on the same scan, within 1e-9.
+void ExpectMatchesReference(const JsonValue& msg, const Scan& scan, const Pose2& T_base_sensor) {
+  testing::FakeProcessor reference({"rack-a", "rack-b"}, 0, 1);
+  const DetectionResult expected = reference.Process(scan, SearchHint{});
+  const auto& got = msg.Find("detections")->as_array();
+  ASSERT_EQ(got.size(), expected.detections.size());
+  EXPECT_NEAR(Num(msg, "stamp"), scan.stamp, 1e-9);
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    const Detection& e = expected.detections[i];
+    const JsonValue& g = got[i];
+    EXPECT_EQ(g.Find("rack")->as_string(), e.rack);
+    EXPECT_NEAR(Num(g, "x"), e.T_sensor_rack.x, 1e-9);
+    EXPECT_NEAR(Num(g, "y"), e.T_sensor_rack.y, 1e-9);
+    EXPECT_NEAR(Num(g, "yaw"), e.T_sensor_rack.yaw, 1e-9);
+    EXPECT_NEAR(Num(g, "score"), e.score, 1e-9);
+    EXPECT_NEAR(Num(g, "fit_error"), e.fit_error, 1e-9);
+    const Pose2 T_base_rack = T_base_sensor * e.T_sensor_rack;
+    EXPECT_NEAR(Num(*g.Find("base"), "x"), T_base_rack.x, 1e-9);
+    EXPECT_NEAR(Num(*g.Find("base"), "y"), T_base_rack.y, 1e-9);
+    const Pose2 T_rack_base = T_base_rack.Inverse();
+    EXPECT_NEAR(Num(*g.Find("robot_in_rack"), "x"), T_rack_base.x, 1e-9);
+    EXPECT_NEAR(Num(*g.Find("robot_in_rack"), "yaw"), T_rack_base.yaw, 1e-9);
+  }
+}
+
+TEST_F(DaemonTest, HelloThenPosesEqualToTheInProcessReference) {
+  auto d = Start(ConfigText("fake:100") + "[mounting]\nx = 0.4\ny = -0.2\nyaw = 0.5\n");
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  const auto hello = c.Read();
+  ASSERT_TRUE(hello);
+  EXPECT_EQ(Type(*hello), "hello");
+  EXPECT_EQ(Num(*hello, "protocol"), 1.0);
+  ASSERT_EQ(hello->Find("racks")->as_array().size(), 2u);
+  EXPECT_EQ(hello->Find("racks")->as_array()[0].as_string(), "rack-a");
+  double last_seq = 0;
+  for (int n = 0; n < 20; ++n) {
+    const auto m = c.ReadUntil(IsDetection);
+    ASSERT_TRUE(m) << "detection " << n;
+    const double seq = Num(*m, "seq");
+    EXPECT_GT(seq, last_seq);
+    last_seq = seq;
+    // seq is 1-based over the scans received; FakeScan is 0-based.
+    ExpectMatchesReference(*m, testing::FakeScan(static_cast<std::uint64_t>(seq) - 1), Pose2(0.4, -0.2, 0.5));
+    EXPECT_GE(Num(*m, "latency_ms"), 0.0);
+  }
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, ReplayInputStreamsEveryScanOfTheLog) {
+  // A small scan log written with ScanLogWriter, replayed fast; the daemon exits at its end.
+  const std::string log_path = dir_ / "small.scanlog";
+  SensorSpec spec;
+  spec.name = "fake-181";
+  const Scan first = testing::FakeScan(0);
+  spec.angle_min = first.angle_min;
+  spec.angle_increment = first.angle_increment;
+  spec.beam_count = static_cast<int>(first.ranges.size());
+  spec.range_min = first.range_min;
+  spec.range_max = first.range_max;
+  spec.scan_period = 0.025;
+  {
+    ScanLogWriter writer(log_path, spec);
+    for (std::uint64_t k = 0; k < 12; ++k) writer.Write(testing::FakeScan(k));
+    writer.Close();
+  }
+  // The reference: the same log read back in-process, through the same fake detector.
+  std::vector<Scan> scans;
+  auto source = OpenScanLog(log_path);
+  while (auto r = source->Next()) scans.push_back(r->scan);
+  ASSERT_EQ(scans.size(), 12u);
+
+  // Looping replay: sequence number seq is scan (seq - 1) mod 12 of the log, whenever the
+  // client joins.
+  auto d = Start(ConfigText("replay:" + log_path + "?rate=2&loop=1"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  int compared = 0;
+  double last_seq = 0;
+  while (compared < 30) {
+    const auto m = c.ReadUntil(IsDetection);
+    ASSERT_TRUE(m) << "after " << compared << " detections";
+    const double seq = Num(*m, "seq");
+    EXPECT_GT(seq, last_seq);
+    last_seq = seq;
+    ExpectMatchesReference(*m, scans[static_cast<std::size_t>(seq - 1) % scans.size()], Pose2());
+    ++compared;
+  }
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
+  // Slow detection, so the client is connected before the last scans are published.
+  auto d = Start("[input]\nuri = \"fake:50:50\"\nexit_on_end = true\n[output]\nsocket = \"" + socket_ +
+                     "\"\nstatus_interval_s = 0\n",
+                 {"RACKDET_FAKE_DELAY_MS=5"});
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  std::vector<JsonValue> seen;
+  const auto shutdown = c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "shutdown"); }, kWaitS, &seen);
+  ASSERT_TRUE(shutdown);
+  EXPECT_EQ(shutdown->Find("reason")->as_string(), "input ended");
+  double last = 0;
+  for (const auto& m : seen) {
+    if (IsDetection(m)) last = Num(m, "seq");
+  }
+  EXPECT_EQ(last, 50.0) << "the last scan is published before the shutdown";
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  EXPECT_FALSE(fs::exists(socket_));
+}
+
+TEST_F(DaemonTest, ClientThatNeverReadsDoesNotStallOthers) {
+  // Big messages (20 detections each) at 200 Hz fill a non-reading client's socket quickly.
+  auto d = Start(ConfigText("fake:200", "client_queue = 8\n"), {"RACKDET_FAKE_COPIES=20"});
+  Client sleeper(socket_);
+  ASSERT_TRUE(sleeper.connected());
+  int small = 4096;
+  ::setsockopt(sleeper.fd(), SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+  Client reader(socket_);
+  ASSERT_TRUE(reader.connected());
+  ASSERT_TRUE(reader.Read());  // hello
+  double last_seq = 0;
+  int received = 0;
+  std::uint64_t sleeper_dropped = 0;
+  for (int round = 0; round < 200 && sleeper_dropped == 0; ++round) {
+    for (int i = 0; i < 20; ++i) {
+      const auto m = reader.ReadUntil(IsDetection);
+      ASSERT_TRUE(m) << "the reading client stalled after " << received << " messages";
+      EXPECT_GT(Num(*m, "seq"), last_seq);
+      last_seq = Num(*m, "seq");
+      ++received;
+    }
+    reader.Send(R"({"request":"stats","id":"s"})");
+    const auto stats = reader.Reply("s");
+    ASSERT_TRUE(stats);
+    EXPECT_EQ(Num(*stats->Find("you"), "dropped"), 0.0) << "the reading client lost messages";
+    for (const JsonValue& pc : stats->Find("per_client")->as_array()) {
+      if (Num(pc, "client") != Num(*stats->Find("you"), "client")) sleeper_dropped = static_cast<std::uint64_t>(Num(pc, "dropped"));
+    }
+  }
+  EXPECT_GT(sleeper_dropped, 0u) << "the sleeping client's drops are counted";
+  EXPECT_GE(received, 20);
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, MalformedRequestsGetErrorsAndTheConnectionStaysUsable) {
+  auto d = Start(ConfigText("fake:20", "max_request_bytes = 1024\n"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  const auto is_reply = [](const JsonValue& m) { return Type(m) == "reply"; };
+  c.Send("{not json");
+  auto r = c.ReadUntil(is_reply);
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool());
+  EXPECT_NE(r->Find("error")->as_string().find("malformed JSON"), std::string::npos);
+
+  c.Send(R"({"request":"teleport","id":"t1"})");
+  r = c.Reply("t1");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool());
+  EXPECT_NE(r->Find("error")->as_string().find("unknown request"), std::string::npos);
+
+  c.Send(std::string(5000, 'x'));  // longer than max_request_bytes
+  r = c.ReadUntil(is_reply);
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool());
+  EXPECT_NE(r->Find("error")->as_string().find("longer than 1024"), std::string::npos);
+
+  c.Send(R"({"request":"set_target","rack":"rack-z","id":"t2"})");
+  r = c.Reply("t2");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool());
+  EXPECT_NE(r->Find("error")->as_string().find("unknown rack type 'rack-z'"), std::string::npos);
+
+  c.Send(R"({"request":"stats","id":"ok"})");
+  r = c.Reply("ok");
+  ASSERT_TRUE(r);
+  EXPECT_TRUE(r->Find("ok")->as_bool());
+  EXPECT_GT(Num(*r, "scans_received"), -1.0);
+  ASSERT_TRUE(c.ReadUntil(IsDetection)) << "still streaming";
+}
+
+TEST_F(DaemonTest, SubscribeTargetEnableDisable) {
+  auto d = Start(ConfigText("fake:100"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  c.Send(R"({"request":"subscribe","types":["detection"],"id":"sub"})");
+  auto r = c.Reply("sub");
+  ASSERT_TRUE(r);
+  ASSERT_TRUE(r->Find("ok")->as_bool());
+
+  c.Send(R"({"request":"set_target","rack":"rack-b","prior":{"x":1.5,"y":0.25,"yaw":0.1},"id":"tg"})");
+  r = c.Reply("tg");
+  ASSERT_TRUE(r);
+  ASSERT_TRUE(r->Find("ok")->as_bool());
+  // Detections after the reply follow the hint: only rack-b, at the prior + 0.01 (the fake).
+  bool saw_target = false;
+  for (int i = 0; i < 5; ++i) {
+    const auto m = c.ReadUntil(IsDetection);
+    ASSERT_TRUE(m);
+    const auto& dets = m->Find("detections")->as_array();
+    ASSERT_EQ(dets.size(), 1u) << "only the target rack type";
+    EXPECT_EQ(dets[0].Find("rack")->as_string(), "rack-b");
+    EXPECT_NEAR(Num(dets[0], "x"), 1.51, 1e-12);
+    saw_target = true;
+  }
+  EXPECT_TRUE(saw_target);
+
+  c.Send(R"({"request":"disable","id":"off"})");
+  r = c.Reply("off");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("detection")->as_bool());
+  c.Send(R"({"request":"stats","id":"a"})");
+  const auto s1 = c.Reply("a");
+  ASSERT_TRUE(s1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  c.Send(R"({"request":"stats","id":"b"})");
+  std::vector<JsonValue> between;
+  const auto s2 = c.ReadUntil(
+      [](const JsonValue& m) { return Type(m) == "reply" && m.Find("id")->as_string() == "b"; }, kWaitS, &between);
+  ASSERT_TRUE(s2);
+  for (const auto& m : between) EXPECT_FALSE(IsDetection(m)) << "no detections while disabled";
+  EXPECT_EQ(Num(*s2, "scans_processed"), Num(*s1, "scans_processed")) << "no detection work while disabled";
+  EXPECT_GT(Num(*s2, "scans_skipped"), Num(*s1, "scans_skipped")) << "scans still arrive";
+  EXPECT_GT(Num(*s2, "scans_received"), Num(*s1, "scans_received"));
+
+  c.Send(R"({"request":"enable","id":"on"})");
+  ASSERT_TRUE(c.Reply("on"));
+  ASSERT_TRUE(c.ReadUntil(IsDetection)) << "detections again after enable";
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, LateClientGetsHelloThenTheStream) {
+  auto d = Start(ConfigText("fake:100"));
+  Client first(socket_);
+  ASSERT_TRUE(first.connected());
+  auto m = first.ReadUntil(IsDetection);
+  ASSERT_TRUE(m);
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(m = first.ReadUntil(IsDetection));
+  const double seq_before = Num(*m, "seq");
+  Client late(socket_);
+  ASSERT_TRUE(late.connected());
+  const auto hello = late.Read();
+  ASSERT_TRUE(hello);
+  EXPECT_EQ(Type(*hello), "hello") << "the first message is the hello";
+  EXPECT_TRUE(hello->Find("sensor")->Find("connected")->as_bool());
+  const auto next = late.ReadUntil(IsDetection);
+  ASSERT_TRUE(next);
+  EXPECT_GT(Num(*next, "seq"), seq_before);
+  ASSERT_TRUE(first.ReadUntil(IsDetection)) << "the first client still streams";
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, SigtermTellsClientsRemovesSocketExitsZero) {
+  // Slow detection: SIGTERM arrives while a scan is in hand, which is still published.
+  auto d = Start(ConfigText("fake:100"), {"RACKDET_FAKE_DELAY_MS=30"});
+  Client a(socket_), b(socket_);
+  ASSERT_TRUE(a.connected());
+  ASSERT_TRUE(b.connected());
+  ASSERT_TRUE(a.ReadUntil(IsDetection));
+  ASSERT_TRUE(b.ReadUntil(IsDetection));
+  d->Signal(SIGTERM);
+  for (Client* c : {&a, &b}) {
+    const auto s = c->ReadUntil([](const JsonValue& m) { return IsStatus(m, "shutdown"); });
+    ASSERT_TRUE(s) << "clients are told";
+    EXPECT_EQ(s->Find("reason")->as_string(), "SIGTERM");
+  }
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  EXPECT_FALSE(fs::exists(socket_)) << "socket removed";
+  EXPECT_NE(ReadFile(log_).find("shutting down (SIGTERM)"), std::string::npos);
+}
+
+TEST_F(DaemonTest, SighupAppliesAValidConfigAndKeepsTheOldOnInvalid) {
+  auto d = Start(ConfigText("fake:100") + "[mounting]\nx = 0.0\n");
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  auto base_offset = [&](const JsonValue& m) {
+    const JsonValue& det = m.Find("detections")->as_array().at(0);
+    return Num(*det.Find("base"), "x") - Num(det, "x");  // yaw 0: base.x = x + mounting.x
+  };
+  auto m = c.ReadUntil(IsDetection);
+  ASSERT_TRUE(m);
+  EXPECT_NEAR(base_offset(*m), 0.0, 1e-9);
+
+  WriteFile(config_, ConfigText("fake:100") + "[mounting]\nx = 1.5\n");
+  d->Signal(SIGHUP);
+  auto reload = c.ReadUntil([](const JsonValue& x) { return IsStatus(x, "reload"); });
+  ASSERT_TRUE(reload);
+  EXPECT_TRUE(reload->Find("ok")->as_bool());
+  ASSERT_TRUE(m = c.ReadUntil(IsDetection));
+  EXPECT_NEAR(base_offset(*m), 1.5, 1e-9) << "new mounting applied";
+
+  WriteFile(config_, ConfigText("fake:100") + "[mounting]\nx = 2.0\nwheel = 3\n");
+  d->Signal(SIGHUP);
+  reload = c.ReadUntil([](const JsonValue& x) { return IsStatus(x, "reload"); });
+  ASSERT_TRUE(reload);
+  EXPECT_FALSE(reload->Find("ok")->as_bool());
+  EXPECT_NE(reload->Find("error")->as_string().find(":9:1: unknown key 'mounting.wheel'"), std::string::npos)
+      << reload->Find("error")->as_string();
+  ASSERT_TRUE(m = c.ReadUntil(IsDetection));
+  EXPECT_NEAR(base_offset(*m), 1.5, 1e-9) << "old configuration kept";
+  EXPECT_NE(ReadFile(log_).find("keeping the running one"), std::string::npos) << "a clear log line";
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, LiveDaemonOnTheSocketRefusesSecondStaleSocketIsReplaced) {
+  // A stale socket file: bound, never listening, closed.
+  {
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::strncpy(addr.sun_path, socket_.c_str(), sizeof addr.sun_path - 1);
+    ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+    ::close(fd);
+  }
+  ASSERT_TRUE(fs::exists(socket_));
+  auto d = Start(ConfigText("fake:20", "mode = \"0600\"\n"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  ASSERT_TRUE(c.Read());
+  struct stat st {};
+  ASSERT_EQ(::stat(socket_.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+
+  const std::string log2 = dir_ / "second.log";
+  DaemonProcess second(RACKDET_FAKE_DAEMON_BINARY, {"--config", config_}, log2);
+  EXPECT_EQ(second.WaitExit(), std::optional<int>(1));
+  EXPECT_NE(ReadFile(log2).find("already listening on " + socket_), std::string::npos) << ReadFile(log2);
+  ASSERT_TRUE(c.ReadUntil(IsDetection)) << "the first daemon is untouched";
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, CheckConfigAcceptsTheShippedExample) {
+  const std::string shipped = std::string(RACKDET_SOURCE_DIR) + "/config/rackdetd.toml";
+  DaemonProcess p(RACKDET_DAEMON_BINARY, {"--check-config", shipped}, log_);
+  EXPECT_EQ(p.WaitExit(), std::optional<int>(0));
+  EXPECT_NE(ReadFile(log_).find("valid"), std::string::npos);
+}
+
+TEST_F(DaemonTest, CheckConfigNamesFileLineAndColumn) {
+  const std::string bad = dir_ / "bad.toml";
+  WriteFile(bad, "[output]\nclient_queue = 8\nclient_quue = 9\n");
+  DaemonProcess p(RACKDET_DAEMON_BINARY, {"--check-config", bad}, log_);
+  EXPECT_EQ(p.WaitExit(), std::optional<int>(78));
+  EXPECT_NE(ReadFile(log_).find(bad + ":3:1: unknown key 'output.client_quue'"), std::string::npos) << ReadFile(log_);
+
+  WriteFile(bad, "[detector]\nthreads = 0\n");
+  DaemonProcess q(RACKDET_DAEMON_BINARY, {"--check-config", bad}, dir_ / "q.log");
+  EXPECT_EQ(q.WaitExit(), std::optional<int>(78));
+  EXPECT_NE(ReadFile(dir_ / "q.log").find(bad + ":2:11: detector.threads: must be in [1, 64]"), std::string::npos)
+      << ReadFile(dir_ / "q.log");
+}
+
+TEST_F(DaemonTest, BadStartupConfigExitsWithConfigCode) {
+  auto d = Start("[output]\nsocket = 5\n");
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(78));
+  EXPECT_NE(ReadFile(log_).find(":2:10: output.socket: expected a string"), std::string::npos) << ReadFile(log_);
+}
+
+}  // namespace
+}  // namespace rackdet
