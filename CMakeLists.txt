@@ -173,8 +173,9 @@ if(RACKDET_BUILD_TESTS)
   target_compile_definitions(daemon_test PRIVATE
     RACKDET_DAEMON_BINARY="$<TARGET_FILE:rackdetd>"
     RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
-    RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
-  add_dependencies(daemon_test rackdetd rackdetd_fake)
+    RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}"
+    RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
+  add_dependencies(daemon_test rackdetd rackdetd_fake rackdet)
 endif()
 
 if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)

@@ -145,8 +145,11 @@ IcpResult MultiReferenceIcp::Fit(int reference, const Points2& points_init,
   const Points2* normals =
       config_.reject_back_facing && !view.normals_rack.empty() ? &view.normals_rack : nullptr;
   for (int it = 0; it < config_.max_iterations && !converged; ++it) {
+    // Facing is judged once the pose is close: far off, a scan point's nearest reference
+    // point on a small round leg is often an arc end that seems to look away.
     const std::vector<Pair> pairs =
-        Select(Associate(tree, points_init, T_rack_init), gate, normals, T_rack_init * sensor_init);
+        Select(Associate(tree, points_init, T_rack_init), gate,
+               gate <= config_.facing_max_distance ? normals : nullptr, T_rack_init * sensor_init);
     ++result.iterations;
     if (static_cast<int>(pairs.size()) < config_.min_inliers) break;
     // A few pairs bunched on one leg fix the rotation badly and the closed form can swing by
@@ -174,7 +177,7 @@ IcpResult MultiReferenceIcp::Fit(int reference, const Points2& points_init,
                                              normals, T_rack_init * sensor_init);
       ++result.iterations;
       if (static_cast<int>(pairs.size()) < config_.min_inliers) {
-        converged = false;
+        T_rack_init = T_point_to_point;
         break;
       }
       Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
@@ -220,13 +223,10 @@ IcpResult MultiReferenceIcp::Fit(int reference, const Points2& points_init,
   result.fit_error = inliers > 0 ? std::sqrt(sum_inlier / inliers) : 0.0;
   result.selection_cost = pairs.empty() ? cap * cap : sum_truncated / static_cast<double>(pairs.size());
   result.converged = converged && inliers >= config_.min_inliers;
-  if (result.iterations > 0 && inliers > 0) {
+  if (result.converged) {
     // Eqs. (8)-(9): T_sensor_rack = T_sensor_init * T_init_rack.
     const Pose2 T_init_rack = T_rack_init.Inverse();
     result.T_sensor_rack = T_sensor_rack_init * T_init_rack;
-  }
-  if (!result.converged && static_cast<int>(points_init.size()) < config_.min_inliers) {
-    result.T_sensor_rack = T_sensor_rack_init;
   }
   return result;
 }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -55,36 +56,111 @@ Points2 SelectPointsOnLegs(const RackModel& rack, const Points2& points_sensor,
   return on_legs;
 }
 
+namespace {
+
+// What a point is fitted to, chosen once at the truth: a square leg's face as a line (normal n
+// through `on`), or a round leg's circle.
+struct Target {
+  bool circle = false;
+  Point2 center = Point2::Zero();  // circle
+  double radius = 0.0;
+  Point2 normal = Point2::Zero();  // face line
+  Point2 on = Point2::Zero();
+};
+
+double Cross(const Point2& a, const Point2& b) { return a.x() * b.y() - a.y() * b.x(); }
+
+// The face of a square leg the beam from `sensor` through `q` came from (rack frame, at the
+// truth): the first facing face the ray crosses, else the facing face nearest to q.
+Target FaceOf(const RackLeg& leg, const Point2& sensor, const Point2& q) {
+  const double h = 0.5 * leg.size;
+  const Point2 normals[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
+  const Point2 dir = (q - sensor).normalized();
+  Target best, nearest;
+  double best_t = std::numeric_limits<double>::infinity();
+  double nearest_d = std::numeric_limits<double>::infinity();
+  for (const Point2& n : normals) {
+    const Point2 mid = leg.center + h * n;
+    if (n.dot(sensor - mid) <= 0.0) continue;  // seen from behind: cannot be the source
+    const Point2 along(-n.y(), n.x());
+    const Point2 a = mid - h * along, b = mid + h * along;
+    Target face;
+    face.normal = n;
+    face.on = mid;
+    const double denom = Cross(dir, b - a);
+    if (std::abs(denom) > 1e-12) {
+      const double t = Cross(a - sensor, b - a) / denom;
+      const double u = Cross(a - sensor, dir) / denom;
+      if (t > 0.0 && u >= -1e-9 && u <= 1.0 + 1e-9 && t < best_t) best_t = t, best = face;
+    }
+    const double s = std::clamp((q - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+    const double d = (q - (a + s * (b - a))).norm();
+    if (d < nearest_d) nearest_d = d, nearest = face;
+  }
+  return best_t < std::numeric_limits<double>::infinity() ? best : nearest;
+}
+
+}  // namespace
+
 Pose2 OracleFit(const RackModel& rack, const Points2& points_sensor_on_legs,
                 const Pose2& T_sensor_rack_truth, const OracleFitConfig& config) {
   if (points_sensor_on_legs.size() < 3 || rack.legs.empty()) return T_sensor_rack_truth;
 
-  // Unknown: T_rack_sensor = (t, theta); each point's residual is its signed distance to
-  // the nearest leg surface, q = R(theta) p + t.
-  Pose2 T_rack_sensor = T_sensor_rack_truth.Inverse();
+  // Each point is tied, at the truth, to its nearest leg and, on a square leg, to the face its
+  // beam hit. Fitting a square face by the distance to the whole square boundary would be
+  // biased: a point that noise pushes inside near a corner measures to the adjacent face, so
+  // inward errors count less than outward ones (-2.4 mm on x with 10 mm noise on 5 cm legs).
+  const Pose2 T_rack_sensor_truth = T_sensor_rack_truth.Inverse();
+  const Point2 sensor_rack = T_rack_sensor_truth * Point2(0.0, 0.0);
+  std::vector<Target> targets;
+  targets.reserve(points_sensor_on_legs.size());
+  for (const Point2& p : points_sensor_on_legs) {
+    const Point2 q = T_rack_sensor_truth * p;
+    const RackLeg* leg = &rack.legs.front();
+    double best = std::numeric_limits<double>::infinity();
+    for (const RackLeg& l : rack.legs) {
+      const double d = std::abs(SignedDistanceToLeg(l, q));
+      if (d < best) best = d, leg = &l;
+    }
+    Target t;
+    if (leg->shape == RackLeg::Shape::kRound) {
+      t.circle = true;
+      t.center = leg->center;
+      t.radius = 0.5 * leg->size;
+    } else {
+      t = FaceOf(*leg, sensor_rack, q);
+    }
+    targets.push_back(t);
+  }
+
+  // Unknown: T_rack_sensor = (t, theta), q = R(theta) p + t; residual: signed distance of q
+  // to its target.
+  Pose2 T_rack_sensor = T_rack_sensor_truth;
   const auto evaluate = [&](const Pose2& T, Eigen::Matrix3d* JtJ, Eigen::Vector3d* Jtr) {
     double cost = 0.0;
     if (JtJ) JtJ->setZero();
     if (Jtr) Jtr->setZero();
-    for (const Point2& p : points_sensor_on_legs) {
-      const Point2 q = T * p;
-      double best = std::numeric_limits<double>::infinity();
-      Point2 grad = Point2::Zero();
-      for (const RackLeg& leg : rack.legs) {
-        Point2 g;
-        const double sd = SignedDistanceToLeg(leg, q, &g);
-        if (std::abs(sd) < std::abs(best)) {
-          best = sd;
-          grad = g;
-        }
+    for (std::size_t i = 0; i < points_sensor_on_legs.size(); ++i) {
+      const Point2 q = T * points_sensor_on_legs[i];
+      const Target& t = targets[i];
+      double r;
+      Point2 grad;
+      if (t.circle) {
+        const Point2 d = q - t.center;
+        const double n = d.norm();
+        grad = n > 0.0 ? Point2(d / n) : Point2(1.0, 0.0);
+        r = n - t.radius;
+      } else {
+        grad = t.normal;
+        r = t.normal.dot(q - t.on);
       }
-      cost += best * best;
+      cost += r * r;
       if (JtJ) {
         // dq/dtheta = perp(q - t) = perp(R p).
         const Point2 Rp = q - Point2(T.x, T.y);
         const Eigen::Vector3d J(grad.x(), grad.y(), grad.x() * -Rp.y() + grad.y() * Rp.x());
         *JtJ += J * J.transpose();
-        *Jtr += J * best;
+        *Jtr += J * r;
       }
     }
     return cost;

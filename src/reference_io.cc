@@ -146,7 +146,9 @@ ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
         t.Fail("normals must be given for all points of view '" + view.name + "' or for none");
       }
       if (with_normal) {
-        const Point2 n(t.Number("normal x"), t.Number("normal y"));
+        const double nx = t.Number("normal x");  // one statement each: fields in order
+        const double ny = t.Number("normal y");
+        const Point2 n(nx, ny);
         if (std::abs(n.norm() - 1.0) > kNormalTolerance) {
           t.Fail("the normal must have unit length, got |n| = " + std::to_string(n.norm()));
         }

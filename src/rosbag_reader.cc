@@ -301,14 +301,14 @@ std::optional<Scan> DecodeLaserScanMessage(const std::uint8_t* data, std::size_t
   if (n > (size - i) / 4) return std::nullopt;
   scan.ranges.resize(n);
   for (std::uint32_t k = 0; k < n; ++k) scan.ranges[k] = LoadF32(data + i + 4 * k);
-  i += 4ull * n;
+  i += std::size_t{4} * n;
   if (!need(4)) return std::nullopt;
   const std::uint32_t m = LoadU32(data + i);
   i += 4;
   if (m > (size - i) / 4) return std::nullopt;
   std::vector<float> intensities(m);
   for (std::uint32_t k = 0; k < m; ++k) intensities[k] = LoadF32(data + i + 4 * k);
-  i += 4ull * m;
+  i += std::size_t{4} * m;
   if (i != size) return std::nullopt;  // trailing bytes: not this message type
   // Intensities are optional in LaserScan; a count that does not match the ranges cannot
   // be paired with beams, so it is dropped rather than misattributed.

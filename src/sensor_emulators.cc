@@ -102,7 +102,7 @@ struct SensorEmulator::Impl {
     if (options.rate_hz > 0.0) return 1.0 / options.rate_hz;
     return spec.scan_period > 0.0 ? spec.scan_period : 1.0 / 40.0;
   }
-  std::uint64_t SensorClock() const {
+  std::uint64_t SensorCounter() const {
     const double ticks_per_s = options.protocol == SensorProtocol::kScip2 ? 1e3 : 1e6;
     const auto t = options.clock_start + static_cast<std::uint64_t>(Now() * ticks_per_s);
     return options.protocol == SensorProtocol::kScip2 ? t % scip2::kTimestampModulus : t % (1ull << 32);
@@ -220,7 +220,7 @@ struct SensorEmulator::Impl {
       laser_on = true;
     } else if (name == "TM") {
       if (cmd == "TM1") {
-        Reply(scip2::EncodeReply(cmd, "00", {scip2::EncodeValue(static_cast<std::uint32_t>(SensorClock()), 4)}));
+        Reply(scip2::EncodeReply(cmd, "00", {scip2::EncodeValue(static_cast<std::uint32_t>(SensorCounter()), 4)}));
       } else {
         Reply(scip2::EncodeReply(cmd, cmd == "TM0" || cmd == "TM2" ? "00" : "0E"));
       }
@@ -253,7 +253,7 @@ struct SensorEmulator::Impl {
     if (!md) {
       std::optional<Scan> scan = NextScan();
       if (!scan) return Reply(scip2::EncodeReply(cmd, "0E"));
-      Reply(scip2::EncodeMeasurementReply(cmd, "00", static_cast<std::uint32_t>(SensorClock()), ScipRanges(*scan)));
+      Reply(scip2::EncodeMeasurementReply(cmd, "00", static_cast<std::uint32_t>(SensorCounter()), ScipRanges(*scan)));
       return;
     }
     md_prefix = cmd.substr(0, 13);
@@ -341,7 +341,7 @@ struct SensorEmulator::Impl {
     d.serial_number = 0x107375C;
     d.telegram_counter = ++telegram_counter;
     d.scan_counter = ++scan_counter;
-    d.time_since_startup_us = static_cast<std::uint32_t>(SensorClock());
+    d.time_since_startup_us = static_cast<std::uint32_t>(SensorCounter());
     d.time_of_transmission_us = d.time_since_startup_us;
     d.scan_frequency = static_cast<std::uint32_t>(std::lround(100.0 / Period()));
     d.measurement_frequency =
@@ -377,7 +377,7 @@ struct SensorEmulator::Impl {
     if (options.protocol == SensorProtocol::kScip2) {
       if (md_remaining > 0 && --md_remaining == 0) streaming = false;
       frame = scip2::EncodeMeasurementReply(md_prefix + TwoDigits(md_remaining), "99",
-                                            static_cast<std::uint32_t>(SensorClock()), ScipRanges(*scan));
+                                            static_cast<std::uint32_t>(SensorCounter()), ScipRanges(*scan));
       if (bad_checksum) {
         // The last data line's checksum sits just before the final "\n\n".
         const std::size_t pos = frame.size() - 3;

@@ -142,7 +142,9 @@ class TcpSensorInput : public SensorInput {
   }
 
   std::string Describe() const override {
-    std::string s = scheme_ + "://" + endpoint_.host + ":" + std::to_string(endpoint_.port);
+    const bool v6 = endpoint_.host.find(':') != std::string::npos;
+    std::string s = scheme_ + "://" + (v6 ? "[" + endpoint_.host + "]" : endpoint_.host) + ":" +
+                    std::to_string(endpoint_.port);
     const std::string device = DescribeDevice();
     if (!device.empty()) s += " (" + device + ")";
     return s;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -319,7 +320,7 @@ void PlaceRack(World& w, const std::vector<RackModel>& models, int model, const 
   w.racks.push_back({model, T});
   w.statics.AddRackParts(models[static_cast<std::size_t>(model)], T, index);
   const RackExtent e = ExtentOf(models[static_cast<std::size_t>(model)]);
-  Occupy(w, T, e.half_x + 0.05, e.half_y + 0.05);
+  Occupy(w, T, e.half_x + 0.25, e.half_y + 0.25);  // keep clutter a little away
 }
 
 // Four legs at (+-sx/2, +-sy/2) of T: tables and chairs.
@@ -687,6 +688,13 @@ std::vector<std::string> ScenarioNames() {
 }
 
 std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config) {
+  std::vector<SimFrame> frames;
+  frames.reserve(static_cast<std::size_t>(std::max(0, config.scans)));
+  SimulateScenario(config, [&](SimFrame&& f) { frames.push_back(std::move(f)); });
+  return frames;
+}
+
+void SimulateScenario(const ScenarioConfig& config, const std::function<void(SimFrame&&)>& sink) {
   const SensorSpec& sensor = config.sensor;
   if (sensor.beam_count <= 0 || !(sensor.scan_period > 0.0) || !(sensor.range_max > 0.0)) {
     throw std::invalid_argument("sensor '" + sensor.name + "' needs beams, a scan period and a range");
@@ -721,9 +729,8 @@ std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config) {
     throw std::invalid_argument("unknown scenario '" + name + "' (expected one of " + names + ")");
   }
 
-  std::vector<SimFrame> frames(static_cast<std::size_t>(config.scans));
-  for (std::size_t k = 0; k < frames.size(); ++k) {
-    SimFrame& f = frames[k];
+  for (std::size_t k = 0; k < poses.size(); ++k) {
+    SimFrame f;
     const double t = static_cast<double>(k) * dt;
     f.T_world_sensor = poses[k];
     const RaycastScene scene = SceneAt(world, t);
@@ -737,8 +744,8 @@ std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config) {
       f.truth_rack_index.push_back(index);
       f.legs_visible.push_back(CountVisibleLegs(f.beam_objects, index, config.min_leg_returns));
     }
+    sink(std::move(f));
   }
-  return frames;
 }
 
 }  // namespace rackdet

@@ -276,6 +276,13 @@ std::string RenderScanSvg(const ScanPicture& pic) {
   out += "<g clip-path=\"url(#view)\">\n";
   DrawFov(&out, v, pic.fov_min, pic.fov_max);
 
+  // Racks below the points, so that one sees whether the points fall on the legs.
+  out += "<g id=\"truth\">\n";
+  for (const SvgRack& r : pic.truth) DrawRack(&out, v, r, "truth");
+  out += "</g>\n<g id=\"detections\">\n";
+  for (const SvgRack& r : pic.detections) DrawRack(&out, v, r, "detection");
+  out += "</g>\n";
+
   std::size_t outside = 0;
   const double pr = std::clamp(side / 500.0, 1.2, 2.5);  // [px] point radius
   out += "<g id=\"points\">\n";
@@ -286,12 +293,6 @@ std::string RenderScanSvg(const ScanPicture& pic) {
     }
     out += "<circle class=\"pt\" cx=\"" + F(v.U(p)) + "\" cy=\"" + F(v.V(p)) + "\" r=\"" + F(pr) + "\"/>\n";
   }
-  out += "</g>\n";
-
-  out += "<g id=\"truth\">\n";
-  for (const SvgRack& r : pic.truth) DrawRack(&out, v, r, "truth");
-  out += "</g>\n<g id=\"detections\">\n";
-  for (const SvgRack& r : pic.detections) DrawRack(&out, v, r, "detection");
   out += "</g>\n";
 
   std::size_t extra_outside = 0;
@@ -417,12 +418,16 @@ std::string RenderLinePlotSvg(const std::string& title, const std::string& xlabe
   out += "<rect class=\"bg\" x=\"0\" y=\"0\" width=\"" + F(W) + "\" height=\"" + F(H) + "\"/>\n";
   out += "<text class=\"title\" x=\"" + F(left) + "\" y=\"24\">" + XmlEscape(title) + "</text>\n";
   out += "<g id=\"ticks\">\n";
-  for (double t = ax.lo; t <= ax.hi + ax.step * 1e-6; t += ax.step) {
+  const int nx = static_cast<int>(std::lround((ax.hi - ax.lo) / ax.step));
+  const int ny = static_cast<int>(std::lround((ay.hi - ay.lo) / ay.step));
+  for (int k = 0; k <= nx; ++k) {
+    const double t = ax.lo + k * ax.step;
     out += "<line class=\"grid\" x1=\"" + F(px(t)) + "\" y1=\"" + F(top) + "\" x2=\"" + F(px(t)) + "\" y2=\"" +
            F(top + ph) + "\"/><text class=\"tick\" text-anchor=\"middle\" x=\"" + F(px(t)) + "\" y=\"" +
            F(top + ph + 16.0) + "\">" + Human(t, ax.step) + "</text>\n";
   }
-  for (double t = ay.lo; t <= ay.hi + ay.step * 1e-6; t += ay.step) {
+  for (int k = 0; k <= ny; ++k) {
+    const double t = ay.lo + k * ay.step;
     out += "<line class=\"grid\" x1=\"" + F(left) + "\" y1=\"" + F(py(t)) + "\" x2=\"" + F(left + pw) + "\" y2=\"" +
            F(py(t)) + "\"/><text class=\"tick\" text-anchor=\"end\" x=\"" + F(left - 6.0) + "\" y=\"" +
            F(py(t) + 4.0) + "\">" + Human(t, ay.step) + "</text>\n";

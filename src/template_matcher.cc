@@ -1,7 +1,3 @@
-#define RACKDET_NF 1
-#define RACKDET_WIN 2
-#define RACKDET_SQ 0
-
 // The 1st classifier (eq. (5), Fig. 2): see template_matcher.h for the score and its options.
 //
 // Fast path: the image is dilated once per call by the hit tolerance into a padded byte
@@ -36,6 +32,7 @@ struct DilatedImage {
   int width = 0;   ///< padded
   int height = 0;  ///< padded
   std::vector<std::uint8_t> cells;    ///< 1 within the tolerance of an occupied cell
+  std::vector<std::uint8_t> raw;      ///< the binary image itself, padded alike
   std::vector<std::uint8_t> row_any;  ///< 1 if the padded row has any such cell
 };
 
@@ -46,12 +43,14 @@ DilatedImage Dilate(const BinaryImage& image, int pad, int tolerance) {
   d.height = image.height + 2 * pad;
   d.cells.assign(static_cast<std::size_t>(d.width) * d.height, 0);
   d.row_any.assign(static_cast<std::size_t>(d.height), 0);
+  d.raw.assign(d.cells.size(), 0);
   for (int row = 0; row < image.height; ++row) {
     const std::uint8_t* src = &image.data[static_cast<std::size_t>(row) * image.width];
     bool any = false;
     for (int col = 0; col < image.width; ++col) {
       if (src[col] == 0) continue;
       any = true;
+      d.raw[static_cast<std::size_t>(row + pad) * d.width + col + pad] = 1;
       for (int y = row - tolerance; y <= row + tolerance; ++y) {
         std::uint8_t* dst = &d.cells[static_cast<std::size_t>(y + pad) * d.width + col + pad];
         for (int x = -tolerance; x <= tolerance; ++x) dst[x] = 1;
@@ -132,6 +131,44 @@ std::vector<Passed> LocalMaxima(const std::vector<Passed>& passed, int radius, i
     (*best)[static_cast<std::size_t>(p.index)] = std::numeric_limits<double>::quiet_NaN();
   }
   return kept;
+}
+
+/// The alignment A of header's "alignment bonus" for the origin cell whose centre is
+/// `origin` [cells] from the sensor; occupied(x, y) tells whether the cell (x, y) cells
+/// from the origin cell is occupied. One function for the fast and the slow path, so both
+/// compute the same doubles.
+template <typename Occupied>
+double Alignment(const HeadingTemplate& h, int tolerance, const Point2& origin, Occupied occupied) {
+  const int window = tolerance + 1;  // a leg's cells spill over the tolerance; see them all
+  const double scale = 1.0 / ((tolerance + 1.0) * std::sqrt(2.0));
+  double sum = 0.0;
+  for (const CellOffset& o : h.points) {
+    // Where the sensor (at (0, 0)) sees this point: for a leg, its face nearest to it.
+    double gx = o.fx, gy = o.fy;
+    if (o.near_face > 0.0) {
+      const double px = origin.x() + gx, py = origin.y() + gy;
+      const double norm = std::sqrt(px * px + py * py);
+      if (norm > o.near_face) {
+        gx -= o.near_face * px / norm;
+        gy -= o.near_face * py / norm;
+      }
+    }
+    // Compared with the centroid of the occupied cells around it: a sub-cell estimate of
+    // where the leg was seen (the nearest cell alone biases the heading by a cell's play).
+    int sx = 0, sy = 0, n = 0;
+    for (int y = o.dy - window; y <= o.dy + window; ++y) {
+      for (int x = o.dx - window; x <= o.dx + window; ++x) {
+        if (!occupied(x, y)) continue;
+        sx += x;
+        sy += y;
+        ++n;
+      }
+    }
+    if (n == 0) continue;
+    const double ex = static_cast<double>(sx) / n - gx, ey = static_cast<double>(sy) / n - gy;
+    sum += std::max(0.0, 1.0 - std::sqrt(ex * ex + ey * ey) * scale);
+  }
+  return sum / static_cast<double>(h.points.size());
 }
 
 bool Contains(const std::vector<CellOffset>& offsets, const CellOffset& o) {
@@ -257,52 +294,8 @@ double TemplateMatcher::ScoreOf(int points, int hits, double alignment, int free
 
 double TemplateMatcher::AlignmentOf(const BinaryImage& image, int col, int row, const HeadingTemplate& h) const {
   if (config_.alignment_bonus == 0.0) return 0.0;
-  const int tol = config_.hit_tolerance_cells;
-  const double scale = 1.0 / ((tol + 1.0) * std::sqrt(2.0));
-  // The origin cell's centre in cells from the sensor: where the sensor looks from.
-  const Point2 origin = image.CellCenter(col, row) / image.resolution;
-  double sum = 0.0;
-  for (const CellOffset& o : h.points) {
-    // Where the sensor sees this point: a leg's face nearest to the sensor.
-    double gx = o.fx, gy = o.fy;
-    if (o.near_face > 0.0) {
-      const double px = origin.x() + gx, py = origin.y() + gy;
-      const double norm = std::hypot(px, py);
-      if (RACKDET_NF && norm > o.near_face) {
-        gx -= o.near_face * px / norm;
-        gy -= o.near_face * py / norm;
-      }
-    }
-#if 1
-    double cx = 0, cy = 0; int n = 0;
-    const int win = tol + RACKDET_WIN;
-    for (int y = o.dy - win; y <= o.dy + win; ++y) {
-      for (int x = o.dx - win; x <= o.dx + win; ++x) {
-        if (!image.Contains(col + x, row + y) || image.at(col + x, row + y) == 0) continue;
-        cx += x; cy += y; ++n;
-      }
-    }
-    if (n > 0) {
-      const double ex = cx / n - gx, ey = cy / n - gy;
-#if RACKDET_SQ
-      sum += std::max(0.0, 1.0 - (ex * ex + ey * ey) * scale * scale);
-#else
-      sum += std::max(0.0, 1.0 - std::sqrt(ex * ex + ey * ey) * scale);
-#endif
-    }
-#else
-    double best_sq = std::numeric_limits<double>::infinity();
-    for (int y = o.dy - tol; y <= o.dy + tol; ++y) {
-      for (int x = o.dx - tol; x <= o.dx + tol; ++x) {
-        if (!image.Contains(col + x, row + y) || image.at(col + x, row + y) == 0) continue;
-        const double ex = x - gx, ey = y - gy;
-        best_sq = std::min(best_sq, ex * ex + ey * ey);
-      }
-    }
-    if (best_sq < std::numeric_limits<double>::infinity()) sum += std::max(0.0, 1.0 - std::sqrt(best_sq) * scale);
-#endif
-  }
-  return sum / static_cast<double>(h.points.size());
+  return Alignment(h, config_.hit_tolerance_cells, image.CellCenter(col, row) / image.resolution,
+                   [&](int x, int y) { return image.Contains(col + x, row + y) && image.at(col + x, row + y) != 0; });
 }
 
 double TemplateMatcher::MinScore(const HeadingTemplate& h) const {
@@ -344,7 +337,8 @@ std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPo
   if (image.width <= 0 || image.height <= 0) return {};
   CheckResolution(image, raster_);
   const int tol = config_.hit_tolerance_cells;
-  const DilatedImage packed = Dilate(image, std::max(reach_, tol), tol);
+  // The alignment looks up to tol + 1 cells around a template point.
+  const DilatedImage packed = Dilate(image, reach_ + tol + 1, tol);
   const Window window = MakeWindow(image, hint);
   if (window.col_min > window.col_max || window.row_min > window.row_max) return {};
 
@@ -383,12 +377,20 @@ std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPo
           const std::uint8_t* src = base + offsets[0];
           for (int j = 0; j < len; ++j) a[j] = src[j];
         }
-        for (std::size_t i = 1; i < offsets.size(); ++i) {
+        for (std::size_t i = 1; i + 1 < offsets.size(); ++i) {
           const std::uint8_t* src = base + offsets[i];
           for (int j = 0; j < len; ++j) a[j] = static_cast<std::uint8_t>(a[j] + src[j]);
         }
-        std::uint8_t row_max = 0;
-        for (int j = 0; j < len; ++j) row_max = std::max(row_max, a[j]);
+        std::uint8_t row_max = a[0];
+        if (offsets.size() > 1) {
+          const std::uint8_t* src = base + offsets.back();
+          for (int j = 0; j < len; ++j) {
+            a[j] = static_cast<std::uint8_t>(a[j] + src[j]);
+            row_max = std::max(row_max, a[j]);
+          }
+        } else {
+          for (int j = 0; j < len; ++j) row_max = std::max(row_max, a[j]);
+        }
         if (row_max < threshold) continue;
         for (int j = 0; j < len; ++j) {
           if (a[j] < threshold) continue;
@@ -396,7 +398,15 @@ std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPo
           if (!window.Contains(image, col, row)) continue;
           int free_hits = 0;
           for (const std::ptrdiff_t f : free_offsets) free_hits += base[j + f] != 0 ? 1 : 0;
-          const double score = ScoreOf(n, a[j], AlignmentOf(image, col, row, h), free_hits);
+          // Skip the alignment where even a perfect one cannot reach the threshold.
+          if (ScoreOf(n, a[j], 1.0, free_hits) < min_score) continue;
+          double alignment = 0.0;
+          if (config_.alignment_bonus != 0.0) {
+            const std::uint8_t* raw = packed.raw.data() + (base - packed.cells.data()) + j;
+            alignment = Alignment(h, tol, image.CellCenter(col, row) / image.resolution,
+                                  [raw, w = packed.width](int x, int y) { return raw[y * w + x] != 0; });
+          }
+          const double score = ScoreOf(n, a[j], alignment, free_hits);
           if (score >= min_score) passed.push_back({row * image.width + col, score});
         }
       }
@@ -431,10 +441,24 @@ std::vector<Candidate> TemplateMatcher::MatchExhaustive(const BinaryImage& image
   const int radius = config_.nms_radius_cells;
   for (int k = 0; k < heading_count(); ++k) {
     if (!HeadingInWindow(k, hint)) continue;
+    const HeadingTemplate& h = bank_[static_cast<std::size_t>(k)];
+    const int tol = config_.hit_tolerance_cells;
     std::map<std::pair<int, int>, double> scores;  // (row, col) -> score of a passing pose
     for (int row = 0; row < image.height; ++row) {
       for (int col = 0; col < image.width; ++col) {
         if (!window.Contains(image, col, row)) continue;
+        // Hits first: the full evaluation only where a candidate is possible.
+        int hits = 0;
+        for (const CellOffset& o : h.points) {
+          bool hit = false;
+          for (int y = row + o.dy - tol; y <= row + o.dy + tol && !hit; ++y) {
+            for (int x = col + o.dx - tol; x <= col + o.dx + tol && !hit; ++x) {
+              hit = image.Contains(x, y) && image.at(x, y) != 0;
+            }
+          }
+          hits += hit ? 1 : 0;
+        }
+        if (hits < h.min_hits) continue;
         const MatchScore m = Evaluate(image, col, row, k);
         if (m.candidate) scores[{row, col}] = m.score;
       }

@@ -1,1 +1,348 @@
-// Placeholder: owned by the cli work package; replaced by its tests.
+// End-to-end tests of the `rackdet` tool: run the built binary with arguments and check
+// its exit code, stdout, stderr and the files it writes.
+//
+// To add a case: build inputs in TempDir(), call RunCli({"command", args...}) and assert on
+// the CliResult. RunCli never goes through a shell, so arguments need no quoting.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <fcntl.h>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "rackdet/scan_log.h"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliResult {
+  int exit_code = -1;  ///< the process's exit status; 128 + N when killed by signal N
+  std::string out, err;
+};
+
+std::ostream& operator<<(std::ostream& os, const CliResult& r) {
+  return os << "exit " << r.exit_code << "\n--- stdout\n" << r.out << "--- stderr\n" << r.err;
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+/// A fresh directory for the current test.
+fs::path TestDir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const fs::path dir = fs::path(::testing::TempDir()) / "rackdet_cli_test" /
+                       (std::string(info->test_suite_name()) + "." + info->name());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+/// How to start the binary: directly, or through qemu when this test is an ARM build run
+/// under qemu-user on another machine (no binfmt_misc registration is assumed there).
+std::vector<std::string> Launcher() {
+  if (const char* emu = std::getenv("RACKDET_CLI_EMULATOR"); emu != nullptr && *emu != '\0') return {emu};
+#if defined(__arm__) || defined(__aarch64__)
+  for (const char* q : {"/usr/bin/qemu-arm-static", "/usr/bin/qemu-arm"}) {
+    if (::access(q, X_OK) == 0) return {q};
+  }
+#endif
+  return {};
+}
+
+/// Runs `rackdet args...` with extra environment variables (an empty value unsets one),
+/// capturing stdout and stderr through files.
+CliResult RunCli(const std::vector<std::string>& args, const std::map<std::string, std::string>& env = {}) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "rackdet_cli_test";
+  fs::create_directories(dir);
+  const std::string out_path = (dir / ("stdout." + std::to_string(::getpid()))).string();
+  const std::string err_path = (dir / ("stderr." + std::to_string(::getpid()))).string();
+
+  std::vector<std::string> argv_s = Launcher();
+  argv_s.push_back(RACKDET_CLI_BINARY);
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+
+  std::vector<std::string> env_s;
+  for (char** e = environ; *e != nullptr; ++e) {
+    const std::string kv = *e;
+    if (!env.count(kv.substr(0, kv.find('=')))) env_s.push_back(kv);
+  }
+  for (const auto& [k, v] : env) {
+    if (!v.empty()) env_s.push_back(k + "=" + v);
+  }
+  std::vector<char*> envp;
+  for (std::string& e : env_s) envp.push_back(e.data());
+  envp.push_back(nullptr);
+
+  CliResult r;
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    r.err = std::string("fork failed: ") + std::strerror(errno);
+    return r;
+  }
+  if (pid == 0) {
+    const int o = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int e = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (o < 0 || e < 0) ::_exit(126);
+    ::dup2(o, 1);
+    ::dup2(e, 2);
+    ::execve(argv[0], argv.data(), envp.data());
+    ::_exit(127);  // exec failed
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.out = Slurp(out_path);
+  r.err = Slurp(err_path);
+  return r;
+}
+
+bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+
+/// Three scans of five beams (1 m, inf, nan, 2 m, 40 m beyond range_max), truth: rack-a in
+/// the first two scans, rack-b in the second, `other` in the third if given.
+std::string WriteSmallLog(const fs::path& dir, const std::string& name, const std::string& other = "") {
+  rackdet::SensorSpec s;
+  s.name = "tiny";
+  s.angle_min = -1.0;
+  s.angle_increment = 0.5;
+  s.beam_count = 5;
+  s.range_min = 0.05;
+  s.range_max = 30.0;
+  s.scan_period = 0.1;
+  const std::string path = (dir / name).string();
+  rackdet::ScanLogWriter w(path, s);
+  for (int k = 0; k < 3; ++k) {
+    rackdet::Scan scan;
+    scan.stamp = 10.0 + 0.1 * k;
+    scan.ranges = {1.0f, kInf, kNan, 2.0f, 40.0f};
+    std::vector<rackdet::TruthRack> truth;
+    if (k < 2) truth.push_back({"rack-a", rackdet::Pose2(2.0, 0.5, 0.1)});
+    if (k == 1) truth.push_back({"rack-b", rackdet::Pose2(1.0, -1.0, 1.5)});
+    if (k == 2 && !other.empty()) truth.push_back({other, rackdet::Pose2(1.5, 0.0, 0.0)});
+    w.Write(scan, truth);
+  }
+  w.Close();
+  return path;
+}
+
+const std::string kModels = std::string(RACKDET_SOURCE_DIR) + "/models";
+
+// --- general -----------------------------------------------------------------------------
+
+TEST(CliTest, UnknownCommandIsAUsageError) {
+  const CliResult r = RunCli({"no-such-command"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(Contains(r.err, "unknown command 'no-such-command'")) << r;
+}
+
+TEST(CliTest, VersionAndHelp) {
+  const CliResult v = RunCli({"--version"});
+  EXPECT_EQ(v.exit_code, 0) << v;
+  EXPECT_TRUE(Contains(v.out, "rackdet ")) << v;
+  const CliResult h = RunCli({"--help"});
+  EXPECT_EQ(h.exit_code, 0) << h;
+  EXPECT_TRUE(Contains(h.out, "info")) << h;
+  EXPECT_TRUE(Contains(h.out, "render")) << h;
+}
+
+// --- info --------------------------------------------------------------------------------
+
+TEST(CliInfoTest, PrintsSensorCountsTruthAndInvalidBeams) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const CliResult r = RunCli({"info", log});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, log + "  (rackdet-scanlog)")) << r;
+  // 5 beams of 0.5 rad: a field of view of 2 rad = 114.6 deg, -57.3 .. 57.3.
+  EXPECT_TRUE(Contains(r.out, "sensor      tiny  FOV 114.6 deg (-57.3 .. 57.3)  5 beams  step 28.648 deg  "
+                              "range 0.050 .. 30.000 m  rate 10.00 Hz"))
+      << r;
+  EXPECT_TRUE(Contains(r.out, "scans       3  duration 0.200 s  stamps 10.000000 .. 10.200000")) << r;
+  EXPECT_TRUE(Contains(r.out, "truth       3 lines: rack-a 2, rack-b 1")) << r;
+  // Per scan: inf and 40 m are no echo, nan is an error: 9 of 15 beams invalid.
+  EXPECT_TRUE(Contains(r.out, "beams       15  invalid 60.00% (no echo 40.00%, error 20.00%)")) << r;
+  EXPECT_EQ(r.err, "");
+}
+
+TEST(CliInfoTest, SeveralFilesGzipAndNoTruth) {
+  const fs::path dir = TestDir();
+  const std::string a = WriteSmallLog(dir, "a.log.gz");
+  rackdet::SensorSpec s{"empty-sensor", 0.0, 0.01, 10, 0.1, 10.0, 0.0};
+  const std::string b = (dir / "b.log").string();
+  rackdet::ScanLogWriter(b, s).Close();
+  const CliResult r = RunCli({"info", a, b});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, a + "  (rackdet-scanlog)")) << r;
+  EXPECT_TRUE(Contains(r.out, "truth       3 lines: rack-a 2, rack-b 1")) << r;
+  const std::string second = r.out.substr(r.out.find(b));
+  EXPECT_TRUE(Contains(second, "sensor      empty-sensor")) << r;
+  EXPECT_TRUE(Contains(second, "rate unknown")) << r;
+  EXPECT_TRUE(Contains(second, "scans       0")) << r;
+  EXPECT_TRUE(Contains(second, "truth       none")) << r;
+}
+
+TEST(CliInfoTest, NoArgumentsIsAUsageError) {
+  const CliResult r = RunCli({"info"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(Contains(r.err, "expected at least one LOG")) << r;
+  const CliResult o = RunCli({"info", "x.log", "--bogus"});
+  EXPECT_EQ(o.exit_code, 2) << o;
+  EXPECT_TRUE(Contains(o.err, "unknown option --bogus")) << o;
+}
+
+TEST(CliInfoTest, BadFilesFailWithFileAndLineButOthersAreStillShown) {
+  const fs::path dir = TestDir();
+  const std::string good = WriteSmallLog(dir, "good.log");
+  const std::string bad = (dir / "bad.log").string();
+  std::ofstream(bad) << "rackdet-scanlog 1\nsensor s 0 0.1 3 0.05 20 0.1\nscan 0 1 2\n";
+  const std::string missing = (dir / "missing.log").string();
+  const CliResult r = RunCli({"info", bad, missing, good});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_TRUE(Contains(r.err, bad + ":3: expected 3 ranges after the stamp, got 2")) << r;
+  EXPECT_TRUE(Contains(r.err, missing)) << r;
+  EXPECT_TRUE(Contains(r.out, "truth       3 lines: rack-a 2, rack-b 1")) << r;
+}
+
+// --- render ------------------------------------------------------------------------------
+
+TEST(CliRenderTest, WritesOneScanWithItsTruthRacks) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const std::string svg = (dir / "scan1.svg").string();
+  const CliResult r = RunCli({"render", log, "--scan", "1", "--out", svg, "--models", kModels, "--extent", "4"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "wrote " + svg)) << r;
+  const std::string text = Slurp(svg);
+  ASSERT_FALSE(text.empty()) << "no SVG at " << svg;
+  EXPECT_EQ(text.rfind("<?xml", 0), 0u);
+  EXPECT_TRUE(Contains(text, "</svg>"));
+  EXPECT_TRUE(Contains(text, "small.log  scan 1  t=10.100 s  tiny")) << "title";
+  // Scan 1 holds rack-a (square legs) and rack-b (round legs), both with their models.
+  std::size_t racks = 0;
+  for (std::size_t p = text.find("class=\"rack truth\""); p != std::string::npos;
+       p = text.find("class=\"rack truth\"", p + 1)) {
+    ++racks;
+  }
+  EXPECT_EQ(racks, 2u);
+  EXPECT_TRUE(Contains(text, "<polygon class=\"leg\"")) << "rack-a's square legs";
+  EXPECT_TRUE(Contains(text, "<circle class=\"leg\"")) << "rack-b's round legs";
+  // The two valid beams (1 m and 2 m) are the scan's points.
+  EXPECT_TRUE(Contains(text, "2 scan points")) << "legend";
+  EXPECT_TRUE(Contains(text, "view 8 m wide")) << "--extent 4";
+}
+
+TEST(CliRenderTest, ScanPastTheEndFails) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const CliResult r = RunCli({"render", log, "--scan", "3", "--out", (dir / "x.svg").string(), "--models", kModels});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_TRUE(Contains(r.err, "has 3 scans; there is no scan 3")) << r;
+  EXPECT_FALSE(fs::exists(dir / "x.svg"));
+}
+
+TEST(CliRenderTest, AllDirWritesEveryNthScan) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const fs::path pics = dir / "pics";
+  const CliResult r = RunCli({"render", log, "--all-dir", pics.string(), "--every", "2", "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "wrote 2 pictures")) << r;
+  EXPECT_TRUE(fs::exists(pics / "scan_000000.svg"));
+  EXPECT_FALSE(fs::exists(pics / "scan_000001.svg"));
+  EXPECT_TRUE(fs::exists(pics / "scan_000002.svg"));
+}
+
+TEST(CliRenderTest, UnknownRackTypeIsDrawnAsAFrameWithAWarning) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log", "rack-q");
+  const std::string svg = (dir / "q.svg").string();
+  const CliResult r = RunCli({"render", log, "--scan", "2", "--out", svg, "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.err, "no model for rack type 'rack-q'")) << r;
+  EXPECT_TRUE(Contains(Slurp(svg), ">rack-q</text>"));
+}
+
+TEST(CliRenderTest, ModelsDirFromTheEnvironment) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const fs::path empty = dir / "no-models";
+  fs::create_directories(empty);
+  const std::string svg = (dir / "e.svg").string();
+  // An empty models directory: the racks have no model.
+  const CliResult r = RunCli({"render", log, "--scan", "0", "--out", svg}, {{"RACKDET_MODELS_DIR", empty.string()}});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.err, "no model for rack type 'rack-a'")) << r;
+  // A missing one: a warning, still a picture.
+  const CliResult m = RunCli({"render", log, "--scan", "0", "--out", svg},
+                             {{"RACKDET_MODELS_DIR", (dir / "nowhere").string()}});
+  ASSERT_EQ(m.exit_code, 0) << m;
+  EXPECT_TRUE(Contains(m.err, "no rack models at " + (dir / "nowhere").string())) << m;
+  // Unset: the source tree's models, which know rack-a.
+  const CliResult d = RunCli({"render", log, "--scan", "0", "--out", svg}, {{"RACKDET_MODELS_DIR", ""}});
+  ASSERT_EQ(d.exit_code, 0) << d;
+  EXPECT_FALSE(Contains(d.err, "no model")) << d;
+}
+
+TEST(CliRenderTest, BadArgumentsExit2WithAMessage) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const std::string svg = (dir / "x.svg").string();
+  struct Case {
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {{"render"}, "expected exactly one LOG"},
+      {{"render", log, log, "--scan", "0", "--out", svg}, "expected exactly one LOG"},
+      {{"render", log}, "give either --scan I"},
+      {{"render", log, "--scan", "0"}, "--scan needs --out"},
+      {{"render", log, "--scan", "0", "--out", svg, "--all-dir", dir.string()}, "give either --scan I"},
+      {{"render", log, "--scan", "one", "--out", svg}, "--scan expects an integer, got 'one'"},
+      {{"render", log, "--scan", "-1", "--out", svg}, "--scan must be >= 0"},
+      {{"render", log, "--all-dir", dir.string(), "--every", "0"}, "--every must be >= 1"},
+      {{"render", log, "--scan", "0", "--out", svg, "--extent", "-2"}, "--extent must be"},
+      {{"render", log, "--scan", "0", "--out", svg, "--size", "10"}, "--size must be"},
+      {{"render", log, "--scan", "0", "--out", svg, "--colour", "red"}, "unknown option --colour"},
+      {{"render", log, "--scan"}, "option --scan needs a value"},
+  };
+  for (const Case& c : cases) {
+    const CliResult r = RunCli(c.args);
+    EXPECT_EQ(r.exit_code, 2) << r;
+    EXPECT_TRUE(Contains(r.err, c.message)) << "expected '" << c.message << "' in\n" << r;
+  }
+  EXPECT_FALSE(fs::exists(svg)) << "a usage error must not write a picture";
+}
+
+TEST(CliRenderTest, HelpListsTheOptions) {
+  const CliResult r = RunCli({"render", "--help"});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  for (const char* opt : {"--scan", "--out", "--all-dir", "--every", "--models", "--extent"}) {
+    EXPECT_TRUE(Contains(r.out, opt)) << opt << " missing from\n" << r;
+  }
+}
+
+}  // namespace

@@ -13,6 +13,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -29,7 +30,11 @@
 #include "daemon/json.h"
 #include "daemon/protocol.h"
 #include "daemon_fake.h"
+#include "rackdet/detector_io.h"
+#include "rackdet/model_io.h"
 #include "rackdet/scan_log.h"
+#include "rackdet/simulator.h"
+#include "rackdet/thread_pool.h"
 
 extern char** environ;
 
@@ -373,6 +378,64 @@ TEST_F(DaemonTest, ReplayInputStreamsEveryScanOfTheLog) {
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
 
+TEST_F(DaemonTest, RealDetectorPosesEqualTheLibrarysWithin1e9) {
+  // The real rackdetd on a simulated docking approach, against LoadDetector + Detect run
+  // in-process on the same log (the scans as read back from it).
+  // RACKDET_TEST_MODELS_DIR points at trained models elsewhere (the repository's by default).
+  const char* models_env = std::getenv("RACKDET_TEST_MODELS_DIR");
+  const std::string models = models_env ? models_env : std::string(RACKDET_SOURCE_DIR) + "/models";
+  const std::vector<std::string> racks = AvailableRacks(models);
+  if (racks.empty()) GTEST_SKIP() << "no trained models (.rack + .cascade + .refs) in " << models;
+  ScenarioConfig scenario;
+  scenario.sensor = *SensorPreset("tim571");
+  for (const auto& r : racks) scenario.racks.push_back(LoadRackModel(models + "/" + r + ".rack"));
+  scenario.target_rack = racks.front();
+  scenario.seed = 7;
+  scenario.scans = 8;
+  const std::string log_path = dir_ / "dock.scanlog";
+  {
+    ScanLogWriter writer(log_path, scenario.sensor);
+    for (const SimFrame& f : SimulateScenario(scenario)) writer.Write(f.scan, f.truth);
+    writer.Close();
+  }
+  std::vector<Scan> scans;
+  auto source = OpenScanLog(log_path);
+  while (auto r = source->Next()) scans.push_back(r->scan);
+  ASSERT_EQ(scans.size(), 8u);
+  const auto detector = LoadDetector(models, {}, MakeDetectorConfig({}));
+  ThreadPool pool(1);
+  std::vector<DetectionResult> expected;
+  for (const Scan& scan : scans) expected.push_back(detector->Detect(scan, pool));
+
+  WriteFile(config_, ConfigText("replay:" + log_path + "?loop=1") + "[detector]\nmodels_dir = \"" + models +
+                         "\"\nthreads = 2\n");
+  DaemonProcess d(RACKDET_DAEMON_BINARY, {"--config", config_}, log_);
+  Client c(socket_, 60.0);  // loading models takes a while under qemu
+  ASSERT_TRUE(c.connected());
+  int compared = 0, with_racks = 0;
+  while (compared < 16) {
+    const auto m = c.ReadUntil(IsDetection, 60.0);
+    ASSERT_TRUE(m) << "after " << compared << " detections";
+    const auto k = static_cast<std::size_t>(Num(*m, "seq") - 1) % scans.size();
+    const auto& got = m->Find("detections")->as_array();
+    const auto& want = expected[k].detections;
+    ASSERT_EQ(got.size(), want.size()) << "scan " << k;
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      EXPECT_EQ(got[i].Find("rack")->as_string(), want[i].rack);
+      EXPECT_NEAR(Num(got[i], "x"), want[i].T_sensor_rack.x, 1e-9) << "scan " << k;
+      EXPECT_NEAR(Num(got[i], "y"), want[i].T_sensor_rack.y, 1e-9) << "scan " << k;
+      EXPECT_NEAR(Num(got[i], "yaw"), want[i].T_sensor_rack.yaw, 1e-9) << "scan " << k;
+      EXPECT_NEAR(Num(got[i], "score"), want[i].score, 1e-9) << "scan " << k;
+      EXPECT_NEAR(Num(got[i], "fit_error"), want[i].fit_error, 1e-9) << "scan " << k;
+    }
+    with_racks += got.empty() ? 0 : 1;
+    ++compared;
+  }
+  EXPECT_GT(with_racks, 0) << "a docking approach with no detection compares nothing";
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
+}
+
 TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
   // Slow detection, so the client is connected before the last scans are published.
   auto d = Start("[input]\nuri = \"fake:50:50\"\nexit_on_end = true\n[output]\nsocket = \"" + socket_ +
@@ -582,7 +645,7 @@ TEST_F(DaemonTest, SighupAppliesAValidConfigAndKeepsTheOldOnInvalid) {
   reload = c.ReadUntil([](const JsonValue& x) { return IsStatus(x, "reload"); });
   ASSERT_TRUE(reload);
   EXPECT_FALSE(reload->Find("ok")->as_bool());
-  EXPECT_NE(reload->Find("error")->as_string().find(":9:1: unknown key 'mounting.wheel'"), std::string::npos)
+  EXPECT_NE(reload->Find("error")->as_string().find(":8:1: unknown key 'mounting.wheel'"), std::string::npos)
       << reload->Find("error")->as_string();
   ASSERT_TRUE(m = c.ReadUntil(IsDetection));
   EXPECT_NEAR(base_offset(*m), 1.5, 1e-9) << "old configuration kept";
@@ -615,6 +678,36 @@ TEST_F(DaemonTest, LiveDaemonOnTheSocketRefusesSecondStaleSocketIsReplaced) {
   EXPECT_EQ(second.WaitExit(), std::optional<int>(1));
   EXPECT_NE(ReadFile(log2).find("already listening on " + socket_), std::string::npos) << ReadFile(log2);
   ASSERT_TRUE(c.ReadUntil(IsDetection)) << "the first daemon is untouched";
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, RackdetListenPrintsPosesAsTheyArrive) {
+  auto d = Start(ConfigText("fake:100"));
+  Client probe(socket_);  // waits until the daemon listens
+  ASSERT_TRUE(probe.connected());
+  const std::string out = dir_ / "listen.out";
+  DaemonProcess listen(RACKDET_CLI_BINARY, {"listen", "--socket", socket_, "--count", "3", "--timeout", "20"}, out);
+  EXPECT_EQ(listen.WaitExit(), std::optional<int>(0));
+  const std::string text = ReadFile(out);
+  EXPECT_EQ(text.rfind("connected to rackdetd test (protocol 1), racks: rack-a rack-b\n", 0), 0u) << text;
+  std::size_t lines = 0;
+  for (std::size_t at = 0; (at = text.find("\nseq ", at)) != std::string::npos; ++at) ++lines;
+  EXPECT_EQ(lines, 3u) << text;
+  EXPECT_NE(text.find("rack-b x "), std::string::npos) << text;
+  EXPECT_NE(text.find("| robot in rack x "), std::string::npos) << text;
+
+  const std::string raw = dir_ / "listen.json";
+  DaemonProcess json(RACKDET_CLI_BINARY, {"listen", "--socket", socket_, "--count", "1", "--json"}, raw);
+  EXPECT_EQ(json.WaitExit(), std::optional<int>(0));
+  std::istringstream in(ReadFile(raw));
+  std::string line;
+  int parsed = 0;
+  while (std::getline(in, line)) {
+    EXPECT_TRUE(daemon::ParseJson(line).value) << line;
+    ++parsed;
+  }
+  EXPECT_GE(parsed, 2) << "hello and one detection, raw";
   d->Signal(SIGTERM);
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <set>
 #include <sstream>
@@ -13,6 +14,8 @@
 
 #include "rackdet/cascade_io.h"
 #include "rackdet/model_io.h"
+#include "rackdet/raycast.h"
+#include "rackdet/simulator.h"
 #include "rackdet/scan_log.h"
 #include "synthetic_windows.h"
 
@@ -354,52 +357,79 @@ TEST(CascadeIoTest, MissingFileThrowsNamingIt) {
 
 // --- The shipped models ------------------------------------------------------------
 
-/// Rack windows as the detector cuts them, for any rack model: legs as circles (square
-/// legs by their inscribed circle), cast from the origin, cut at a coarse pose.
-Window ShippedRackWindow(const RackModel& rack, std::mt19937_64& rng) {
-  const Pose2 T = testing::RandomRackPose(rng);
-  testing::MiniScene scene;
-  for (const RackLeg& leg : rack.legs) scene.circles.push_back({T * leg.center, leg.size / 2});
-  return ExtractWindow(testing::CastMiniScan(scene, rng), testing::Quantize(rng, T), testing::kRes);
+/// Windows of the simulator's scans (tim571, default noise) of one scene, cut at a coarse
+/// pose near T_sensor_obj; nullopt when `rack` is given and fewer than 3 of its legs are
+/// seen (the 1st classifier would not propose it).
+std::optional<Window> SimulatedWindow(const RaycastScene& scene, const Pose2& T_sensor_obj, std::mt19937_64& rng,
+                                      bool need_rack_legs) {
+  std::vector<int> beam_objects;
+  const Scan scan = SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, rng, 0.0, &beam_objects);
+  if (need_rack_legs && CountVisibleLegs(beam_objects, 0, 2) < 3) return std::nullopt;
+  return ExtractWindow(ScanToPoints(scan), testing::Quantize(rng, T_sensor_obj), testing::kRes);
 }
 
 struct ShippedCase {
   const char* rack;
-  double other_hx, other_hy;  // the other rack type's legs, a look-alike
+  const char* other;
 };
 
 class ShippedCascadeTest : public ::testing::TestWithParam<ShippedCase> {};
 
 TEST_P(ShippedCascadeTest, AcceptsRacksAndRejectsLookAlikes) {
   const std::string name = GetParam().rack;
-  const std::string cascade_path = std::string(RACKDET_SOURCE_DIR) + "/models/" + name + ".cascade";
+  const std::string models = std::string(RACKDET_SOURCE_DIR) + "/models/";
+  const std::string cascade_path = models + name + ".cascade";
   if (!std::ifstream(cascade_path)) GTEST_SKIP() << cascade_path << " not trained yet";
   const HaarCascade cascade = LoadHaarCascade(cascade_path);
-  const RackModel rack = LoadRackModel(std::string(RACKDET_SOURCE_DIR) + "/models/" + name + ".rack");
+  const RackModel rack = LoadRackModel(models + name + ".rack");
+  const RackModel other = LoadRackModel(models + GetParam().other + ".rack");
   EXPECT_EQ(cascade.rack(), name);
   std::mt19937_64 rng(4242);
 
-  int accepted = 0;
-  const int poses = 50;
-  for (int i = 0; i < poses; ++i) accepted += cascade.Classify(ShippedRackWindow(rack, rng));
+  // 50 seeded rack poses (0-3.5 m, any heading, the sensor sometimes under the rack).
+  int accepted = 0, poses = 0;
+  while (poses < 50) {
+    const Pose2 T = testing::RandomRackPose(rng);
+    RaycastScene scene;
+    scene.AddRackParts(rack, T, 0);
+    const auto w = SimulatedWindow(scene, T, rng, true);
+    if (!w) continue;
+    ++poses;
+    accepted += cascade.Classify(*w);
+  }
   std::printf("%s: rack windows accepted %d/%d (expected >= 95%%)\n", name.c_str(), accepted, poses);
   EXPECT_GE(accepted, 48) << "expected >= 95% of " << poses << " rack windows, got " << accepted;
 
-  // Look-alikes: a table of other spacing, the other rack type, a wall, random clutter.
+  // Look-alikes at the same kind of poses: a 4-leg table of other spacing, the other rack
+  // type, a wall (with a corner half the time), random clutter.
   int fp_table = 0, fp_other = 0, fp_wall = 0, fp_clutter = 0;
   const int n = 50;
   for (int i = 0; i < n; ++i) {
     const Pose2 T = testing::RandomRackPose(rng);
-    testing::MiniScene table, other;
-    table.AddFourLegs(T, 0.25, 0.2, 0.02);
-    other.AddFourLegs(T, GetParam().other_hx, GetParam().other_hy, 0.02);
-    fp_table += cascade.Classify(ExtractWindow(testing::CastMiniScan(table, rng), testing::Quantize(rng, T), testing::kRes));
-    fp_other += cascade.Classify(ExtractWindow(testing::CastMiniScan(other, rng), testing::Quantize(rng, T), testing::kRes));
-    fp_wall += cascade.Classify(testing::NegativeWindow(rng, 1));
-    fp_clutter += cascade.Classify(testing::NegativeWindow(rng, 2));
+    RaycastScene table, other_rack, wall, clutter;
+    for (int sx : {-1, 1}) {
+      for (int sy : {-1, 1}) table.AddCircle(T * Point2(sx * 0.30, sy * 0.22), 0.02);
+    }
+    other_rack.AddRackParts(other, T, 0);
+    const Point2 t(std::cos(T.yaw), std::sin(T.yaw)), nrm(-t.y(), t.x());
+    const Point2 c = Point2(T.x, T.y) + nrm * testing::Uniform(rng, -0.3, 0.3);
+    wall.AddSegment(c - 4.0 * t, c + 4.0 * t);
+    if (i % 2) wall.AddSegment(c, c + 3.0 * nrm);
+    for (int k = 0; k < 6; ++k) {
+      const Point2 p = T * Point2(testing::Uniform(rng, -0.7, 0.7), testing::Uniform(rng, -0.6, 0.6));
+      if (k % 2) {
+        clutter.AddCircle(p, testing::Uniform(rng, 0.01, 0.08));
+      } else {
+        clutter.AddBox(Pose2(p.x(), p.y(), testing::Uniform(rng, -kPi, kPi)), testing::Uniform(rng, 0.05, 0.3), 0.05);
+      }
+    }
+    fp_table += cascade.Classify(*SimulatedWindow(table, T, rng, false));
+    fp_other += cascade.Classify(*SimulatedWindow(other_rack, T, rng, false));
+    fp_wall += cascade.Classify(*SimulatedWindow(wall, T, rng, false));
+    fp_clutter += cascade.Classify(*SimulatedWindow(clutter, T, rng, false));
   }
-  std::printf("%s: look-alikes accepted (expected <= 2 of %d each): table %d, other rack %d, wall %d, clutter %d\n",
-              name.c_str(), n, fp_table, fp_other, fp_wall, fp_clutter);
+  std::printf("%s: look-alikes accepted (expected <= 2 of %d each): table %d, %s %d, wall %d, clutter %d\n",
+              name.c_str(), n, fp_table, GetParam().other, fp_other, fp_wall, fp_clutter);
   EXPECT_LE(fp_table, 2);
   EXPECT_LE(fp_other, 2);
   EXPECT_LE(fp_wall, 2);
@@ -407,7 +437,7 @@ TEST_P(ShippedCascadeTest, AcceptsRacksAndRejectsLookAlikes) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, ShippedCascadeTest,
-                         ::testing::Values(ShippedCase{"rack-a", 0.40, 0.30}, ShippedCase{"rack-b", 0.55, 0.45}),
+                         ::testing::Values(ShippedCase{"rack-a", "rack-b"}, ShippedCase{"rack-b", "rack-a"}),
                          [](const auto& info) { return std::string(info.param.rack) == "rack-a" ? "RackA" : "RackB"; });
 
 }  // namespace

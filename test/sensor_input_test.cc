@@ -154,7 +154,7 @@ TEST(SensorInputTest, ParsesTheThreeKindsOfUri) {
   EXPECT_EQ(MakeSensorInput("scip2://127.0.0.1:10940", {}, {})->Describe(), "scip2://127.0.0.1:10940");
   EXPECT_EQ(MakeSensorInput("scip2://127.0.0.1", {}, {})->Describe(), "scip2://127.0.0.1:10940");
   EXPECT_EQ(MakeSensorInput("cola-a://127.0.0.1", {}, {})->Describe(), "cola-a://127.0.0.1:2112");
-  EXPECT_EQ(MakeSensorInput("cola-a://[::1]:2111", {}, {})->Describe(), "cola-a://::1:2111");
+  EXPECT_EQ(MakeSensorInput("cola-a://[::1]:2111", {}, {})->Describe(), "cola-a://[::1]:2111");
   for (const char* bad : {"foo://127.0.0.1:1", "scip2://", "scip2://127.0.0.1:99999", "scip2://127.0.0.1:12ab",
                           "cola-a://[::1", "replay:", "replay:/x.log?rate=0", "replay:/x.log?speed=2",
                           "replay:/x.log?loop=maybe"}) {

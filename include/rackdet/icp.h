@@ -7,7 +7,11 @@
 // closer than a gate that shrinks from `initial_max_distance` towards `final_max_distance`
 // (and never above sigma_factor x the robust sigma of the current distances), and applies
 // the closed-form SE(2) least-squares update (centroids + atan2 of the cross-covariance),
-// until the update is below tolerance with the gate fully shrunk.
+// limited to a trust region (a step never moves further than the gate or turns more than
+// max_rotation_step), until the update is below tolerance with the gate fully shrunk. Once
+// the gate is narrow, pairs whose reference surface faces away from the sensor are dropped
+// (a LiDAR never sees a face from behind; this stops the front arc of a round leg settling
+// on a back arc, or a scan matching a view from the other side).
 //
 // Refinement (documented addition, on by default): once point-to-point has converged, a
 // few Gauss-Newton point-to-plane iterations against the same nearest reference points
@@ -49,12 +53,13 @@ struct IcpConfig {
   double final_max_distance = 0.03;    ///< [m] smallest gate (~3 sigma of the range noise)
   double gate_shrink = 0.8;            ///< [-] gate factor per iteration
   double sigma_factor = 3.0;           ///< [-] gate <= this x robust sigma of the distances
-  double translation_tolerance = 1e-5;  ///< [m] converged when the update is below ...
-  double rotation_tolerance = 1e-5;     ///< [rad] ... both tolerances
+  double translation_tolerance = 1e-4;  ///< [m] converged when the update is below ...
+  double rotation_tolerance = 1e-4;     ///< [rad] ... both tolerances
   int min_inliers = 6;                 ///< fewer pairs: not converged
   /// Drop pairs whose reference surface faces away from the sensor (needs normals): a LiDAR
   /// never sees a face from behind. Off reproduces the plain ICP of the paper's baseline.
   bool reject_back_facing = true;
+  double facing_max_distance = 0.06;   ///< [m] ... applied once the gate is this narrow
   bool point_to_plane = true;          ///< the refinement above (needs reference normals)
   int point_to_plane_iterations = 10;
   double max_rotation_step = 0.1;      ///< [rad] trust region of one point-to-point step
@@ -64,7 +69,7 @@ struct IcpConfig {
 };
 
 struct IcpResult {
-  Pose2 T_sensor_rack;      ///< eq. (9); the initial pose when nothing could be fitted
+  Pose2 T_sensor_rack;      ///< eq. (9) when converged, else the initial pose
   bool converged = false;
   int iterations = 0;       ///< point-to-point + point-to-plane iterations of this fit
   int inliers = 0;          ///< pairs within the final gate

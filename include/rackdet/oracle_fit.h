@@ -1,8 +1,8 @@
 // The evaluation's "oracle floor": the best pose a scan's own points on the rack allow.
 //
 // Least squares of the exact point-to-leg-surface distance (square legs: distance to the
-// square's boundary; round legs: | |p - c| - r |) over the points that truly lie on the legs,
-// started at the truth. Its error is what the range noise alone costs; a pose estimator
+// face the beam hit; round legs: | |p - c| - r |) over the points that truly lie on the
+// legs, started at the truth. Its error is what the range noise alone costs; a pose estimator
 // cannot be expected to beat it. Pure computation.
 #pragma once
 
@@ -32,7 +32,11 @@ struct OracleFitConfig {
 };
 
 /// Levenberg-Marquardt fit of T_sensor_rack minimizing the sum of squared point-to-leg
-/// distances, started at (and, with fewer than 3 points, returning) the truth.
+/// distances, started at (and, with fewer than 3 points, returning) the truth. Each point
+/// is tied at the truth to its leg and, on a square leg, to the face its beam hit (the sensor
+/// is the origin of the sensor frame): the distance to that face's line, i.e. the distance to
+/// the square's boundary without its corner bias (a noisy point pushed inside near a corner
+/// would otherwise measure to the neighbouring face). Round legs: | |p - c| - r |.
 Pose2 OracleFit(const RackModel& rack, const Points2& points_sensor_on_legs,
                 const Pose2& T_sensor_rack_truth, const OracleFitConfig& config = {});
 

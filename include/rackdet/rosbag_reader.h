@@ -15,10 +15,16 @@
 // message_definition). Ranges are kept as recorded: a Hokuyo error code (a range below
 // range_min) stays an invalid beam, Scan::IsValid() excludes it.
 //
-// Contract: one reader per thread; Next() is not thread-safe. Malformed records are passed
-// over and counted in skipped(), with a reason in warnings(); a file that is not a bag,
-// whose bag header is unreadable, or whose requested topic is absent or not a compatible
-// LaserScan throws at construction.
+// LogRecord::line is the scan's 1-based message number in reading order.
+//
+// Contract: one reader per thread; Next() is not thread-safe. Malformed records (a message
+// that does not decode, a chunk that does not decompress, a record cut off by a truncated
+// file) are passed over and counted in skipped(), with a reason in warnings(); messages of a
+// LaserScan connection whose definition differs count as skipped too. A file that is not a
+// bag or whose bag header is unreadable throws at construction, and so does, when the
+// index is read, a requested topic that is absent, not a LaserScan or of another
+// definition. Read sequentially, the topics are only known as they come: a requested topic
+// that never came throws from the Next() that ends the file.
 #pragma once
 
 #include <cstddef>

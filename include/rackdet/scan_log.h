@@ -59,13 +59,21 @@ class ScanSource {
 
 /// Opens a native scan log, plain or gzip (detected by content, not by name). Strict:
 /// any malformed line throws FormatError with file and line. Throws std::runtime_error if
-/// the file cannot be opened.
+/// the file cannot be opened. Streaming: the header and sensor line are read (and checked)
+/// here, so sensors() is known before the first Next(); each Next() reads its scan line, its
+/// truth and intensity lines, and one line of lookahead, never more. A truth or intensity
+/// stamp must equal its scan's to within 1 us.
 std::unique_ptr<ScanSource> OpenScanLog(const std::string& path);
 
 /// Parses a native scan log from an already open stream (for tests and pipes).
 std::unique_ptr<ScanSource> OpenScanLog(std::unique_ptr<std::istream> in, const std::string& name);
 
-/// Writes the native format; gzip-compressed when the path ends in ".gz".
+/// Writes the native format; gzip-compressed (level 1: fast enough to record live) when the
+/// path ends in ".gz". Precision, to which a write-read round trip is exact: the sensor line
+/// and intensities in the shortest form that reads back identically, stamps with 6 decimals
+/// (1 us), ranges with 4 (0.1 mm), truth x, y, yaw with 6; inf and nan literally. Write()
+/// throws std::invalid_argument for a scan whose beam count differs from the sensor's or a
+/// rack type that is not one word. Not thread-safe.
 class ScanLogWriter {
  public:
   ScanLogWriter(const std::string& path, const SensorSpec& sensor);

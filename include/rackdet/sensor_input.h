@@ -18,8 +18,20 @@ namespace rackdet {
 struct SensorEvents {
   /// A complete, decoded scan. `stamp` is host time [s] (CLOCK_REALTIME epoch seconds
   /// for live sensors; the recorded stamp for replay).
+  ///
+  /// Live stamps: the sensor's own counter (SCIP 2.0: 24-bit ms; CoLa-A: 32-bit us since
+  /// start-up) unwrapped and mapped to host time by the least latency seen (SensorClock,
+  /// rackdet/sensor_clock.h), minus the sweep time of the reported beams: the host time of
+  /// the first beam, late by at most the smallest transport delay. No TM exchange is made.
+  /// Beams without a distance keep their raw code (Hokuyo error codes below DMIN, SICK 0)
+  /// in metres, below range_min, so Scan::IsValid rejects them.
   std::function<void(Scan&& scan)> on_scan;
-  /// Connected (true) or lost (false), with a human-readable reason.
+  /// Connected (true) or lost (false), with a human-readable reason. Live inputs report
+  /// true once per session, when its first scan is decoded (a sensor that accepts the TCP
+  /// connection but sends nothing usable is not "connected"), and false after every failed
+  /// attempt or loss, the reason ending in "; retrying in X s": while a sensor stays away
+  /// this repeats at the backoff interval, for the daemon to count. Replay reports true
+  /// at Start.
   std::function<void(bool connected, const std::string& detail)> on_connection;
   /// A recoverable input error (bad checksum, garbage, malformed record). Counted by the
   /// daemon and logged with a repeat count, never per scan.
@@ -56,7 +68,21 @@ class SensorInput {
 
 /// Parses the URI (`replay:PATH[?rate=R][&loop=1]`, `scip2://HOST:PORT`,
 /// `cola-a://HOST:PORT`) and makes the input. Throws std::invalid_argument with the
-/// reason for a malformed or unknown URI.
+/// reason for a malformed or unknown URI (or impossible options).
+///
+/// Live inputs: PORT defaults to 10940 (scip2) and 2112 (cola-a); HOST is resolved here,
+/// once (a numeric address never blocks; `[v6]` is accepted). SCIP 2.0 handshake: QT, VV,
+/// PP (geometry), BM ("02", already on, is accepted), then MD over AMIN..AMAX, cluster 1.
+/// CoLa-A: `sEN LMDscandata 1`, then every `sSN LMDscandata`; an `sFA` reconnects.
+/// A connection with no scan for stale_timeout_s (connect_timeout_s + stale_timeout_s
+/// before the first) is dropped and retried; the delay doubles from reconnect_min_s to
+/// reconnect_max_s and returns to reconnect_min_s once scans flow again.
+///
+/// Replay: opens the file here (OpenAnyScanSource: throws if it cannot); scans are due at
+/// the recorded stamp differences / rate (a recorded gap is capped at 2 s, a loop held up
+/// for more than 1 s continues from now instead of bursting), and keep their recorded
+/// stamps, also on every pass of a loop. fd() is a timerfd (CLOCK_MONOTONIC, the clock of
+/// every `now`); OnTick paces as well. A malformed record ends the pass (on_input_error).
 std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const SensorInputOptions& options,
                                              SensorEvents events);
 

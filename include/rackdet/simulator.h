@@ -22,6 +22,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <random>
 #include <string>
@@ -127,5 +128,9 @@ struct SimFrame {
 /// Runs a scenario. Throws std::invalid_argument for an unknown scenario, a target rack
 /// not in `racks`, a sensor without beams, or scans < 0.
 std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config);
+
+/// The same frames, handed to `sink` one at a time in order (for long runs that should not
+/// be held in memory). Same exceptions, thrown before the first frame.
+void SimulateScenario(const ScenarioConfig& config, const std::function<void(SimFrame&&)>& sink);
 
 }  // namespace rackdet

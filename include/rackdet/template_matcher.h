@@ -19,11 +19,15 @@
 //    cells and headings (one cell is 4.3 deg of rotation at a 0.7 m leg radius, so the
 //    rounded templates of neighbouring headings are often identical). Each pose also gets
 //    `alignment_bonus * A`, A in [0, 1] the mean over the template points of
-//    1 - d_i / ((tol + 1) sqrt 2), d_i [cells] the distance from the *unrounded* rotated
-//    point to the nearest occupied cell centre within the tolerance (0 for a miss). It is
-//    < beta, so it only orders poses of equal hit count: the best-aligned pose of the
-//    plateau wins, not the one with the lowest index. Computed only for the few poses
-//    that pass the hit threshold.
+//    1 - d_i / ((tol + 1) sqrt 2), d_i [cells] the distance from where the sensor would
+//    see the point (the *unrounded* rotated point; for a leg moved by its half size
+//    towards the sensor, which sees the near face) to the centroid of the occupied cells
+//    within tol + 1 cells of its cell (a sub-cell estimate of where the leg was seen; 0
+//    for a miss). It is < beta, so it only orders poses of equal hit count: the
+//    best-aligned pose of the plateau wins, not the one with the lowest index. Computed
+//    only for the few poses that pass the hit threshold. Measured on 100 ray-cast poses
+//    (template_matcher_test): the best candidate's heading within one 2 deg step of the
+//    truth in ~96 %, within 2.4 deg in all; without it ~50 % are off by 2-5 deg.
 //  - free-zone penalty: "free points" where the rack has nothing at scan height (the
 //    middle of each side between legs and the centre of the footprint) cost
 //    `free_penalty` each when occupied (same tolerance). A wall or a box corner can put
@@ -114,7 +118,10 @@ class TemplateMatcher {
   TemplateMatcher(const RackModel& rack, int rack_index, const RasterConfig& raster,
                   const TemplateMatcherConfig& config);
 
-  /// The best candidates (at most max_candidates), best first. With a hint, only cells
+  /// The best candidates (at most max_candidates), best first. The sensor is at the image
+  /// frame's origin (raster.h), which the alignment uses to know which leg faces it sees.
+  /// Candidates are per-heading local maxima, so one rack appears once per heading near
+  /// its true one; MergeCandidates (roi_merge.h) joins them. With a hint, only cells
   /// whose centre is within hint->radius of the prior position and headings within
   /// hint->yaw_window of the prior yaw (modulo the yaw period) are searched; a hint naming
   /// another rack type gives no candidates. Throws std::invalid_argument if the image's

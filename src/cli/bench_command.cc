@@ -1,13 +1,262 @@
-// Placeholder: owned by the bench work package.
-#include <ostream>
+// rackdet bench LOG... : the paper's Table I on our data in one run. The four methods run
+// on the same scans, each in a child process of its own so that its peak memory is its own:
+// scans/s, CPU % at the sensor's scan rate, peak memory, pose RMSE, recall, false detections,
+// and the mean cost of every stage.
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <ostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/detector_options.h"
+#include "cli/evaluation.h"
+#include "rackdet/scan_log.h"
+#include "rackdet/thread_pool.h"
 
 namespace rackdet::cli {
 
-int RunBench(const Args&, std::ostream&, std::ostream& err) {
-  err << "rackdet bench: not built yet\n";
-  return 1;
+namespace {
+
+constexpr const char* kUsage =
+    "usage: rackdet bench LOG... [--methods haar,f-haar,f-haar-icp,proposed] [--max-scans N]\n"
+    "                     [--haar-scans N] [--repeat N] [--config FILE] [--models DIR] [--threads N]\n"
+    "Runs each method over the same scans in its own child process and prints Table I.\n"
+    "--haar-scans limits the (slow) Traditional Haar row to the first N scans of each log.\n";
+
+struct MethodFigures {
+  double scans = 0, wall_s = 0, cpu_s = 0, scan_period_s = 0;
+  double rmse_x = NAN, rmse_y = NAN, rmse_yaw = NAN, recall = NAN;
+  double false_per_1000 = NAN;
+  double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;
+  long peak_kb = 0;
+};
+
+double ProcessCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
+// Runs one method over the logs (in the child) and returns its figures.
+MethodFigures RunMethod(const DetectorSetup& base, DetectionMethod method, const std::vector<std::string>& logs,
+                        long max_scans, int repeat) {
+  DetectorSetup setup = base;
+  setup.config.method = method;
+  const auto detector = MakeDetector(setup);
+  ThreadPool pool(setup.threads);
+  // Scans are loaded before timing: the figures are the detector's, not the reader's.
+  struct Loaded {
+    std::string scene;
+    LogRecord record;
+    Points2 points;
+  };
+  std::vector<Loaded> scans;
+  MethodFigures f;
+  for (const std::string& path : logs) {
+    const auto source = OpenAnyScanSource(path);
+    long n = 0;
+    while (auto rec = source->Next()) {
+      if (max_scans > 0 && n++ >= max_scans) break;
+      Points2 points = ScanToPoints(rec->scan);
+      scans.push_back({SceneName(path), std::move(*rec), std::move(points)});
+    }
+    if (!source->sensors().empty()) f.scan_period_s = source->sensors().front().scan_period;
+  }
+  Evaluation eval(detector->models(), MatchConfig{}, /*oracle=*/false);
+  const auto wall0 = std::chrono::steady_clock::now();
+  const double cpu0 = ProcessCpuSeconds();
+  for (int r = 0; r < repeat; ++r) {
+    for (const Loaded& s : scans) {
+      const DetectionResult result = detector->DetectPoints(s.points, pool);
+      if (r == 0) eval.Add(s.scene, s.record, s.points, result);
+      f.raster_ms += result.raster_ms;
+      f.match_ms += result.match_ms;
+      f.merge_ms += result.merge_ms;
+      f.cascade_ms += result.cascade_ms;
+      f.icp_ms += result.icp_ms;
+    }
+  }
+  f.cpu_s = ProcessCpuSeconds() - cpu0;
+  f.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  f.scans = double(scans.size()) * repeat;
+  const SceneStats total = eval.Total();
+  PoseErrorStats all;
+  for (const BandStats& b : total.bands) {
+    for (std::size_t i = 0; i < b.errors.count(); ++i) all.Add(b.errors.dx[i], b.errors.dy[i], b.errors.dyaw[i]);
+  }
+  f.rmse_x = all.RmseX();
+  f.rmse_y = all.RmseY();
+  f.rmse_yaw = all.RmseYaw();
+  f.recall = total.Recall();
+  f.false_per_1000 = total.FalsePer1000();
+  return f;
+}
+
+std::string Serialize(const MethodFigures& f) {
+  std::ostringstream os;
+  os.precision(17);
+  os << f.scans << ' ' << f.wall_s << ' ' << f.cpu_s << ' ' << f.scan_period_s << ' ' << f.rmse_x << ' '
+     << f.rmse_y << ' ' << f.rmse_yaw << ' ' << f.recall << ' ' << f.false_per_1000 << ' ' << f.raster_ms << ' '
+     << f.match_ms << ' ' << f.merge_ms << ' ' << f.cascade_ms << ' ' << f.icp_ms;
+  return os.str();
+}
+
+bool Deserialize(const std::string& s, MethodFigures* f) {
+  std::istringstream is(s);
+  std::string tok[14];
+  for (auto& t : tok) {
+    if (!(is >> t)) return false;
+  }
+  double* fields[] = {&f->scans, &f->wall_s, &f->cpu_s, &f->scan_period_s, &f->rmse_x, &f->rmse_y, &f->rmse_yaw,
+                      &f->recall, &f->false_per_1000, &f->raster_ms, &f->match_ms, &f->merge_ms,
+                      &f->cascade_ms, &f->icp_ms};
+  for (int i = 0; i < 14; ++i) fields[i][0] = std::strtod(tok[i].c_str(), nullptr);
+  return true;
+}
+
+// Forks, runs the method in the child, and reads its figures and peak RSS.
+MethodFigures RunInChild(const DetectorSetup& setup, DetectionMethod method, const std::vector<std::string>& logs,
+                         long max_scans, int repeat, std::ostream& err) {
+  int fds[2];
+  if (pipe(fds) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  const pid_t pid = fork();
+  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (pid == 0) {
+    close(fds[0]);
+    int code = 0;
+    std::string msg;
+    try {
+      msg = Serialize(RunMethod(setup, method, logs, max_scans, repeat));
+    } catch (const std::exception& e) {
+      msg = std::string("error ") + e.what();
+      code = 1;
+    }
+    const char* p = msg.data();
+    std::size_t left = msg.size();
+    while (left > 0) {
+      const ssize_t n = write(fds[1], p, left);
+      if (n <= 0) break;
+      p += n;
+      left -= static_cast<std::size_t>(n);
+    }
+    close(fds[1]);
+    _exit(code);
+  }
+  close(fds[1]);
+  std::string msg;
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = read(fds[0], buf, sizeof buf);
+    if (n > 0) {
+      msg.append(buf, static_cast<std::size_t>(n));
+    } else if (n == 0 || errno != EINTR) {
+      break;
+    }
+  }
+  close(fds[0]);
+  int status = 0;
+  rusage usage{};
+  while (wait4(pid, &status, 0, &usage) < 0 && errno == EINTR) {
+  }
+  MethodFigures f;
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || !Deserialize(msg, &f)) {
+    err << "rackdet bench: method " << MethodName(method) << " failed: " << msg << "\n";
+    throw std::runtime_error(std::string("method ") + MethodName(method) + " failed");
+  }
+  f.peak_kb = usage.ru_maxrss;  // Linux: kilobytes
+  return f;
+}
+
+std::string Num(const char* fmt, double v) {
+  if (!std::isfinite(v)) return "-";
+  char b[64];
+  std::snprintf(b, sizeof b, fmt, v);
+  return b;
+}
+
+}  // namespace
+
+int RunBench(const Args& argv, std::ostream& out, std::ostream& err) {
+  std::set<std::string> options = DetectorOptionNames();
+  for (const char* o : {"methods", "max-scans", "haar-scans", "repeat"}) options.insert(o);
+  ArgParser args(options, {"help"});
+  args.Parse(argv);
+  if (args.Has("help")) {
+    out << kUsage;
+    return 0;
+  }
+  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + kUsage);
+  const DetectorSetup setup = ReadDetectorSetup(args);
+  std::vector<DetectionMethod> methods;
+  std::stringstream ss(args.Get("methods", "haar,f-haar,f-haar-icp,proposed"));
+  for (std::string name; std::getline(ss, name, ',');) {
+    DetectionMethod m;
+    if (!ParseMethod(name, &m)) throw UsageError("unknown method '" + name + "'");
+    methods.push_back(m);
+  }
+  const long max_scans = args.GetInt("max-scans", 0);
+  const long haar_scans = args.GetInt("haar-scans", 20);
+  const int repeat = static_cast<int>(args.GetInt("repeat", 1));
+  if (repeat < 1) throw UsageError("--repeat must be >= 1");
+  const std::vector<std::string> logs = args.positional();
+
+  out << "Table I on " << logs.size() << " log(s), " << setup.threads << " detector thread(s); each method in its own process.\n";
+  out << "CPU % is process CPU time per scan over the sensor's scan period (100 % = one core).\n\n";
+  char line[512];
+  std::snprintf(line, sizeof line, "%-18s %7s %9s %9s %9s %8s %8s %8s %8s %8s\n", "method", "scans", "scans/s",
+                "CPU %", "peak MB", "x mm", "y mm", "yaw deg", "recall", "false/1k");
+  out << line;
+  std::vector<MethodFigures> figures;
+  for (DetectionMethod m : methods) {
+    const long limit = m == DetectionMethod::kTraditionalHaar ? (max_scans > 0 ? std::min(max_scans, haar_scans) : haar_scans)
+                                                              : max_scans;
+    const MethodFigures f = RunInChild(setup, m, logs, limit, m == DetectionMethod::kTraditionalHaar ? 1 : repeat, err);
+    figures.push_back(f);
+    const double cpu_per_scan = f.cpu_s / f.scans;
+    std::snprintf(line, sizeof line, "%-18s %7.0f %9.1f %9s %9.1f %8s %8s %8s %8s %8s\n", MethodName(m), f.scans,
+                  f.scans / f.wall_s, Num("%.2f", 100.0 * cpu_per_scan / f.scan_period_s).c_str(),
+                  double(f.peak_kb) / 1024.0, Num("%.2f", 1000 * f.rmse_x).c_str(),
+                  Num("%.2f", 1000 * f.rmse_y).c_str(), Num("%.3f", RadToDeg(f.rmse_yaw)).c_str(),
+                  Num("%.2f%%", 100 * f.recall).c_str(), Num("%.2f", f.false_per_1000).c_str());
+    out << line;
+    out.flush();
+  }
+  out << "\nMean cost per scan by stage [ms, wall clock on the calling thread]\n";
+  std::snprintf(line, sizeof line, "%-18s %8s %8s %8s %8s %8s %10s\n", "method", "raster", "match", "merge",
+                "cascade", "icp", "CPU/scan");
+  out << line;
+  for (std::size_t i = 0; i < methods.size(); ++i) {
+    const MethodFigures& f = figures[i];
+    std::snprintf(line, sizeof line, "%-18s %8.3f %8.3f %8.3f %8.3f %8.3f %10.3f\n", MethodName(methods[i]),
+                  f.raster_ms / f.scans, f.match_ms / f.scans, f.merge_ms / f.scans, f.cascade_ms / f.scans,
+                  f.icp_ms / f.scans, 1000 * f.cpu_s / f.scans);
+    out << line;
+  }
+  // The cost target: the proposed method against Traditional Haar, same run.
+  const auto find = [&](DetectionMethod m) -> const MethodFigures* {
+    for (std::size_t i = 0; i < methods.size(); ++i) {
+      if (methods[i] == m) return &figures[i];
+    }
+    return nullptr;
+  };
+  const MethodFigures* haar = find(DetectionMethod::kTraditionalHaar);
+  const MethodFigures* proposed = find(DetectionMethod::kProposed);
+  if (haar && proposed) {
+    out << "\nCPU per scan, Traditional Haar / proposed: "
+        << Num("%.1f", (haar->cpu_s / haar->scans) / (proposed->cpu_s / proposed->scans)) << "x\n";
+  }
+  return 0;
 }
 
 }  // namespace rackdet::cli

@@ -1,12 +1,151 @@
-#include <ostream>
+// rackdet emulate: a recorded scan log served as a live SCIP 2.0 or CoLa-A sensor on
+// 127.0.0.1, so that `rackdetd --input scip2://127.0.0.1:PORT` can be tried without one.
+#include <pthread.h>
+#include <signal.h>
 
+#include <cmath>
+#include <memory>
+#include <ostream>
+#include <string>
+
+#include "cli/args.h"
 #include "cli/commands.h"
+#include "rackdet/scan_log.h"
+#include "rackdet/sensor_emulators.h"
 
 namespace rackdet::cli {
+namespace {
 
-int RunEmulate(const Args&, std::ostream&, std::ostream& err) {
-  err << "rackdet emulate: not built yet\n";
-  return 1;
+constexpr const char* kUsage =
+    "usage: rackdet emulate --protocol scip2|cola-a --log LOG [--port P] [--rate HZ] [--loop]\n"
+    "                       [--topic T]\n"
+    "  Serves the scans of LOG (a scan log, ROS 1 bag or CARMEN log) as a live sensor on\n"
+    "  127.0.0.1:P (default: the sensor's usual port, 10940 for scip2, 2112 for cola-a; 0 picks\n"
+    "  a free one), one client at a time, until the log ends (or forever with --loop) or\n"
+    "  SIGINT/SIGTERM.\n"
+    "  --rate HZ   scans per second (default: the log's scan period, else 10 Hz)\n"
+    "  --topic T   the LaserScan topic of a bag with several\n";
+
+// The log's scans, from the start again at its end when looping.
+class LogFeed {
+ public:
+  LogFeed(std::string path, std::string topic, bool loop)
+      : path_(std::move(path)), topic_(std::move(topic)), loop_(loop) {
+    source_ = OpenAnyScanSource(path_, topic_);
+  }
+
+  std::optional<LogRecord> First() { return source_->Next(); }
+  std::vector<SensorSpec> sensors() const { return source_->sensors(); }
+
+  std::optional<Scan> Next() {
+    for (int pass = 0; pass < 2; ++pass) {
+      if (std::optional<LogRecord> rec = source_->Next()) return std::move(rec->scan);
+      if (!loop_) return std::nullopt;
+      source_ = OpenAnyScanSource(path_, topic_);
+    }
+    return std::nullopt;  // a log that yields nothing even from its start
+  }
+
+ private:
+  std::string path_, topic_;
+  bool loop_;
+  std::unique_ptr<ScanSource> source_;
+};
+
+}  // namespace
+
+int RunEmulate(const Args& args, std::ostream& out, std::ostream& err) {
+  ArgParser parser({"protocol", "port", "log", "rate", "topic"}, {"loop", "help"});
+  parser.Parse(args);
+  if (parser.Has("help")) {
+    out << kUsage;
+    return 0;
+  }
+  const std::string protocol_name = parser.Get("protocol", "");
+  SensorProtocol protocol;
+  if (protocol_name == "scip2") {
+    protocol = SensorProtocol::kScip2;
+  } else if (protocol_name == "cola-a") {
+    protocol = SensorProtocol::kColaA;
+  } else {
+    throw UsageError("--protocol must be scip2 or cola-a\n" + std::string(kUsage));
+  }
+  const std::optional<std::string> log = parser.Get("log");
+  if (!log) throw UsageError("--log is required\n" + std::string(kUsage));
+  if (!parser.positional().empty()) throw UsageError("unexpected argument '" + parser.positional()[0] + "'");
+  const long port = parser.GetInt("port", protocol == SensorProtocol::kScip2 ? 10940 : 2112);
+  if (port < 0 || port > 65535) throw UsageError("--port must be 0..65535");
+  const double rate = parser.GetDouble("rate", 0.0);
+  if (parser.Has("rate") && !(rate > 0.0 && std::isfinite(rate))) throw UsageError("--rate must be positive");
+  const bool loop = parser.Has("loop");
+
+  // The geometry the sensor announces is the first scan's.
+  auto feed = std::make_shared<LogFeed>(*log, parser.Get("topic", ""), loop);
+  std::optional<LogRecord> first = feed->First();
+  if (!first) {
+    err << "rackdet emulate: " << *log << " holds no scans\n";
+    return 1;
+  }
+  SensorSpec spec;
+  for (const SensorSpec& s : feed->sensors()) {
+    if (s.name == first->sensor) spec = s;
+  }
+  spec.name = first->sensor.empty() ? "EMULATED" : first->sensor;
+  spec.angle_min = first->scan.angle_min;
+  spec.angle_increment = first->scan.angle_increment;
+  spec.beam_count = static_cast<int>(first->scan.ranges.size());
+  spec.range_min = first->scan.range_min;
+  spec.range_max = first->scan.range_max;
+  EmulatorOptions options;
+  options.protocol = protocol;
+  options.port = static_cast<int>(port);
+  options.rate_hz = rate > 0.0 ? rate : (spec.scan_period > 0.0 ? 1.0 / spec.scan_period : 10.0);
+
+  // SIGINT/SIGTERM are taken synchronously below; blocked before the emulator's thread
+  // starts so that it inherits the mask and never receives them.
+  sigset_t stop_signals, previous;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, &previous);
+
+  try {
+    ScanFeed scans = [feed, first = std::move(first)]() mutable -> std::optional<Scan> {
+      if (first) {
+        Scan s = std::move(first->scan);
+        first.reset();
+        return s;
+      }
+      return feed->Next();
+    };
+    SensorEmulator emulator(options, spec, std::move(scans));
+    out << "rackdet emulate: " << protocol_name << " sensor on 127.0.0.1:" << emulator.port() << ", "
+        << spec.beam_count << " beams at " << options.rate_hz << " Hz from " << *log
+        << (loop ? " (looping)" : "") << "\n"
+        << "  try: rackdetd --input " << protocol_name << "://127.0.0.1:" << emulator.port() << "\n";
+    out.flush();
+    timespec poll_interval{0, 100 * 1000 * 1000};
+    for (;;) {
+      const int sig = sigtimedwait(&stop_signals, nullptr, &poll_interval);
+      if (sig == SIGINT || sig == SIGTERM) break;
+      const EmulatorStats stats = emulator.stats();
+      if (stats.feed_ended) {
+        // The last scan is queued; give the client a moment to read it.
+        timespec linger{0, 500 * 1000 * 1000};
+        sigtimedwait(&stop_signals, nullptr, &linger);
+        break;
+      }
+    }
+    emulator.Stop();
+    const EmulatorStats stats = emulator.stats();
+    out << "rackdet emulate: served " << stats.scans_sent << " scans over " << stats.connections
+        << " connection(s)\n";
+  } catch (...) {
+    pthread_sigmask(SIG_SETMASK, &previous, nullptr);
+    throw;
+  }
+  pthread_sigmask(SIG_SETMASK, &previous, nullptr);
+  return 0;
 }
 
 }  // namespace rackdet::cli

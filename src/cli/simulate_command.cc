@@ -94,7 +94,7 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
   }
   config.seed = ParseSeed(args.Get("seed", "1"));
   const long scans = args.GetInt("scans", 300);
-  if (scans < 1 || scans > 10000000) throw UsageError("--scans must be in [1, 10000000]");
+  if (scans < 1 || scans > 1000000) throw UsageError("--scans must be in [1, 1000000]");
   config.scans = static_cast<int>(scans);
   config.target_rack = args.Get("rack", "rack-a");
 
@@ -121,11 +121,18 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
                      Join(rack_names) + ")");
   }
 
-  const std::vector<SimFrame> frames = SimulateScenario(config);
-
   ScanLogWriter writer(*out_path, config.sensor);
+  // The command line without the output name, so that the same settings give the same
+  // bytes wherever the file is written.
   std::string command = "rackdet simulate";
-  for (const auto& a : argv) command += " " + a;
+  for (std::size_t i = 0; i < argv.size(); ++i) {
+    if (argv[i] == "--out") {
+      ++i;
+      continue;
+    }
+    if (argv[i].compare(0, 6, "--out=") == 0) continue;
+    command += " " + argv[i];
+  }
   writer.WriteComment(command);
   {
     std::ostringstream os;
@@ -139,14 +146,15 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
     writer.WriteComment(os.str());
     writer.WriteComment("truth: every rack whose centre is within range_max; T_sensor_rack");
   }
-  std::size_t truth_lines = 0, with_truth = 0;
-  for (const SimFrame& f : frames) {
+  std::size_t scans_written = 0, truth_lines = 0, with_truth = 0;
+  SimulateScenario(config, [&](SimFrame&& f) {
     writer.Write(f.scan, f.truth);
+    ++scans_written;
     truth_lines += f.truth.size();
     with_truth += f.truth.empty() ? 0 : 1;
-  }
+  });
   writer.Close();
-  out << "rackdet simulate: " << frames.size() << " scans of " << config.scenario << " ("
+  out << "rackdet simulate: " << scans_written << " scans of " << config.scenario << " ("
       << config.sensor.name << ", seed " << config.seed << ") to " << *out_path << ", "
       << truth_lines << " truth lines in " << with_truth << " scans\n";
   return 0;

@@ -378,13 +378,13 @@ void PrintUsage(std::ostream& os) {
         "  --seed N                   training seed, >= 1000 (default 1000)\n"
         "  --positives N              positive windows, both orientations counted (default 3000)\n"
         "  --negatives-per-stage N    bootstrapped negatives per stage (default 5000)\n"
-        "  --stages N                 stage limit (default 14)\n"
-        "  --hit-rate X               stage hit-rate target (default 0.995)\n"
+        "  --stages N                 stage limit (default 12)\n"
+        "  --hit-rate X               stage hit-rate target (default 0.998)\n"
         "  --false-alarm X            stage false-alarm target (default 0.5)\n"
         "  --target-false-alarm X     overall false-alarm target (default 1e-4)\n"
         "  --max-weak N               weak classifiers per stage at most (default 60)\n"
         "  --features-per-round N     random features tried per boosting round (default 1500)\n"
-        "  --max-draws N              negative draws per stage at most (default 300000)\n"
+        "  --max-draws N              negative draws per stage at most (default 200000)\n"
         "  --held-out N               held-out positives (negatives: 5x) (default 1000)\n"
         "  --sensors LIST             comma-separated presets (default tim571,ust10lx,r2000)\n"
         "  --threads N                worker threads (default 2)\n";
@@ -432,14 +432,14 @@ int RunTrain(const Args& args, std::ostream& out, std::ostream& /*err*/) {
 
   CascadeTrainerConfig config;
   config.seed = static_cast<std::uint64_t>(seed);
-  config.max_stages = static_cast<int>(p.GetInt("stages", 14));
-  config.stage_hit_rate = p.GetDouble("hit-rate", config.stage_hit_rate);
+  config.max_stages = static_cast<int>(p.GetInt("stages", 12));
+  config.stage_hit_rate = p.GetDouble("hit-rate", 0.998);
   config.stage_false_alarm = p.GetDouble("false-alarm", config.stage_false_alarm);
   config.target_false_alarm = p.GetDouble("target-false-alarm", config.target_false_alarm);
   config.max_weak_per_stage = static_cast<int>(p.GetInt("max-weak", config.max_weak_per_stage));
   config.features_per_round = static_cast<int>(p.GetInt("features-per-round", config.features_per_round));
   config.negatives_per_stage = static_cast<int>(p.GetInt("negatives-per-stage", 5000));
-  config.max_negative_draws_per_stage = p.GetInt("max-draws", 300000);
+  config.max_negative_draws_per_stage = p.GetInt("max-draws", 200000);
   config.resolution = DetectorConfig{}.raster.resolution;
   config.rack = rack_name;
 

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Regenerates the regression scan logs (data/scans/) with `rackdet simulate`.
+#
+#   scripts/make-regression-data.sh [RACKDET_BINARY] [OUT_DIR]
+#
+# RACKDET_BINARY defaults to $RACKDET, else build/rackdet; OUT_DIR to data/scans. Every
+# file is deterministic (fixed seeds): rerunning gives the same bytes. It prints each
+# command it runs, then the files and their total size, and fails above 10 MB.
+#
+# The set: dock-approach and under-rack for rack-a and rack-b, aisle and clutter-negative,
+# each with a SICK TiM571 (15 Hz) and a Hokuyo UST-10LX (40 Hz); a few hundred scans each
+# (a whole docking approach takes ~12 s: 180 TiM571 scans, 480 UST-10LX scans). Default
+# noise; ranges in 1 mm steps, written with 4 decimals.
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+rackdet="${1:-${RACKDET:-$here/build/rackdet}}"
+out="${2:-$here/data/scans}"
+
+if [[ ! -x "$rackdet" ]]; then
+  echo "make-regression-data: no rackdet binary at $rackdet (build it, or pass its path)" >&2
+  exit 1
+fi
+mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+rackdet="$(cd "$(dirname "$rackdet")" && pwd)/$(basename "$rackdet")"
+# A relative models path: the command line is recorded in each file's header, and the
+# files must not depend on where the checkout lives.
+cd "$here"
+
+run() {
+  echo "+ $*"
+  "$@" >/dev/null
+}
+
+# scenario rack sensor scans seed file
+sim() {
+  run "$rackdet" simulate --scenario "$1" --rack "$2" --sensor "$3" --scans "$4" --seed "$5" \
+    --models models --out "$out/$6"
+}
+
+for rack in rack-a rack-b; do
+  sim dock-approach "$rack" tim571  300 11 "dock-approach-$rack-tim571.log.gz"
+  sim dock-approach "$rack" ust10lx 480 12 "dock-approach-$rack-ust10lx.log.gz"
+  sim under-rack    "$rack" tim571  200 21 "under-rack-$rack-tim571.log.gz"
+  sim under-rack    "$rack" ust10lx 200 22 "under-rack-$rack-ust10lx.log.gz"
+done
+sim aisle            rack-a tim571  300 31 "aisle-tim571.log.gz"
+sim aisle            rack-a ust10lx 300 32 "aisle-ust10lx.log.gz"
+sim clutter-negative rack-a tim571  300 41 "clutter-negative-tim571.log.gz"
+sim clutter-negative rack-a ust10lx 240 42 "clutter-negative-ust10lx.log.gz"
+
+ls -l "$out"/*.log.gz
+total=$(cat "$out"/*.log.gz | wc -c)
+echo "total: $total bytes in $out"
+if (( total > 10 * 1024 * 1024 )); then
+  echo "make-regression-data: the data set is over 10 MB" >&2
+  exit 1
+fi
