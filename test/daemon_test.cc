@@ -712,6 +712,42 @@ TEST_F(DaemonTest, RackdetListenPrintsPosesAsTheyArrive) {
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
 
+TEST_F(DaemonTest, NotifiesSystemdReadyStatusAndWatchdog) {
+  // A stand-in for systemd's notify socket: a datagram socket in the temp dir.
+  const std::string notify_path = dir_ / "notify";
+  const int nfd = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, notify_path.c_str(), sizeof addr.sun_path - 1);
+  ASSERT_EQ(::bind(nfd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  auto d = Start(ConfigText("fake:50"), {"NOTIFY_SOCKET=" + notify_path, "WATCHDOG_USEC=200000"});
+  bool ready = false, status = false, watchdog = false, stopping = false;
+  const double end = Now() + kWaitS;
+  bool sent_term = false;
+  while (Now() < end && !stopping) {
+    pollfd p{nfd, POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    char buf[4096];
+    const ssize_t n = ::recv(nfd, buf, sizeof buf, 0);
+    if (n <= 0) continue;
+    const std::string msg(buf, static_cast<std::size_t>(n));
+    ready = ready || msg.find("READY=1") != std::string::npos;
+    status = status || msg.find("STATUS=scans ") != std::string::npos;
+    watchdog = watchdog || msg.find("WATCHDOG=1") != std::string::npos;
+    stopping = msg.find("STOPPING=1") != std::string::npos;
+    if (ready && status && watchdog && !sent_term) {
+      d->Signal(SIGTERM);
+      sent_term = true;
+    }
+  }
+  ::close(nfd);
+  EXPECT_TRUE(ready);
+  EXPECT_TRUE(status);
+  EXPECT_TRUE(watchdog);
+  EXPECT_TRUE(stopping);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
 TEST_F(DaemonTest, CheckConfigAcceptsTheShippedExample) {
   const std::string shipped = std::string(RACKDET_SOURCE_DIR) + "/config/rackdetd.toml";
   DaemonProcess p(RACKDET_DAEMON_BINARY, {"--check-config", shipped}, log_);

@@ -1,1 +1,208 @@
-// Placeholder: owned by the detector work package; replaced by its tests.
+// The whole pipeline on synthetic scenes with known answers, with the shipped models.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "rackdet/detector.h"
+#include "rackdet/detector_io.h"
+#include "rackdet/metrics.h"
+#include "rackdet/model_io.h"
+#include "rackdet/raycast.h"
+#include "rackdet/simulator.h"
+#include "rackdet/thread_pool.h"
+
+namespace rackdet {
+namespace {
+
+const std::string kModels = std::string(RACKDET_SOURCE_DIR) + "/models";
+
+class DetectorTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    detector_ = LoadDetector(kModels, {"rack-a", "rack-b"}, DetectorConfig{}).release();
+  }
+  static void TearDownTestSuite() {
+    delete detector_;
+    detector_ = nullptr;
+  }
+  static const RackModel& Model(const std::string& name) {
+    return *FindRack(detector_->models(), name);
+  }
+  static Detector* detector_;
+};
+Detector* DetectorTest::detector_ = nullptr;
+
+// A scan of one rack at T_sensor_rack, with a wall behind it, from a TiM571 at the origin.
+Scan ScanOfRack(const RackModel& rack, const Pose2& T_sensor_rack, std::mt19937_64& rng) {
+  RaycastScene scene;
+  scene.AddRack(rack, T_sensor_rack, 0);
+  scene.AddSegment({6.0, -6.0}, {6.0, 6.0});
+  return SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, rng, 0.0);
+}
+
+TEST_F(DetectorTest, FindsRacksAtFiftySeededPoses) {
+  ThreadPool pool(1);
+  std::mt19937 rng(42);
+  std::mt19937_64 noise_rng(42);
+  std::uniform_real_distribution<double> dist(0.8, 3.0), bearing(-0.6, 0.6), yaw(-kPi, kPi);
+  int found = 0, total = 0;
+  for (const char* name : {"rack-a", "rack-b"}) {
+    const RackModel& rack = Model(name);
+    for (int i = 0; i < 25; ++i) {
+      const double d = dist(rng), b = bearing(rng);
+      const Pose2 truth(d * std::cos(b), d * std::sin(b), yaw(rng));
+      const DetectionResult r = detector_->Detect(ScanOfRack(rack, truth, noise_rng), pool);
+      ++total;
+      bool hit = false;
+      for (const Detection& det : r.detections) {
+        if (det.rack != rack.name) continue;
+        const double ex = det.T_sensor_rack.x - truth.x, ey = det.T_sensor_rack.y - truth.y;
+        const double eyaw = AngleDiff(det.T_sensor_rack.yaw, truth.yaw, rack.YawPeriod());
+        if (std::hypot(ex, ey) < 0.02 && std::abs(eyaw) < DegToRad(1.5)) hit = true;
+      }
+      found += hit ? 1 : 0;
+      EXPECT_TRUE(hit) << name << " at (" << truth.x << ", " << truth.y << ", " << truth.yaw << "): "
+                       << r.detections.size() << " detections"
+                       << (r.detections.empty() ? std::string()
+                                                : ", best " + r.detections[0].rack + " (" +
+                                                      std::to_string(r.detections[0].T_sensor_rack.x) + ", " +
+                                                      std::to_string(r.detections[0].T_sensor_rack.y) + ", " +
+                                                      std::to_string(r.detections[0].T_sensor_rack.yaw) + ")");
+    }
+  }
+  EXPECT_GE(found, total - 1);
+}
+
+TEST_F(DetectorTest, ReportsSymmetricYawInHalfRange) {
+  ThreadPool pool(1);
+  std::mt19937_64 noise_rng(7);
+  const RackModel& rack = Model("rack-a");
+  const DetectionResult r = detector_->Detect(ScanOfRack(rack, Pose2(2.0, 0.3, 2.8), noise_rng), pool);
+  ASSERT_FALSE(r.detections.empty());
+  const double yaw = r.detections[0].T_sensor_rack.yaw;
+  EXPECT_GT(yaw, -kPi / 2);
+  EXPECT_LE(yaw, kPi / 2);
+  EXPECT_NEAR(AngleDiff(yaw, 2.8, kPi), 0.0, DegToRad(1.0));
+}
+
+TEST_F(DetectorTest, OneThreadAndFourGiveIdenticalResults) {
+  ThreadPool one(1), four(4);
+  std::mt19937_64 noise_rng(3);
+  RaycastScene scene;
+  scene.AddRack(Model("rack-a"), Pose2(2.0, 0.5, 0.3), 0);
+  scene.AddRack(Model("rack-b"), Pose2(1.5, -1.2, -1.0), 1);
+  scene.AddBox(Pose2(3.0, 2.0, 0.2), 0.4, 0.3);
+  const Scan scan = SimulateScan(*SensorPreset("ust10lx"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0);
+  const DetectionResult a = detector_->Detect(scan, one);
+  const DetectionResult b = detector_->Detect(scan, four);
+  ASSERT_EQ(a.detections.size(), b.detections.size());
+  ASSERT_EQ(a.rois.size(), b.rois.size());
+  for (std::size_t i = 0; i < a.detections.size(); ++i) {
+    EXPECT_EQ(a.detections[i].rack, b.detections[i].rack);
+    EXPECT_EQ(a.detections[i].T_sensor_rack.x, b.detections[i].T_sensor_rack.x);
+    EXPECT_EQ(a.detections[i].T_sensor_rack.y, b.detections[i].T_sensor_rack.y);
+    EXPECT_EQ(a.detections[i].T_sensor_rack.yaw, b.detections[i].T_sensor_rack.yaw);
+    EXPECT_EQ(a.detections[i].score, b.detections[i].score);
+  }
+  EXPECT_EQ(a.detections.size(), 2u);
+}
+
+TEST_F(DetectorTest, EmptyScanAndOnePoint) {
+  ThreadPool pool(1);
+  Scan empty;
+  empty.angle_increment = 0.01;
+  empty.range_max = 10;
+  EXPECT_TRUE(detector_->Detect(empty, pool).detections.empty());
+  EXPECT_TRUE(detector_->DetectPoints(Points2{Point2(1.0, 0.0)}, pool).detections.empty());
+}
+
+TEST_F(DetectorTest, RackHalfOutsideTheFieldOfViewIsNotInvented) {
+  ThreadPool pool(1);
+  std::mt19937_64 noise_rng(5);
+  // The TiM571 sees 270 degrees: a rack straight behind is invisible, one at the edge of
+  // the field of view shows some legs. Whatever is reported must be the real rack.
+  const RackModel& rack = Model("rack-a");
+  const Pose2 truth(-1.2, 1.9, 0.4);
+  const DetectionResult r = detector_->Detect(ScanOfRack(rack, truth, noise_rng), pool);
+  for (const Detection& d : r.detections) {
+    EXPECT_LT(std::hypot(d.T_sensor_rack.x - truth.x, d.T_sensor_rack.y - truth.y), 0.1)
+        << "a detection away from the only rack: (" << d.T_sensor_rack.x << ", " << d.T_sensor_rack.y << ")";
+  }
+}
+
+TEST_F(DetectorTest, TwoRacksTouchingAreTwoDetections) {
+  ThreadPool pool(1);
+  std::mt19937_64 noise_rng(9);
+  const RackModel& rack = Model("rack-a");
+  RaycastScene scene;
+  // Side by side along y, footprints touching (width 0.95 m).
+  const Pose2 left(2.2, 0.5, 0.0), right(2.2, -0.46, 0.0);
+  scene.AddRack(rack, left, 0);
+  scene.AddRack(rack, right, 1);
+  const Scan scan = SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0);
+  const DetectionResult r = detector_->Detect(scan, pool);
+  int near_left = 0, near_right = 0;
+  for (const Detection& d : r.detections) {
+    if (std::hypot(d.T_sensor_rack.x - left.x, d.T_sensor_rack.y - left.y) < 0.05) ++near_left;
+    if (std::hypot(d.T_sensor_rack.x - right.x, d.T_sensor_rack.y - right.y) < 0.05) ++near_right;
+  }
+  EXPECT_EQ(near_left, 1);
+  EXPECT_EQ(near_right, 1);
+}
+
+TEST_F(DetectorTest, SearchHintRestrictsRackTypeAndWindow) {
+  ThreadPool pool(1);
+  std::mt19937_64 noise_rng(11);
+  RaycastScene scene;
+  scene.AddRack(Model("rack-a"), Pose2(2.0, 0.8, 0.0), 0);
+  scene.AddRack(Model("rack-b"), Pose2(1.8, -1.0, 0.5), 1);
+  const Scan scan = SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0);
+  SearchHint hint;
+  hint.rack = "rack-b";
+  const DetectionResult only_b = detector_->Detect(scan, pool, hint);
+  ASSERT_EQ(only_b.detections.size(), 1u);
+  EXPECT_EQ(only_b.detections[0].rack, "rack-b");
+  SearchHint window;
+  window.T_sensor_rack = Pose2(2.05, 0.75, 0.05);
+  window.radius = 0.3;
+  const DetectionResult near = detector_->Detect(scan, pool, window);
+  ASSERT_EQ(near.detections.size(), 1u);
+  EXPECT_EQ(near.detections[0].rack, "rack-a");
+}
+
+TEST(DetectorLoad, CorruptedModelFileIsAClearError) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "rackdet_detector_test_models";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  for (const char* ext : {".rack", ".cascade", ".refs"}) {
+    std::filesystem::copy_file(kModels + "/rack-a" + ext, dir / (std::string("rack-a") + ext));
+  }
+  {
+    std::ofstream f(dir / "rack-a.cascade", std::ios::trunc);
+    f << "rackdet-cascade 1\nthis is not a cascade\n";
+  }
+  try {
+    LoadDetector(dir.string(), {"rack-a"}, DetectorConfig{});
+    FAIL() << "a corrupted cascade loaded";
+  } catch (const std::exception& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("rack-a.cascade"), std::string::npos) << what;
+    EXPECT_NE(what.find(":2"), std::string::npos) << "no line number in: " << what;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(DetectorLoad, MissingRackIsAClearError) {
+  try {
+    LoadDetector(kModels, {"rack-zz"}, DetectorConfig{});
+    FAIL() << "a missing rack loaded";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("rack-zz.rack"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace rackdet

@@ -10,6 +10,7 @@
 
 #include "daemon/client.h"
 #include "daemon/json.h"
+#include "daemon/log.h"
 #include "daemon/protocol.h"
 
 namespace rackdet::daemon {
@@ -194,6 +195,26 @@ TEST(ProtocolTest, RejectsBadRequestsWithReason) {
   const RequestParse p = ParseRequest(R"({"request":"fly","id":"abc"})");
   ASSERT_TRUE(p.id);
   EXPECT_EQ(p.id->as_string(), "abc");  // the error reply can still carry the id
+}
+
+TEST(RepeatedLogTest, RepeatsAreCountedNotLoggedEachTime) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  const Logger log(f, LogLevel::kInfo, false);
+  RepeatedLog repeated(10.0);
+  for (int i = 0; i < 100; ++i) repeated.Report(log, LogLevel::kWarning, "bad checksum", 0.1 * i);  // 0 .. 9.9 s
+  repeated.Flush(log, 10.5);
+  repeated.Report(log, LogLevel::kWarning, "garbage", 11.0);
+  std::rewind(f);
+  std::string text;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f)) text += buf;
+  std::fclose(f);
+  EXPECT_EQ(text,
+            "rackdetd: warning: bad checksum\n"
+            "rackdetd: warning: bad checksum (repeated 99 times in 10.5 s)\n"
+            "rackdetd: warning: garbage\n");
+  EXPECT_EQ(repeated.total(), 101u);
 }
 
 class ClientQueueTest : public ::testing::Test {

@@ -48,7 +48,8 @@ void BM_CascadeIntegralImage(benchmark::State& state) {
 }
 BENCHMARK(BM_CascadeIntegralImage);
 
-/// arg 0: rack-a, 1: rack-b; arg 2: 0 rack windows, 1 clutter windows.
+/// arg 0: rack-a, 1: rack-b; arg 2: 0 windows of rack-a's geometry (every stage runs for
+/// rack-a; rack-b rejects them early), 1 clutter windows.
 void BM_CascadeClassifyShipped(benchmark::State& state) {
   const std::string name = state.range(0) == 0 ? "rack-a" : "rack-b";
   const std::string path = std::string(RACKDET_SOURCE_DIR) + "/models/" + name + ".cascade";
@@ -61,7 +62,7 @@ void BM_CascadeClassifyShipped(benchmark::State& state) {
   std::size_t i = 0;
   int accepted = 0;
   for (auto _ : state) accepted += cascade.Classify(w[i++ % w.size()]);
-  state.SetLabel(name + (state.range(1) == 0 ? " rack windows" : " clutter windows") + ", " +
+  state.SetLabel(name + (state.range(1) == 0 ? " on rack-a-geometry windows" : " on clutter windows") + ", " +
                  std::to_string(cascade.stage_count()) + " stages, " + std::to_string(cascade.weak_count()) + " weak");
   benchmark::DoNotOptimize(accepted);
 }
