@@ -199,14 +199,14 @@ CascadeTrainingResult TrainCascade(const std::vector<Window>& positives, const N
 
     CascadeStage stage;
     const int chunks = pool ? std::max(1, pool->size()) : 1;
-    std::vector<std::uint64_t> draw(static_cast<std::size_t>(config.features_per_round));
+    std::vector<std::size_t> draw(static_cast<std::size_t>(config.features_per_round));
     std::vector<StumpFit> fits(draw.size());
     // Hit rate is met by the threshold; the positive with this rank sets it.
     const int reject_rank = static_cast<int>(std::floor((1.0 - config.stage_hit_rate) * n_pos + 1e-9));
     std::vector<double> pos_sums(static_cast<std::size_t>(n_pos));
 
     while (static_cast<int>(stage.stumps.size()) < config.max_weak_per_stage) {
-      for (auto& d : draw) d = rng() % n_features;
+      for (auto& d : draw) d = static_cast<std::size_t>(rng() % n_features);
       auto score_chunk = [&](int c) {
         std::vector<std::int32_t> vals(static_cast<std::size_t>(n));
         std::vector<double> wp, wn;

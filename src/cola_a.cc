@@ -85,8 +85,8 @@ void ReadChannels(TokenReader& in, std::uint32_t count, std::vector<Channel>* ou
     const std::uint32_t n = in.Number("value count");
     if (!in.ok()) return;
     if (n > kMaxChannelValues || n > in.remaining()) {
-      in.Fail("value count", std::to_string(n) + " values, " + std::to_string(in.remaining()) +
-                                 " tokens left");
+      in.Fail("value count",
+              std::to_string(n) + " values, " + std::to_string(in.remaining()) + " tokens left");
       return;
     }
     ch.values.resize(n);
@@ -228,7 +228,8 @@ DecodeResult<ScanData> DecodeScanData(std::string_view body) {
   }
   ReadChannels(in, in.Number("16-bit channel count"), &d.channels16);
   // Some firmware ends the telegram after the 16-bit channels.
-  if (in.ok() && in.remaining() > 0) ReadChannels(in, in.Number("8-bit channel count"), &d.channels8);
+  if (in.ok() && in.remaining() > 0)
+    ReadChannels(in, in.Number("8-bit channel count"), &d.channels8);
   if (!in.ok()) return R::Fail(in.error());
   return R::Ok(std::move(d));
 }
@@ -243,17 +244,17 @@ DecodeResult<Scan> ToScan(const ScanData& data, const ScanOptions& options) {
   scan.angle_increment = DegToRad(dist->angle_step * 1e-4);
   scan.range_min = options.range_min;
   const double scale = dist->scale, offset = dist->offset;  // [mm]
-  scan.range_max = options.range_max > 0.0
-                       ? options.range_max
-                       : (65535.0 * scale + offset) * 1e-3;
+  scan.range_max = options.range_max > 0.0 ? options.range_max : (65535.0 * scale + offset) * 1e-3;
   scan.ranges.resize(dist->values.size());
   for (std::size_t i = 0; i < dist->values.size(); ++i) {
     scan.ranges[i] = static_cast<float>((dist->values[i] * scale + offset) * 1e-3);
   }
-  if (const Channel* rssi = data.Find("RSSI1"); rssi && rssi->values.size() == dist->values.size()) {
+  if (const Channel* rssi = data.Find("RSSI1");
+      rssi && rssi->values.size() == dist->values.size()) {
     scan.intensities.resize(rssi->values.size());
     for (std::size_t i = 0; i < rssi->values.size(); ++i) {
-      scan.intensities[i] = static_cast<float>(rssi->values[i] * static_cast<double>(rssi->scale) + rssi->offset);
+      scan.intensities[i] =
+          static_cast<float>(rssi->values[i] * static_cast<double>(rssi->scale) + rssi->offset);
     }
   }
   return DecodeResult<Scan>::Ok(std::move(scan));
@@ -263,8 +264,8 @@ std::string EncodeScanData(const ScanData& d) {
   std::string out = d.type + " LMDscandata";
   for (const std::uint32_t v :
        {d.version, d.device_number, d.serial_number, d.device_status >> 8, d.device_status & 0xFFu,
-        d.telegram_counter, d.scan_counter, d.time_since_startup_us, d.time_of_transmission_us,
-        0u, 0u, 0u, 0u, 0u, d.scan_frequency, d.measurement_frequency, 0u}) {
+        d.telegram_counter, d.scan_counter, d.time_since_startup_us, d.time_of_transmission_us, 0u,
+        0u, 0u, 0u, 0u, d.scan_frequency, d.measurement_frequency, 0u}) {
     out += ' ' + Hex(v);
   }
   out += ' ' + Hex(static_cast<std::uint32_t>(d.channels16.size()));
@@ -279,7 +280,8 @@ ScanData ScanDataFromScan(const Scan& scan) {
   ScanData d;
   Channel dist;
   dist.name = "DIST1";
-  dist.start_angle = static_cast<std::int32_t>(std::lround(RadToDeg(scan.angle_min + kPi / 2.0) * 1e4));
+  dist.start_angle =
+      static_cast<std::int32_t>(std::lround(RadToDeg(scan.angle_min + kPi / 2.0) * 1e4));
   dist.angle_step = static_cast<std::uint32_t>(std::lround(RadToDeg(scan.angle_increment) * 1e4));
   dist.values.resize(scan.ranges.size());
   for (std::size_t i = 0; i < scan.ranges.size(); ++i) {

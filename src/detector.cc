@@ -220,26 +220,53 @@ DetectionResult Detector::DetectPoints(const Points2& points, ThreadPool& pool, 
   const std::vector<Candidate> rois = MergeCandidates(candidates, config_.merge, periods);
   result.merge_ms = MsSince(t0);
 
-  // 2nd classifier: the cascade on the 25x21 window aligned with each ROI's heading. The
-  // sliding baseline has already applied it.
+  // 2nd classifier: the cascade on the 25x21 window aligned with each ROI's heading. A ROI
+  // stands for every candidate merged into it: when the window at its best pose is
+  // rejected (the matcher's best heading can be a few degrees off when legs of a
+  // neighbouring rack or clutter add hits), the next candidates of the ROI are tried, best
+  // first, up to roi_attempts. The sliding baseline has already applied the cascade.
   t0 = Clock::now();
   result.rois.resize(rois.size());
   const bool slid = config_.method == DetectionMethod::kTraditionalHaar;
   pool.ParallelFor(static_cast<int>(rois.size()), [&](int i) {
-    const Candidate& c = rois[static_cast<std::size_t>(i)];
+    const Candidate& roi = rois[static_cast<std::size_t>(i)];
     RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
-    o.rack_index = c.rack_index;
-    o.T_sensor_rack = c.T_sensor_rack;
+    o.rack_index = roi.rack_index;
+    o.T_sensor_rack = roi.T_sensor_rack;
     if (slid) {
-      o.cascade_score = c.score;
+      o.cascade_score = roi.score;
       o.accepted = true;
       return;
     }
-    o.match_score = c.score;
-    const HaarCascade& cascade = racks_[static_cast<std::size_t>(c.rack_index)].pipeline.cascade;
-    const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, c.T_sensor_rack, cascade.resolution()));
-    o.cascade_score = cr.score;
-    o.accepted = cr.accepted;
+    o.match_score = roi.score;
+    const HaarCascade& cascade = racks_[static_cast<std::size_t>(roi.rack_index)].pipeline.cascade;
+    const double period = periods[static_cast<std::size_t>(roi.rack_index)];
+    int attempts = 0;
+    bool first = true;
+    for (const Candidate& c : candidates) {  // sorted best first
+      if (attempts >= config_.roi_attempts) break;
+      if (c.rack_index != roi.rack_index) continue;
+      if (std::hypot(c.T_sensor_rack.x - roi.T_sensor_rack.x, c.T_sensor_rack.y - roi.T_sensor_rack.y) >
+              config_.merge.radius ||
+          std::abs(AngleDiff(c.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, period)) > config_.merge.yaw_tolerance) {
+        continue;
+      }
+      ++attempts;
+      const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, c.T_sensor_rack, cascade.resolution()));
+      if (first || cr.accepted) {
+        o.T_sensor_rack = c.T_sensor_rack;
+        o.match_score = c.score;
+        o.cascade_score = cr.score;
+        o.accepted = cr.accepted;
+        first = false;
+      }
+      if (cr.accepted) break;
+    }
+    if (first) {  // the ROI's own pose is not among the candidates (should not happen)
+      const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, roi.T_sensor_rack, cascade.resolution()));
+      o.cascade_score = cr.score;
+      o.accepted = cr.accepted;
+    }
   });
   if (!slid) result.cascade_ms = MsSince(t0);
 

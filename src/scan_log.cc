@@ -12,6 +12,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <istream>
 #include <ostream>
@@ -395,6 +396,8 @@ std::unique_ptr<ScanSource> OpenScanLog(std::unique_ptr<std::istream> in, const 
 }
 
 std::unique_ptr<ScanSource> OpenScanLog(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path + ": is a directory");
   if (internal::IsGzipFile(path)) {
     auto gz = std::make_unique<internal::GzipInputStream>(path);
     const internal::GzipInputStream* raw = gz.get();

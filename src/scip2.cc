@@ -31,7 +31,8 @@ bool ParseInt(std::string_view s, int* out) {
 
 std::string Digits(int value, int width) {
   std::string s = std::to_string(value);
-  if (static_cast<int>(s.size()) < width) s.insert(0, static_cast<std::size_t>(width) - s.size(), '0');
+  if (static_cast<int>(s.size()) < width)
+    s.insert(0, static_cast<std::size_t>(width) - s.size(), '0');
   return s;
 }
 
@@ -45,13 +46,15 @@ char Checksum(std::string_view payload) {
 
 DecodeResult<std::uint32_t> DecodeValue(std::string_view chars) {
   if (chars.empty() || chars.size() > 5) {
-    return DecodeResult<std::uint32_t>::Fail("value of " + std::to_string(chars.size()) + " characters");
+    return DecodeResult<std::uint32_t>::Fail("value of " + std::to_string(chars.size()) +
+                                             " characters");
   }
   std::uint32_t v = 0;
   for (const char c : chars) {
     const unsigned u = static_cast<unsigned char>(c);
     if (u < 0x30 || u > 0x6F) {
-      return DecodeResult<std::uint32_t>::Fail("character 0x" + std::to_string(u) + " outside the 6-bit code");
+      return DecodeResult<std::uint32_t>::Fail("character 0x" + std::to_string(u) +
+                                               " outside the 6-bit code");
     }
     v = (v << 6) | (u - 0x30u);
   }
@@ -80,7 +83,8 @@ ParseResult ReplyParser::Feed(std::string_view bytes) {
       // Reported once, when the reply it sits in ends.
       partial_.clear();
       skipping_ = true;
-      if (error_.empty()) error_ = "line longer than " + std::to_string(options_.max_line_bytes) + " bytes";
+      if (error_.empty())
+        error_ = "line longer than " + std::to_string(options_.max_line_bytes) + " bytes";
     } else {
       partial_.append(piece);
     }
@@ -186,14 +190,16 @@ DecodeResult<SensorParameters> ParseParameters(const Reply& reply) {
     int* value;
     bool seen;
   };
-  Field numeric[] = {{"DMIN", &p.dmin, false}, {"DMAX", &p.dmax, false}, {"ARES", &p.ares, false},
-                     {"AMIN", &p.amin, false}, {"AMAX", &p.amax, false}, {"AFRT", &p.afrt, false},
+  Field numeric[] = {{"DMIN", &p.dmin, false},    {"DMAX", &p.dmax, false},
+                     {"ARES", &p.ares, false},    {"AMIN", &p.amin, false},
+                     {"AMAX", &p.amax, false},    {"AFRT", &p.afrt, false},
                      {"SCAN", &p.scan_rpm, false}};
   for (const auto& [key, value] : ParseFields(reply)) {
     if (key == "MODL") p.model = value;
     for (Field& f : numeric) {
       if (key != f.key) continue;
-      if (!ParseInt(value, f.value)) return R::Fail("PP " + key + " is not an integer: '" + value + "'");
+      if (!ParseInt(value, f.value))
+        return R::Fail("PP " + key + " is not an integer: '" + value + "'");
       f.seen = true;
     }
   }
@@ -216,7 +222,8 @@ DecodeResult<Measurement> DecodeMeasurement(const Reply& reply) {
   const bool md = echo.rfind("MD", 0) == 0;
   const bool gd = echo.rfind("GD", 0) == 0;
   if (!md && !gd) return R::Fail("not an MD/GD reply: '" + reply.echo + "'");
-  if (reply.status != (md ? "99" : "00")) return R::Fail(std::string(echo.substr(0, 2)) + " status " + reply.status);
+  if (reply.status != (md ? "99" : "00"))
+    return R::Fail(std::string(echo.substr(0, 2)) + " status " + reply.status);
   // GD: start(4) end(4) cluster(2); MD adds skip(1) and remaining count(2).
   Measurement m;
   const std::size_t need = md ? 15 : 12;
@@ -226,7 +233,8 @@ DecodeResult<Measurement> DecodeMeasurement(const Reply& reply) {
     return R::Fail("malformed echo '" + reply.echo + "'");
   }
   if (m.cluster == 0) m.cluster = 1;  // SCIP treats cluster 00 as 1
-  if (m.end_step < m.start_step) return R::Fail("end step before start step in '" + reply.echo + "'");
+  if (m.end_step < m.start_step)
+    return R::Fail("end step before start step in '" + reply.echo + "'");
   if (reply.lines.empty() || reply.lines[0].size() != 4) return R::Fail("missing timestamp line");
   const auto stamp = DecodeValue(reply.lines[0]);
   if (!stamp) return R::Fail("timestamp: " + stamp.error);
@@ -234,8 +242,7 @@ DecodeResult<Measurement> DecodeMeasurement(const Reply& reply) {
 
   std::string data;
   for (std::size_t i = 1; i < reply.lines.size(); ++i) data += reply.lines[i];
-  const std::size_t count =
-      static_cast<std::size_t>((m.end_step - m.start_step) / m.cluster + 1);
+  const std::size_t count = static_cast<std::size_t>((m.end_step - m.start_step) / m.cluster + 1);
   if (data.size() != 3 * count) {
     return R::Fail("expected " + std::to_string(count) + " ranges (" + std::to_string(3 * count) +
                    " characters), got " + std::to_string(data.size()) + " characters");
@@ -333,7 +340,8 @@ SensorParameters ParametersForSpec(const SensorSpec& spec) {
   p.amin = 0;
   p.amax = spec.beam_count - 1;
   p.afrt = static_cast<int>(std::lround(-spec.angle_min / spec.angle_increment));
-  p.scan_rpm = spec.scan_period > 0.0 ? static_cast<int>(std::lround(60.0 / spec.scan_period)) : 2400;
+  p.scan_rpm =
+      spec.scan_period > 0.0 ? static_cast<int>(std::lround(60.0 / spec.scan_period)) : 2400;
   return p;
 }
 

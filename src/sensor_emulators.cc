@@ -88,7 +88,7 @@ struct SensorEmulator::Impl {
   bool streaming = false;
   bool laser_on = false;
   int md_start = 0, md_end = 0, md_cluster = 1, md_skip = 0;
-  int md_remaining = 0;  // scans left, 0 = unlimited
+  int md_remaining = 0;   // scans left, 0 = unlimited
   std::string md_prefix;  // "MDsssseeeeccs"
   double next_scan_s = 0.0;
   std::uint32_t telegram_counter = 0;
@@ -105,23 +105,26 @@ struct SensorEmulator::Impl {
   std::uint64_t SensorCounter() const {
     const double ticks_per_s = options.protocol == SensorProtocol::kScip2 ? 1e3 : 1e6;
     const auto t = options.clock_start + static_cast<std::uint64_t>(Now() * ticks_per_s);
-    return options.protocol == SensorProtocol::kScip2 ? t % scip2::kTimestampModulus : t % (1ull << 32);
+    return options.protocol == SensorProtocol::kScip2 ? t % scip2::kTimestampModulus
+                                                      : t % (1ull << 32);
   }
 
   void Listen(int requested_port) {
     listen_fd = socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-    if (listen_fd < 0) throw std::runtime_error(std::string("emulator socket: ") + std::strerror(errno));
+    if (listen_fd < 0)
+      throw std::runtime_error(std::string("emulator socket: ") + std::strerror(errno));
     const int one = 1;
     setsockopt(listen_fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
     sockaddr_in addr{};
     addr.sin_family = AF_INET;
     addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     addr.sin_port = htons(static_cast<std::uint16_t>(requested_port));
-    if (bind(listen_fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 || listen(listen_fd, 4) != 0) {
+    if (bind(listen_fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+        listen(listen_fd, 4) != 0) {
       const std::string why = std::strerror(errno);
       close(listen_fd);
-      throw std::runtime_error("emulator cannot listen on 127.0.0.1:" + std::to_string(requested_port) +
-                               ": " + why);
+      throw std::runtime_error(
+          "emulator cannot listen on 127.0.0.1:" + std::to_string(requested_port) + ": " + why);
     }
     socklen_t len = sizeof addr;
     getsockname(listen_fd, reinterpret_cast<sockaddr*>(&addr), &len);
@@ -170,11 +173,21 @@ struct SensorEmulator::Impl {
     }
     for (const EmulatorFault f : taken) {
       switch (f) {
-        case EmulatorFault::kDropMidFrame: drop_mid_frame = true; break;
-        case EmulatorFault::kBadChecksum: bad_checksum = true; break;
-        case EmulatorFault::kGarbage: garbage = true; break;
-        case EmulatorFault::kStall: stalled = true; break;
-        case EmulatorFault::kDisconnect: CloseClient(); break;
+        case EmulatorFault::kDropMidFrame:
+          drop_mid_frame = true;
+          break;
+        case EmulatorFault::kBadChecksum:
+          bad_checksum = true;
+          break;
+        case EmulatorFault::kGarbage:
+          garbage = true;
+          break;
+        case EmulatorFault::kStall:
+          stalled = true;
+          break;
+        case EmulatorFault::kDisconnect:
+          CloseClient();
+          break;
       }
     }
   }
@@ -206,11 +219,12 @@ struct SensorEmulator::Impl {
       laser_on = false;
       Reply(scip2::EncodeReply(cmd, "00"));
     } else if (name == "VV") {
-      Reply(scip2::EncodeFieldsReply(cmd, {{"VEND", "rackdet"},
-                                           {"PROD", "SCIP 2.0 loopback emulator (" + params.model + ")"},
-                                           {"FIRM", "1.0.0"},
-                                           {"PROT", "SCIP 2.0"},
-                                           {"SERI", "EMU00001"}}));
+      Reply(scip2::EncodeFieldsReply(cmd,
+                                     {{"VEND", "rackdet"},
+                                      {"PROD", "SCIP 2.0 loopback emulator (" + params.model + ")"},
+                                      {"FIRM", "1.0.0"},
+                                      {"PROT", "SCIP 2.0"},
+                                      {"SERI", "EMU00001"}}));
     } else if (name == "PP") {
       std::string reply = scip2::EncodeParametersReply(params);
       reply.replace(0, 2, cmd);  // echo exactly what was sent
@@ -220,7 +234,8 @@ struct SensorEmulator::Impl {
       laser_on = true;
     } else if (name == "TM") {
       if (cmd == "TM1") {
-        Reply(scip2::EncodeReply(cmd, "00", {scip2::EncodeValue(static_cast<std::uint32_t>(SensorCounter()), 4)}));
+        Reply(scip2::EncodeReply(
+            cmd, "00", {scip2::EncodeValue(static_cast<std::uint32_t>(SensorCounter()), 4)}));
       } else {
         Reply(scip2::EncodeReply(cmd, cmd == "TM0" || cmd == "TM2" ? "00" : "0E"));
       }
@@ -253,7 +268,8 @@ struct SensorEmulator::Impl {
     if (!md) {
       std::optional<Scan> scan = NextScan();
       if (!scan) return Reply(scip2::EncodeReply(cmd, "0E"));
-      Reply(scip2::EncodeMeasurementReply(cmd, "00", static_cast<std::uint32_t>(SensorCounter()), ScipRanges(*scan)));
+      Reply(scip2::EncodeMeasurementReply(cmd, "00", static_cast<std::uint32_t>(SensorCounter()),
+                                          ScipRanges(*scan)));
       return;
     }
     md_prefix = cmd.substr(0, 13);
@@ -272,7 +288,8 @@ struct SensorEmulator::Impl {
       std::uint32_t best = 0;
       for (int k = s; k < s + md_cluster && k <= md_end; ++k) {
         const std::size_t i = static_cast<std::size_t>(k - params.amin);
-        const std::uint32_t mm = ScipRangeMm(i < scan.ranges.size() ? scan.ranges[i] : std::nanf(""), params);
+        const std::uint32_t mm =
+            ScipRangeMm(i < scan.ranges.size() ? scan.ranges[i] : std::nanf(""), params);
         const bool better = k == s || (mm >= dmin && (best < dmin || mm < best));
         if (better) best = mm;
       }
@@ -344,8 +361,8 @@ struct SensorEmulator::Impl {
     d.time_since_startup_us = static_cast<std::uint32_t>(SensorCounter());
     d.time_of_transmission_us = d.time_since_startup_us;
     d.scan_frequency = static_cast<std::uint32_t>(std::lround(100.0 / Period()));
-    d.measurement_frequency =
-        static_cast<std::uint32_t>(std::lround(static_cast<double>(scan.ranges.size()) / Period() / 100.0));
+    d.measurement_frequency = static_cast<std::uint32_t>(
+        std::lround(static_cast<double>(scan.ranges.size()) / Period() / 100.0));
     return cola_a::EncodeScanData(d);
   }
 
@@ -377,7 +394,8 @@ struct SensorEmulator::Impl {
     if (options.protocol == SensorProtocol::kScip2) {
       if (md_remaining > 0 && --md_remaining == 0) streaming = false;
       frame = scip2::EncodeMeasurementReply(md_prefix + TwoDigits(md_remaining), "99",
-                                            static_cast<std::uint32_t>(SensorCounter()), ScipRanges(*scan));
+                                            static_cast<std::uint32_t>(SensorCounter()),
+                                            ScipRanges(*scan));
       if (bad_checksum) {
         // The last data line's checksum sits just before the final "\n\n".
         const std::size_t pos = frame.size() - 3;
@@ -467,11 +485,13 @@ struct SensorEmulator::Impl {
       if (poll(fds, n, timeout_ms) < 0 && errno != EINTR) break;
       if (fds[0].revents & POLLIN) {
         std::uint64_t v;
-        if (read(wake_fd, &v, sizeof v) < 0) { /* spurious */ }
+        if (read(wake_fd, &v, sizeof v) < 0) { /* spurious */
+        }
       }
       if (stopping.load()) break;
       if (fds[1].revents & POLLIN) Accept();
-      if (client_fd >= 0 && n == 3 && fds[2].fd == client_fd && (fds[2].revents & (POLLIN | POLLHUP | POLLERR))) {
+      if (client_fd >= 0 && n == 3 && fds[2].fd == client_fd &&
+          (fds[2].revents & (POLLIN | POLLHUP | POLLERR))) {
         ReadClient();
       }
       TakeFaults();
@@ -489,10 +509,12 @@ struct SensorEmulator::Impl {
   }
 };
 
-SensorEmulator::SensorEmulator(const EmulatorOptions& options, const SensorSpec& spec, ScanFeed feed)
+SensorEmulator::SensorEmulator(const EmulatorOptions& options, const SensorSpec& spec,
+                               ScanFeed feed)
     : impl_(std::make_unique<Impl>()) {
   if (spec.beam_count <= 0 || !(spec.angle_increment > 0.0)) {
-    throw std::invalid_argument("emulator: sensor spec needs beam_count > 0 and angle_increment > 0");
+    throw std::invalid_argument(
+        "emulator: sensor spec needs beam_count > 0 and angle_increment > 0");
   }
   impl_->options = options;
   impl_->spec = spec;
@@ -508,7 +530,8 @@ void SensorEmulator::Stop() {
   if (!impl_ || !impl_->thread.joinable()) return;
   impl_->stopping.store(true);
   const std::uint64_t one = 1;
-  if (write(impl_->wake_fd, &one, sizeof one) < 0) { /* the 50 ms poll timeout wakes it */ }
+  if (write(impl_->wake_fd, &one, sizeof one) < 0) { /* the 50 ms poll timeout wakes it */
+  }
   impl_->thread.join();
   close(impl_->listen_fd);
   close(impl_->wake_fd);
@@ -523,7 +546,8 @@ void SensorEmulator::InjectFault(EmulatorFault fault) {
     impl_->faults.push_back(fault);
   }
   const std::uint64_t one = 1;
-  if (write(impl_->wake_fd, &one, sizeof one) < 0) { /* picked up at the next poll timeout */ }
+  if (write(impl_->wake_fd, &one, sizeof one) < 0) { /* picked up at the next poll timeout */
+  }
 }
 
 void SensorEmulator::ReplaceOnReconnect(const SensorSpec& spec, ScanFeed feed) {

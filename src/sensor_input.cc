@@ -120,9 +120,9 @@ class TcpSensorInput : public SensorInput {
       case State::kConnected: {
         // Before the first scan the handshake (and a laser spinning up) gets the connect
         // timeout on top of the staleness timeout.
-        const double deadline = have_scan_ ? last_scan_ + options_.stale_timeout_s
-                                           : connected_at_ + options_.connect_timeout_s +
-                                                 options_.stale_timeout_s;
+        const double deadline =
+            have_scan_ ? last_scan_ + options_.stale_timeout_s
+                       : connected_at_ + options_.connect_timeout_s + options_.stale_timeout_s;
         if (now > deadline) {
           Lose(have_scan_ ? "no scan for " + Seconds(now - last_scan_) + " (stale)"
                           : "no scan within " + Seconds(now - connected_at_) + " of connecting",
@@ -179,6 +179,22 @@ class TcpSensorInput : public SensorInput {
     if (state_ == State::kConnected && events_.on_scan) events_.on_scan(std::move(scan));
   }
 
+  /// Host time [s] of the first beam, CLOCK_REALTIME, from the sensor counter. SensorClock
+  /// gives "receive time with the least latency seen" on the monotonic clock; the data leave
+  /// the sensor after the last beam, so the reported beams' sweep time is taken off.
+  /// Realtime minus monotonic is re-read per scan but only taken when it moved by more than
+  /// 1 ms (a clock step): reading two clocks jitters, and stamps must not go backwards.
+  double FirstBeamStamp(SensorClock& clock, std::uint64_t counter, double receive_mono,
+                        double sweep_s) {
+    const double mono = clock.Map(counter, receive_mono) - sweep_s;
+    const double realtime_minus_mono = ClockSeconds(CLOCK_REALTIME) - ClockSeconds(CLOCK_MONOTONIC);
+    if (!have_realtime_offset_ || std::abs(realtime_minus_mono - realtime_minus_mono_) > 1e-3) {
+      realtime_minus_mono_ = realtime_minus_mono;
+      have_realtime_offset_ = true;
+    }
+    return mono + realtime_minus_mono_;
+  }
+
   void InputError(const std::string& what) {
     if (state_ == State::kConnected && events_.on_input_error) {
       events_.on_input_error(Describe() + ": " + what);
@@ -194,7 +210,8 @@ class TcpSensorInput : public SensorInput {
     const double retry_in = delay_s_;
     delay_s_ = std::min(2.0 * delay_s_, options_.reconnect_max_s);
     if (events_.on_connection) {
-      events_.on_connection(false, Describe() + ": " + reason + "; retrying in " + Seconds(retry_in));
+      events_.on_connection(false,
+                            Describe() + ": " + reason + "; retrying in " + Seconds(retry_in));
     }
   }
 
@@ -264,15 +281,9 @@ class TcpSensorInput : public SensorInput {
   double connected_at_ = 0.0;
   double last_scan_ = 0.0;
   bool have_scan_ = false;
+  bool have_realtime_offset_ = false;
+  double realtime_minus_mono_ = 0.0;  // [s]
 };
-
-/// Host time [s] of the first beam, CLOCK_REALTIME, from the sensor counter. SensorClock
-/// gives "receive time with the least latency seen" on the monotonic clock; the data leave
-/// the sensor after the last beam, so the reported beams' sweep time is taken off.
-double FirstBeamStamp(SensorClock& clock, std::uint64_t counter, double receive_mono, double sweep_s) {
-  const double mono = clock.Map(counter, receive_mono) - sweep_s;
-  return mono + (ClockSeconds(CLOCK_REALTIME) - ClockSeconds(CLOCK_MONOTONIC));
-}
 
 // ---------------------------------------------------------------------------------------
 // SCIP 2.0: QT, VV, PP, BM, MD; then one "99" reply per scan.
@@ -331,7 +342,8 @@ class Scip2Input final : public TcpSensorInput {
       case Step::kLaserOn:
         if (cmd != "BM") return;
         // "02": the laser was already on (a captured URG-04LX reply shows it).
-        if (reply.status != "00" && reply.status != "02") return Lose("BM status " + reply.status, now);
+        if (reply.status != "00" && reply.status != "02")
+          return Lose("BM status " + reply.status, now);
         step_ = Step::kStart;
         Send(scip2::MdCommand(params_.amin, params_.amax), now);
         return;
@@ -346,7 +358,8 @@ class Scip2Input final : public TcpSensorInput {
         [[fallthrough]];
       case Step::kStreaming:
         if (cmd != "MD") return InputError("unexpected reply '" + reply.echo.substr(0, 24) + "'");
-        if (reply.status != "99") return Lose("MD status " + reply.status + " while streaming", now);
+        if (reply.status != "99")
+          return Lose("MD status " + reply.status + " while streaming", now);
         OnScanReply(reply, now);
         return;
     }
@@ -367,7 +380,8 @@ class Scip2Input final : public TcpSensorInput {
     std::string model = params_.model;
     if (const std::size_t paren = model.find('('); paren != std::string::npos) model.resize(paren);
     if (model.empty()) return {};
-    return model + ", " + std::to_string(beams_ ? beams_ : static_cast<std::size_t>(params_.beam_count())) +
+    return model + ", " +
+           std::to_string(beams_ ? beams_ : static_cast<std::size_t>(params_.beam_count())) +
            " beams";
   }
 
@@ -408,15 +422,16 @@ class ColaAInput final : public TcpSensorInput {
     const auto tokens = cola_a::Tokenize(body);
     if (tokens.empty()) return InputError("empty telegram");
     if (tokens[0] == "sFA") return Lose("sensor error '" + body.substr(0, 40) + "'", now);
-    if (tokens.size() >= 2 && tokens[1] == "LMDscandata" && (tokens[0] == "sSN" || tokens[0] == "sRA")) {
+    if (tokens.size() >= 2 && tokens[1] == "LMDscandata" &&
+        (tokens[0] == "sSN" || tokens[0] == "sRA")) {
       auto data = cola_a::DecodeScanData(body);
       if (!data) return InputError(data.error);
       auto scan = cola_a::ToScan(*data.value);
       if (!scan) return InputError(scan.error);
       double sweep = 0.0;
       if (data.value->scan_frequency > 0) {
-        const double fov_deg = static_cast<double>(scan.value->ranges.size()) *
-                               RadToDeg(scan.value->angle_increment);
+        const double fov_deg =
+            static_cast<double>(scan.value->ranges.size()) * RadToDeg(scan.value->angle_increment);
         sweep = fov_deg / 360.0 / (data.value->scan_frequency * 1e-2);
       }
       scan.value->stamp = FirstBeamStamp(clock_, data.value->time_since_startup_us, now, sweep);
@@ -485,8 +500,8 @@ class ReplayInput final : public SensorInput {
   }
 
  private:
-  static constexpr double kMaxGapS = 2.0;      // [s] recorded pauses longer than this are cut
-  static constexpr double kMaxBehindS = 1.0;   // [s] later than this: re-base instead of bursting
+  static constexpr double kMaxGapS = 2.0;     // [s] recorded pauses longer than this are cut
+  static constexpr double kMaxBehindS = 1.0;  // [s] later than this: re-base instead of bursting
   static constexpr int kMaxScansPerCall = 64;
 
   std::unique_ptr<ScanSource> Open() const { return OpenAnyScanSource(path_); }
@@ -621,7 +636,8 @@ Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int defaul
       Bad(uri, "port '" + std::string(port) + "' is not a number");
     }
   }
-  if (ep.port <= 0 || ep.port > 65535) Bad(uri, "port " + std::to_string(ep.port) + " out of range");
+  if (ep.port <= 0 || ep.port > 65535)
+    Bad(uri, "port " + std::to_string(ep.port) + " out of range");
   // Resolved once, here, at start-up: the loop never waits for a name server.
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;
@@ -629,14 +645,16 @@ Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int defaul
   hints.ai_flags = AI_NUMERICSERV;
   addrinfo* found = nullptr;
   const int rc = getaddrinfo(ep.host.c_str(), std::to_string(ep.port).c_str(), &hints, &found);
-  if (rc != 0 || found == nullptr) Bad(uri, "cannot resolve '" + ep.host + "': " + gai_strerror(rc));
+  if (rc != 0 || found == nullptr)
+    Bad(uri, "cannot resolve '" + ep.host + "': " + gai_strerror(rc));
   std::memcpy(&ep.addr, found->ai_addr, found->ai_addrlen);
   ep.addr_len = found->ai_addrlen;
   freeaddrinfo(found);
   return ep;
 }
 
-std::unique_ptr<SensorInput> MakeReplay(const std::string& uri, std::string_view rest, SensorEvents events) {
+std::unique_ptr<SensorInput> MakeReplay(const std::string& uri, std::string_view rest,
+                                        SensorEvents events) {
   std::string_view path = rest, query;
   if (const std::size_t q = rest.rfind('?'); q != std::string_view::npos) {
     path = rest.substr(0, q);
@@ -676,7 +694,8 @@ std::unique_ptr<SensorInput> MakeReplay(const std::string& uri, std::string_view
 
 }  // namespace
 
-std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const SensorInputOptions& options,
+std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri,
+                                             const SensorInputOptions& options,
                                              SensorEvents events) {
   if (!(options.reconnect_min_s > 0.0) || options.reconnect_max_s < options.reconnect_min_s ||
       !(options.stale_timeout_s > 0.0) || !(options.connect_timeout_s > 0.0)) {
@@ -687,12 +706,12 @@ std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const Senso
   const std::string_view u = uri;
   if (u.rfind("replay:", 0) == 0) return MakeReplay(uri, u.substr(7), std::move(events));
   if (u.rfind("scip2://", 0) == 0) {
-    return std::make_unique<Scip2Input>(ParseEndpoint(uri, u.substr(8), scip2::kDefaultPort), options,
-                                        std::move(events));
+    return std::make_unique<Scip2Input>(ParseEndpoint(uri, u.substr(8), scip2::kDefaultPort),
+                                        options, std::move(events));
   }
   if (u.rfind("cola-a://", 0) == 0) {
-    return std::make_unique<ColaAInput>(ParseEndpoint(uri, u.substr(9), cola_a::kDefaultPort), options,
-                                        std::move(events));
+    return std::make_unique<ColaAInput>(ParseEndpoint(uri, u.substr(9), cola_a::kDefaultPort),
+                                        options, std::move(events));
   }
   Bad(uri, "unknown scheme (expected replay:PATH, scip2://HOST:PORT or cola-a://HOST:PORT)");
 }

@@ -349,8 +349,7 @@ std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPo
   // slots[k], so the chunking never changes the result.
   const int chunks = std::min(headings, pool.size() == 1 ? 1 : 4 * pool.size());
   pool.ParallelFor(chunks, [&](int chunk) {
-    const int len = window.col_max - window.col_min + 1;
-    std::vector<std::uint8_t> acc(static_cast<std::size_t>(len));
+    std::vector<std::uint8_t> acc(static_cast<std::size_t>(window.col_max - window.col_min + 1));
     std::vector<double> best(image.data.size(), std::numeric_limits<double>::quiet_NaN());
     std::vector<std::ptrdiff_t> offsets, free_offsets;
     std::vector<Passed> passed;
@@ -368,10 +367,15 @@ std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPo
       for (int row = window.row_min; row <= window.row_max; ++row) {
         // A row can only hold a candidate if enough template rows have any hit at all.
         int rows_with_hits = 0;
-        for (const CellOffset& o : h.points) rows_with_hits += packed.row_any[static_cast<std::size_t>(row + packed.pad + o.dy)];
+        for (const CellOffset& o : h.points) {
+          rows_with_hits += packed.row_any[static_cast<std::size_t>(row + packed.pad + o.dy)];
+        }
         if (rows_with_hits < h.min_hits) continue;
+        // (Narrowing the columns to the rows' hit spans was tried: ~5 % slower in a room.)
+        const int col_lo = window.col_min;
+        const int len = window.col_max - window.col_min + 1;
         const std::uint8_t* base = packed.cells.data() + std::ptrdiff_t(row + packed.pad) * packed.width +
-                                    packed.pad + window.col_min;
+                                    packed.pad + col_lo;
         std::uint8_t* a = acc.data();
         {
           const std::uint8_t* src = base + offsets[0];
@@ -394,7 +398,7 @@ std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPo
         if (row_max < threshold) continue;
         for (int j = 0; j < len; ++j) {
           if (a[j] < threshold) continue;
-          const int col = window.col_min + j;
+          const int col = col_lo + j;
           if (!window.Contains(image, col, row)) continue;
           int free_hits = 0;
           for (const std::ptrdiff_t f : free_offsets) free_hits += base[j + f] != 0 ? 1 : 0;

@@ -25,8 +25,8 @@ std::string ReadSampleBody() {
   return s;
 }
 
-#define SKIP_WITHOUT_SAMPLE()                                                             \
-  if (!std::filesystem::exists(kSample)) {                                                \
+#define SKIP_WITHOUT_SAMPLE()                                                            \
+  if (!std::filesystem::exists(kSample)) {                                               \
     GTEST_SKIP() << "protocol sample not found at " << kSample << " (../shared absent)"; \
   }
 
@@ -93,7 +93,8 @@ TEST(ColaATest, Tim5xxSampleIsA271BeamScanFromMinus135To135Degrees) {
 TEST(ColaATest, FramingSurvivesAnyPiecesAndSkipsGarbage) {
   SKIP_WITHOUT_SAMPLE();
   const std::string body = ReadSampleBody();
-  const std::string framed = "noise" + cola_a::Frame(body) + cola_a::Frame("sEA LMDscandata 1") + "\r\n";
+  const std::string framed =
+      "noise" + cola_a::Frame(body) + cola_a::Frame("sEA LMDscandata 1") + "\r\n";
   std::mt19937 rng(42);
   cola_a::TelegramParser parser;
   std::vector<std::string> telegrams;
@@ -148,7 +149,8 @@ TEST(ColaATest, SignedDecimalNumbersAreAccepted) {
   SKIP_WITHOUT_SAMPLE();
   std::string body = ReadSampleBody();
   // The start angle as decimal, as some firmware writes signed fields.
-  for (std::size_t pos; (pos = body.find("FFF92230")) != std::string::npos;) body.replace(pos, 8, "-450000");
+  for (std::size_t pos; (pos = body.find("FFF92230")) != std::string::npos;)
+    body.replace(pos, 8, "-450000");
   const auto d = cola_a::DecodeScanData(body);
   ASSERT_TRUE(d) << d.error;
   EXPECT_EQ(d.value->channels16[0].start_angle, -450000);

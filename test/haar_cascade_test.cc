@@ -155,8 +155,8 @@ HaarCascade RandomCascade(std::mt19937_64& rng, int stages, int stumps_per_stage
     CascadeStage st;
     for (int k = 0; k < stumps_per_stage; ++k) {
       Stump stump;
-      stump.feature = features[rng() % features.size()];
-      stump.threshold = EvaluateFeatureDirect(stump.feature, calib[rng() % calib.size()]);
+      stump.feature = features[static_cast<std::size_t>(rng() % features.size())];
+      stump.threshold = EvaluateFeatureDirect(stump.feature, calib[static_cast<std::size_t>(rng() % calib.size())]);
       stump.left = Uniform(rng, -1.0, 1.0);
       stump.right = Uniform(rng, -1.0, 1.0);
       st.stumps.push_back(stump);

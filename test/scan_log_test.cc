@@ -232,6 +232,7 @@ TEST(ScanLogTest, TruncatedGzipIsAnErrorNotASilentEnd) {
 
 TEST(ScanLogTest, MissingFileThrowsRuntimeError) {
   EXPECT_THROW(OpenScanLog(TempPath("does_not_exist.log")), std::runtime_error);
+  EXPECT_THROW(OpenScanLog(::testing::TempDir()), std::runtime_error) << "a directory";
 }
 
 TEST(ScanLogTest, WriterRejectsAScanOfTheWrongBeamCount) {

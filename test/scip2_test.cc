@@ -23,8 +23,8 @@ std::string ReadSample(const std::string& name) {
   return os.str();
 }
 
-#define SKIP_WITHOUT_SAMPLES()                                                              \
-  if (!std::filesystem::exists(kSamples)) {                                                 \
+#define SKIP_WITHOUT_SAMPLES()                                                             \
+  if (!std::filesystem::exists(kSamples)) {                                                \
     GTEST_SKIP() << "protocol samples not found at " << kSamples << " (../shared absent)"; \
   }
 
@@ -62,7 +62,8 @@ TEST(Scip2Test, ConstructedGdSampleDecodesToItsValues) {
   EXPECT_EQ(m.value->cluster, 1);
   EXPECT_EQ(m.value->ranges, (std::vector<std::uint32_t>{1000, 1234, 5432}));
 
-  const auto pp = scip2::ParseParameters(ParseOne(ReadSample("scip_PP_reply_constructed_URG-04LX.txt")));
+  const auto pp =
+      scip2::ParseParameters(ParseOne(ReadSample("scip_PP_reply_constructed_URG-04LX.txt")));
   ASSERT_TRUE(pp) << pp.error;
   const Scan scan = scip2::ToScan(*m.value, *pp.value);
   EXPECT_NEAR(scan.angle_min, 0.0, 1e-12);  // step 384 is AFRT, straight ahead
@@ -77,7 +78,8 @@ TEST(Scip2Test, ConstructedGdSampleDecodesToItsValues) {
 
 TEST(Scip2Test, ConstructedPpSampleGivesTheUrg04lxGeometry) {
   SKIP_WITHOUT_SAMPLES();
-  const auto pp = scip2::ParseParameters(ParseOne(ReadSample("scip_PP_reply_constructed_URG-04LX.txt")));
+  const auto pp =
+      scip2::ParseParameters(ParseOne(ReadSample("scip_PP_reply_constructed_URG-04LX.txt")));
   ASSERT_TRUE(pp) << pp.error;
   const scip2::SensorParameters& p = *pp.value;
   EXPECT_EQ(p.model, "URG-04LX(Hokuyo Automatic Co.,Ltd.)");
@@ -182,7 +184,8 @@ TEST(Scip2Test, MeasurementEncoderRoundTripsThroughTheDecoder) {
   std::mt19937 rng(42);
   std::vector<std::uint32_t> ranges(1081);
   for (auto& r : ranges) r = rng() % 262144;  // the whole 18-bit range
-  const std::string bytes = scip2::EncodeMeasurementReply("MD0000108001000", "99", 0xABCDEF, ranges);
+  const std::string bytes =
+      scip2::EncodeMeasurementReply("MD0000108001000", "99", 0xABCDEF, ranges);
   // Data lines carry 64 characters plus the checksum.
   std::istringstream lines(bytes);
   std::string line;
@@ -247,12 +250,14 @@ TEST(Scip2Test, ErrorCodesBelowDminAreInvalidBeams) {
 TEST(Scip2Test, MalformedMeasurementsFailWithAReason) {
   const std::vector<std::uint32_t> two = {1000, 2000};
   // Three steps requested, two values sent.
-  auto m = scip2::DecodeMeasurement(ParseOne(scip2::EncodeMeasurementReply("GD0000000201", "00", 5, two)));
+  auto m = scip2::DecodeMeasurement(
+      ParseOne(scip2::EncodeMeasurementReply("GD0000000201", "00", 5, two)));
   ASSERT_FALSE(m);
   EXPECT_NE(m.error.find("expected 3 ranges"), std::string::npos) << m.error;
   m = scip2::DecodeMeasurement(ParseOne(scip2::EncodeReply("MD0000000201000", "0E")));
   EXPECT_FALSE(m);
-  const auto pp = scip2::ParseParameters(ParseOne(scip2::EncodeFieldsReply("PP", {{"DMIN", "20"}})));
+  const auto pp =
+      scip2::ParseParameters(ParseOne(scip2::EncodeFieldsReply("PP", {{"DMIN", "20"}})));
   ASSERT_FALSE(pp);
   EXPECT_NE(pp.error.find("without"), std::string::npos) << pp.error;
 }
@@ -266,8 +271,10 @@ TEST(SensorClockTest, FollowsTheLeastLatencyAcrossTheCounterWrap) {
   double last = -1e9;
   double fast_host = 0.0;
   for (int k = 0; k < 200; ++k) {
-    const std::uint64_t counter = (start + 25u * static_cast<std::uint64_t>(k)) % scip2::kTimestampModulus;
-    const double true_host = 100.0 + 1e-3 * static_cast<double>(start + 25u * static_cast<std::uint64_t>(k));
+    const std::uint64_t counter =
+        (start + 25u * static_cast<std::uint64_t>(k)) % scip2::kTimestampModulus;
+    const double true_host =
+        100.0 + 1e-3 * static_cast<double>(start + 25u * static_cast<std::uint64_t>(k));
     const double lat = k == 10 ? 0.001 : latency(rng);  // one fast delivery at k = 10
     const double mapped = clock.Map(counter, true_host + lat);
     EXPECT_GT(mapped, last) << "k " << k;  // monotonic through the wrap at k = 80

@@ -4,13 +4,12 @@
 // count) must be survived. Replay pacing is checked with explicit clock values.
 #include "rackdet/sensor_input.h"
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
-
-#include <arpa/inet.h>
 
 #include <cmath>
 #include <ctime>
@@ -39,7 +38,9 @@ struct Recorder {
   SensorEvents Events() {
     SensorEvents e;
     e.on_scan = [this](Scan&& s) { scans.push_back(std::move(s)); };
-    e.on_connection = [this](bool up, const std::string& why) { connections.emplace_back(up, why); };
+    e.on_connection = [this](bool up, const std::string& why) {
+      connections.emplace_back(up, why);
+    };
     e.on_input_error = [this](const std::string& what) { errors.push_back(what); };
     e.on_end = [this] { ++ends; };
     return e;
@@ -51,7 +52,8 @@ struct Recorder {
   }
   std::string Log() const {
     std::string s;
-    for (const auto& c : connections) s += std::string(c.first ? "  up: " : "  down: ") + c.second + "\n";
+    for (const auto& c : connections)
+      s += std::string(c.first ? "  up: " : "  down: ") + c.second + "\n";
     for (const auto& e : errors) s += "  error: " + e + "\n";
     return s;
   }
@@ -106,15 +108,16 @@ ScanFeed SyntheticFeed(const SensorSpec& spec) {
   return [spec, i = std::uint64_t{0}]() mutable -> std::optional<Scan> {
     Scan s = SyntheticScan(spec, i);
     s.intensities.resize(s.ranges.size());
-    for (std::size_t b = 0; b < s.ranges.size(); ++b) s.intensities[b] = static_cast<float>((b + i) % 200);
+    for (std::size_t b = 0; b < s.ranges.size(); ++b)
+      s.intensities[b] = static_cast<float>((b + i) % 200);
     ++i;
     return s;
   };
 }
 
 std::string Uri(SensorProtocol protocol, int port) {
-  return std::string(protocol == SensorProtocol::kScip2 ? "scip2" : "cola-a") + "://127.0.0.1:" +
-         std::to_string(port);
+  return std::string(protocol == SensorProtocol::kScip2 ? "scip2" : "cola-a") +
+         "://127.0.0.1:" + std::to_string(port);
 }
 
 SensorInputOptions FastOptions() {
@@ -127,7 +130,8 @@ SensorInputOptions FastOptions() {
 }
 
 // Scan k of the stream must be synthetic scan k, to the protocol's millimetre.
-void ExpectSyntheticScan(const Scan& got, const SensorSpec& spec, std::uint64_t k, bool intensities) {
+void ExpectSyntheticScan(const Scan& got, const SensorSpec& spec, std::uint64_t k,
+                         bool intensities) {
   const Scan want = SyntheticScan(spec, k);
   ASSERT_EQ(got.ranges.size(), want.ranges.size());
   EXPECT_NEAR(got.angle_min, spec.angle_min, 1e-9);
@@ -151,13 +155,15 @@ void ExpectSyntheticScan(const Scan& got, const SensorSpec& spec, std::uint64_t 
 // ---- URIs
 
 TEST(SensorInputTest, ParsesTheThreeKindsOfUri) {
-  EXPECT_EQ(MakeSensorInput("scip2://127.0.0.1:10940", {}, {})->Describe(), "scip2://127.0.0.1:10940");
+  EXPECT_EQ(MakeSensorInput("scip2://127.0.0.1:10940", {}, {})->Describe(),
+            "scip2://127.0.0.1:10940");
   EXPECT_EQ(MakeSensorInput("scip2://127.0.0.1", {}, {})->Describe(), "scip2://127.0.0.1:10940");
   EXPECT_EQ(MakeSensorInput("cola-a://127.0.0.1", {}, {})->Describe(), "cola-a://127.0.0.1:2112");
   EXPECT_EQ(MakeSensorInput("cola-a://[::1]:2111", {}, {})->Describe(), "cola-a://[::1]:2111");
-  for (const char* bad : {"foo://127.0.0.1:1", "scip2://", "scip2://127.0.0.1:99999", "scip2://127.0.0.1:12ab",
-                          "cola-a://[::1", "replay:", "replay:/x.log?rate=0", "replay:/x.log?speed=2",
-                          "replay:/x.log?loop=maybe"}) {
+  for (const char* bad :
+       {"foo://127.0.0.1:1", "scip2://", "scip2://127.0.0.1:99999", "scip2://127.0.0.1:12ab",
+        "cola-a://[::1", "replay:", "replay:/x.log?rate=0", "replay:/x.log?speed=2",
+        "replay:/x.log?loop=maybe"}) {
     EXPECT_THROW(MakeSensorInput(bad, {}, {}), std::invalid_argument) << bad;
   }
   EXPECT_ANY_THROW(MakeSensorInput("replay:/nonexistent/scans.log", {}, {}));
@@ -179,13 +185,15 @@ class LiveInputTest : public ::testing::TestWithParam<SensorProtocol> {
     eo.protocol = GetParam();
     eo.rate_hz = 50.0;
     // Start the sensor clock just before its counter wraps, so every test crosses it.
-    eo.clock_start = GetParam() == SensorProtocol::kScip2 ? (1u << 24) - 300 : 0xFFFFFFFFull - 300000;
+    eo.clock_start =
+        GetParam() == SensorProtocol::kScip2 ? (1u << 24) - 300 : 0xFFFFFFFFull - 300000;
     emulator_ = std::make_unique<SensorEmulator>(eo, Spec(), SyntheticFeed(Spec()));
     input_ = MakeSensorInput(Uri(GetParam(), emulator_->port()), options, rec_.Events());
     input_->Start(Mono());
   }
   bool DriveUntilScans(std::size_t n, double limit_s = 4.0) {
-    return Drive(*input_, [&] { return rec_.scans.size() >= n; }, limit_s);
+    return Drive(
+        *input_, [&] { return rec_.scans.size() >= n; }, limit_s);
   }
 
   Recorder rec_;
@@ -202,18 +210,25 @@ TEST_P(LiveInputTest, StreamsDecodedScans) {
   EXPECT_TRUE(rec_.connections.front().first) << rec_.Log();
   EXPECT_EQ(rec_.losses(), 0) << rec_.Log();
   EXPECT_TRUE(rec_.errors.empty()) << rec_.Log();
-  EXPECT_NE(input_->Describe().find(std::to_string(Spec().beam_count) + " beams"), std::string::npos)
+  EXPECT_NE(input_->Describe().find(std::to_string(Spec().beam_count) + " beams"),
+            std::string::npos)
       << input_->Describe();
+  double sum_period = 0.0;
   for (std::size_t k = 0; k < rec_.scans.size(); ++k) {
     ExpectSyntheticScan(rec_.scans[k], Spec(), k, Intensities());
-    // Host time of the first beam: within the test's wall-clock window, monotonic across
-    // the sensor counter's wrap.
+    // Host time of the first beam: within the test's wall-clock window, never backwards
+    // across the sensor counter's wrap (equal when two scans arrive in one read before the
+    // clock mapping has seen a faster one).
     EXPECT_GT(rec_.scans[k].stamp, before - 1.0) << "scan " << k;
     EXPECT_LT(rec_.scans[k].stamp, after + 0.1) << "scan " << k;
+    sum_period += k > 0 ? rec_.scans[k].stamp - rec_.scans[k - 1].stamp : 0.0;
     if (k > 0) {
-      EXPECT_GT(rec_.scans[k].stamp, rec_.scans[k - 1].stamp) << "scan " << k;
+      EXPECT_GE(rec_.scans[k].stamp, rec_.scans[k - 1].stamp) << "scan " << k;
     }
   }
+  // The stamps advance by the sensor's clock: over the run they span the emulator's
+  // 1 / 50 Hz per scan (up to the first scans' latency, which the mapping learns away).
+  EXPECT_GT(sum_period, 0.5 * 0.02 * static_cast<double>(rec_.scans.size() - 1));
   EXPECT_EQ(emulator_->stats().connections, 1u);
 }
 
@@ -222,13 +237,15 @@ TEST_P(LiveInputTest, DroppedMidFrameIsReconnectedAndScansResume) {
   ASSERT_TRUE(DriveUntilScans(3)) << rec_.Log();
   emulator_->InjectFault(EmulatorFault::kDropMidFrame);
   ASSERT_TRUE(Drive(*input_, [&] { return rec_.losses() >= 1; })) << rec_.Log();
-  EXPECT_NE(rec_.connections.back().second.find("closed by the sensor"), std::string::npos) << rec_.Log();
+  EXPECT_NE(rec_.connections.back().second.find("closed by the sensor"), std::string::npos)
+      << rec_.Log();
   const std::size_t at_loss = rec_.scans.size();
   ASSERT_TRUE(DriveUntilScans(at_loss + 5)) << rec_.Log();
   EXPECT_EQ(emulator_->stats().connections, 2u);
   EXPECT_TRUE(rec_.connections.back().first) << rec_.Log();  // reported back up
   // Every delivered scan is whole: the half frame was never delivered.
-  for (const Scan& s : rec_.scans) EXPECT_EQ(s.ranges.size(), static_cast<std::size_t>(Spec().beam_count));
+  for (const Scan& s : rec_.scans)
+    EXPECT_EQ(s.ranges.size(), static_cast<std::size_t>(Spec().beam_count));
 }
 
 TEST_P(LiveInputTest, StallIsDetectedAsStaleAndReconnected) {
@@ -248,19 +265,22 @@ TEST_P(LiveInputTest, GarbageAndCorruptScansAreCountedNotFatal) {
   StartAll();
   ASSERT_TRUE(DriveUntilScans(3)) << rec_.Log();
   emulator_->InjectFault(EmulatorFault::kGarbage);
-  ASSERT_TRUE(Drive(*input_, [&] { return !rec_.errors.empty() && rec_.scans.size() >= 8; })) << rec_.Log();
+  ASSERT_TRUE(Drive(*input_, [&] { return !rec_.errors.empty() && rec_.scans.size() >= 8; }))
+      << rec_.Log();
   const std::size_t errors_after_garbage = rec_.errors.size();
   emulator_->InjectFault(EmulatorFault::kBadChecksum);
   ASSERT_TRUE(Drive(*input_, [&] {
     return rec_.errors.size() > errors_after_garbage && rec_.scans.size() >= 14;
   })) << rec_.Log();
   const std::string& corrupt = rec_.errors.back();
-  EXPECT_NE(corrupt.find(GetParam() == SensorProtocol::kScip2 ? "checksum" : "hexadecimal"), std::string::npos)
+  EXPECT_NE(corrupt.find(GetParam() == SensorProtocol::kScip2 ? "checksum" : "hexadecimal"),
+            std::string::npos)
       << corrupt;
   EXPECT_EQ(rec_.losses(), 0) << rec_.Log();  // neither is a reason to reconnect
   EXPECT_EQ(emulator_->stats().connections, 1u);
   // The scans on either side of the bad ones are intact.
-  for (const Scan& s : rec_.scans) EXPECT_EQ(s.ranges.size(), static_cast<std::size_t>(Spec().beam_count));
+  for (const Scan& s : rec_.scans)
+    EXPECT_EQ(s.ranges.size(), static_cast<std::size_t>(Spec().beam_count));
 }
 
 TEST_P(LiveInputTest, BeamCountMayChangeOnReconnect) {
@@ -272,11 +292,13 @@ TEST_P(LiveInputTest, BeamCountMayChangeOnReconnect) {
   emulator_->ReplaceOnReconnect(narrow, SyntheticFeed(narrow));
   emulator_->InjectFault(EmulatorFault::kDisconnect);
   ASSERT_TRUE(Drive(*input_, [&] {
-    return !rec_.scans.empty() && rec_.scans.back().ranges.size() == static_cast<std::size_t>(narrow.beam_count);
+    return !rec_.scans.empty() &&
+           rec_.scans.back().ranges.size() == static_cast<std::size_t>(narrow.beam_count);
   })) << rec_.Log();
   const std::size_t first_narrow = rec_.scans.size() - 1;
   ExpectSyntheticScan(rec_.scans[first_narrow], narrow, 0, Intensities());
-  EXPECT_NE(input_->Describe().find(std::to_string(narrow.beam_count) + " beams"), std::string::npos)
+  EXPECT_NE(input_->Describe().find(std::to_string(narrow.beam_count) + " beams"),
+            std::string::npos)
       << input_->Describe();
 }
 
@@ -300,15 +322,18 @@ TEST(SensorInputTest, UnreachableSensorIsRetriedWithExponentialBackoff) {
   o.reconnect_min_s = 0.02;
   o.reconnect_max_s = 0.08;
   Recorder rec;
-  auto input = MakeSensorInput("scip2://127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), o, rec.Events());
+  auto input =
+      MakeSensorInput("scip2://127.0.0.1:" + std::to_string(ntohs(addr.sin_port)), o, rec.Events());
   input->Start(Mono());
   ASSERT_TRUE(Drive(*input, [&] { return rec.connections.size() >= 5; })) << rec.Log();
   const char* delays[] = {"retrying in 0.02 s", "retrying in 0.04 s", "retrying in 0.08 s",
                           "retrying in 0.08 s", "retrying in 0.08 s"};
   for (int i = 0; i < 5; ++i) {
     EXPECT_FALSE(rec.connections[i].first);
-    EXPECT_NE(rec.connections[i].second.find("refused"), std::string::npos) << rec.connections[i].second;
-    EXPECT_NE(rec.connections[i].second.find(delays[i]), std::string::npos) << rec.connections[i].second;
+    EXPECT_NE(rec.connections[i].second.find("refused"), std::string::npos)
+        << rec.connections[i].second;
+    EXPECT_NE(rec.connections[i].second.find(delays[i]), std::string::npos)
+        << rec.connections[i].second;
   }
   input->Stop();
   EXPECT_EQ(input->fd(), -1);
@@ -374,7 +399,9 @@ TEST_F(ReplayInputTest, TimerDescriptorDrivesAPollLoop) {
   auto input = MakeSensorInput("replay:" + path_ + "?rate=8", {}, rec_.Events());
   input->Start(Mono());
   // Only the timerfd wakes this loop; ticks are rare (every 10 ms is Drive's, harmless).
-  ASSERT_TRUE(Drive(*input, [&] { return rec_.ends == 1; }, 3.0)) << rec_.Log();
+  ASSERT_TRUE(Drive(
+      *input, [&] { return rec_.ends == 1; }, 3.0))
+      << rec_.Log();
   EXPECT_EQ(rec_.scans.size(), 5u);
   ASSERT_FALSE(rec_.connections.empty());
   EXPECT_TRUE(rec_.connections.front().first);

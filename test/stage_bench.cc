@@ -75,7 +75,7 @@ BENCHMARK(BM_CascadeClassifyShipped)->Args({0, 0})->Args({0, 1})->Args({1, 0})->
 // Stages 1-3 on a typical scan: a room with walls, boxes, posts and one rack of each type,
 // ray cast with 811 or 1081 beams over 270 deg. "BothRacks" is what the detector runs per
 // scan: the raster, the matchers of rack-a and rack-b (2 deg steps) and the ROI merge.
-#include <memory>
+#include <cmath>
 
 #include "rackdet/model_io.h"
 #include "rackdet/raster.h"

@@ -75,11 +75,11 @@ class TelegramParser {
 
 /// One channel of an LMDscandata telegram.
 struct Channel {
-  std::string name;               ///< "DIST1", "RSSI1", ...
-  float scale = 1.0f;             ///< value = raw * scale + offset
+  std::string name;    ///< "DIST1", "RSSI1", ...
+  float scale = 1.0f;  ///< value = raw * scale + offset
   float offset = 0.0f;
-  std::int32_t start_angle = 0;   ///< [1/10000 deg] SICK convention (90 deg ahead)
-  std::uint32_t angle_step = 0;   ///< [1/10000 deg]
+  std::int32_t start_angle = 0;       ///< [1/10000 deg] SICK convention (90 deg ahead)
+  std::uint32_t angle_step = 0;       ///< [1/10000 deg]
   std::vector<std::uint32_t> values;  ///< raw
 };
 
@@ -89,13 +89,13 @@ struct ScanData {
   std::uint32_t version = 1;
   std::uint32_t device_number = 1;
   std::uint32_t serial_number = 0;
-  std::uint32_t device_status = 0;          ///< 0 ok (the two status tokens as high/low byte)
+  std::uint32_t device_status = 0;  ///< 0 ok (the two status tokens as high/low byte)
   std::uint32_t telegram_counter = 0;
   std::uint32_t scan_counter = 0;
-  std::uint32_t time_since_startup_us = 0;  ///< [us] sensor clock at the scan, wraps at 2^32
+  std::uint32_t time_since_startup_us = 0;    ///< [us] sensor clock at the scan, wraps at 2^32
   std::uint32_t time_of_transmission_us = 0;  ///< [us]
-  std::uint32_t scan_frequency = 0;         ///< [1/100 Hz]
-  std::uint32_t measurement_frequency = 0;  ///< [100 Hz]
+  std::uint32_t scan_frequency = 0;           ///< [1/100 Hz]
+  std::uint32_t measurement_frequency = 0;    ///< [100 Hz]
   std::vector<Channel> channels16;
   std::vector<Channel> channels8;
 

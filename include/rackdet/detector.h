@@ -60,7 +60,8 @@ struct DetectorConfig {
   RoiMergeConfig merge;
   IcpConfig icp;
   DetectionMethod method = DetectionMethod::kProposed;
-  int min_inliers = 8;              ///< an ICP fit with fewer inlier pairs is rejected
+  int roi_attempts = 6;             ///< candidates of a ROI tried by the cascade, best first
+  int min_inliers = 5;              ///< an ICP fit with fewer inlier pairs is rejected
   double max_fit_error = 0.025;     ///< [m] an ICP fit with a larger RMS error is rejected
   double max_icp_shift = 0.20;      ///< [m] ICP moving a ROI further than this is rejected
   double duplicate_radius = 0.30;   ///< [m] detections closer than this are one rack

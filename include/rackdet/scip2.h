@@ -80,8 +80,8 @@ class ReplyParser {
   void EndReply(ParseResult* out);
 
   Options options_;
-  std::string partial_;     // bytes after the last LF
-  bool skipping_ = false;   // inside an overlong line: drop bytes until LF
+  std::string partial_;    // bytes after the last LF
+  bool skipping_ = false;  // inside an overlong line: drop bytes until LF
   Reply current_;
   std::size_t line_count_ = 0;  // lines of the current reply so far
   std::string error_;           // the current reply is corrupt: why
@@ -113,9 +113,9 @@ DecodeResult<SensorParameters> ParseParameters(const Reply& reply);
 struct Measurement {
   int start_step = 0;
   int end_step = 0;
-  int cluster = 1;               ///< steps merged into one value
-  int remaining = 0;             ///< MD scans still to come, 0 = unlimited
-  std::uint32_t timestamp = 0;   ///< [ms] sensor clock, 24 bits
+  int cluster = 1;                    ///< steps merged into one value
+  int remaining = 0;                  ///< MD scans still to come, 0 = unlimited
+  std::uint32_t timestamp = 0;        ///< [ms] sensor clock, 24 bits
   std::vector<std::uint32_t> ranges;  ///< [mm] raw, error codes included
 };
 

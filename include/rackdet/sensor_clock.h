@@ -9,7 +9,10 @@
 // followed by the minimum itself. A late, congested scan never moves the estimate.
 //
 // The result is therefore biased late by the smallest transport latency (typically well
-// under a millisecond on a direct link) and keeps a monotonic relation with sensor time.
+// under a millisecond on a direct link) and never later than the receive time. It never
+// goes backwards: when a faster delivery lowers the offset, the new result is that
+// delivery's receive time, which is no earlier than any result before it. It may repeat a
+// value when two messages arrive together and the first one set the minimum.
 // Not thread-safe: one instance per connection, reset when the connection is new.
 #pragma once
 

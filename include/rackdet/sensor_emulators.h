@@ -36,8 +36,8 @@ enum class EmulatorFault {
 
 struct EmulatorOptions {
   SensorProtocol protocol = SensorProtocol::kScip2;
-  int port = 0;            ///< 0: an ephemeral port (see SensorEmulator::port())
-  double rate_hz = 0.0;    ///< [1/s] scans per second; 0: 1 / spec.scan_period (else 40)
+  int port = 0;          ///< 0: an ephemeral port (see SensorEmulator::port())
+  double rate_hz = 0.0;  ///< [1/s] scans per second; 0: 1 / spec.scan_period (else 40)
   /// Sensor clock at start-up, in the protocol's tick ([ms] SCIP, [us] CoLa-A): set near
   /// the counter's wrap to test it.
   std::uint64_t clock_start = 0;

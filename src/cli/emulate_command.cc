@@ -72,11 +72,13 @@ int RunEmulate(const Args& args, std::ostream& out, std::ostream& err) {
   }
   const std::optional<std::string> log = parser.Get("log");
   if (!log) throw UsageError("--log is required\n" + std::string(kUsage));
-  if (!parser.positional().empty()) throw UsageError("unexpected argument '" + parser.positional()[0] + "'");
+  if (!parser.positional().empty())
+    throw UsageError("unexpected argument '" + parser.positional()[0] + "'");
   const long port = parser.GetInt("port", protocol == SensorProtocol::kScip2 ? 10940 : 2112);
   if (port < 0 || port > 65535) throw UsageError("--port must be 0..65535");
   const double rate = parser.GetDouble("rate", 0.0);
-  if (parser.Has("rate") && !(rate > 0.0 && std::isfinite(rate))) throw UsageError("--rate must be positive");
+  if (parser.Has("rate") && !(rate > 0.0 && std::isfinite(rate)))
+    throw UsageError("--rate must be positive");
   const bool loop = parser.Has("loop");
 
   // The geometry the sensor announces is the first scan's.
@@ -119,10 +121,11 @@ int RunEmulate(const Args& args, std::ostream& out, std::ostream& err) {
       return feed->Next();
     };
     SensorEmulator emulator(options, spec, std::move(scans));
-    out << "rackdet emulate: " << protocol_name << " sensor on 127.0.0.1:" << emulator.port() << ", "
-        << spec.beam_count << " beams at " << options.rate_hz << " Hz from " << *log
+    out << "rackdet emulate: " << protocol_name << " sensor on 127.0.0.1:" << emulator.port()
+        << ", " << spec.beam_count << " beams at " << options.rate_hz << " Hz from " << *log
         << (loop ? " (looping)" : "") << "\n"
-        << "  try: rackdetd --input " << protocol_name << "://127.0.0.1:" << emulator.port() << "\n";
+        << "  try: rackdetd --input " << protocol_name << "://127.0.0.1:" << emulator.port()
+        << "\n";
     out.flush();
     timespec poll_interval{0, 100 * 1000 * 1000};
     for (;;) {
