@@ -23,6 +23,63 @@ bool IcpMethod(DetectionMethod m) {
 
 }  // namespace
 
+LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
+                      const LegCheckConfig& config) {
+  LegEvidence ev;
+  if (scan.ranges.empty() || scan.angle_increment == 0.0) return ev;
+  struct LegView {
+    double range, bearing, half;
+  };
+  std::vector<LegView> views;
+  for (const RackLeg& leg : rack.legs) {
+    const Point2 c = T_sensor_rack * leg.center;
+    views.push_back({c.norm(), std::atan2(c.y(), c.x()), leg.size / 2});
+  }
+  const double fov_min = std::min(scan.angle_min, scan.Angle(scan.ranges.size() - 1));
+  const double fov_max = std::max(scan.angle_min, scan.Angle(scan.ranges.size() - 1));
+  for (std::size_t l = 0; l < views.size(); ++l) {
+    const LegView& v = views[l];
+    if (v.range <= v.half + 0.05 || v.range > scan.range_max) {
+      ++ev.unknown;
+      continue;
+    }
+    // Only the core of the leg's angular extent: edge beams may be mixed pixels.
+    const double core = std::asin(std::min(1.0, config.core_fraction * v.half / v.range));
+    // Another leg of the same rack in front of this one hides it.
+    bool hidden = false;
+    for (std::size_t o = 0; o < views.size(); ++o) {
+      if (o == l || views[o].range >= v.range) continue;
+      const double w = std::asin(std::min(1.0, views[o].half / views[o].range));
+      if (std::abs(AngleDiff(views[o].bearing, v.bearing)) < w + core) hidden = true;
+    }
+    if (hidden) {
+      ++ev.unknown;
+      continue;
+    }
+    int support = 0, through = 0, beams = 0;
+    const double near_face = v.range - v.half;
+    for (double a = v.bearing - core; a <= v.bearing + core + 1e-12; a += std::abs(scan.angle_increment) / 2) {
+      if (a < fov_min || a > fov_max) continue;
+      const long i = std::lround((a - scan.angle_min) / scan.angle_increment);
+      if (i < 0 || i >= static_cast<long>(scan.ranges.size())) continue;
+      ++beams;
+      const float r = scan.ranges[static_cast<std::size_t>(i)];
+      const bool no_echo = std::isinf(r) || (std::isfinite(r) && r > scan.range_max);
+      if (scan.IsValid(static_cast<std::size_t>(i))) {
+        if (std::abs(r - near_face) <= config.support_distance) ++support;
+        else if (r > v.range + v.half + config.through_margin) ++through;
+      } else if (no_echo) {
+        ++through;
+      }
+    }
+    if (beams == 0) ++ev.unknown;
+    else if (support > 0) ++ev.present;
+    else if (through > 0) ++ev.absent;
+    else ++ev.unknown;
+  }
+  return ev;
+}
+
 const char* MethodName(DetectionMethod m) {
   switch (m) {
     case DetectionMethod::kTraditionalHaar: return "haar";
@@ -87,7 +144,11 @@ bool Detector::Wanted(int rack_index, const SearchHint& hint) const {
 }
 
 DetectionResult Detector::Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint) const {
-  return DetectPoints(ScanToPoints(scan), pool, hint);
+  return Run(ScanToPoints(scan), &scan, pool, hint);
+}
+
+DetectionResult Detector::DetectPoints(const Points2& points, ThreadPool& pool, const SearchHint& hint) const {
+  return Run(points, nullptr, pool, hint);
 }
 
 // The Traditional Haar baseline of Table I: no 1st classifier, so the cascade is evaluated
@@ -184,7 +245,8 @@ Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points
   return d;
 }
 
-DetectionResult Detector::DetectPoints(const Points2& points, ThreadPool& pool, const SearchHint& hint) const {
+DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPool& pool,
+                              const SearchHint& hint) const {
   DetectionResult result;
   const int rack_count = static_cast<int>(racks_.size());
   std::vector<double> periods;
@@ -278,7 +340,15 @@ DetectionResult Detector::DetectPoints(const Points2& points, ThreadPool& pool, 
     const RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
     if (!o.accepted) return;
     bool good = false;
-    refined[static_cast<std::size_t>(i)] = Refine(racks_[static_cast<std::size_t>(o.rack_index)], o, points, &good);
+    const Rack& rack = racks_[static_cast<std::size_t>(o.rack_index)];
+    refined[static_cast<std::size_t>(i)] = Refine(rack, o, points, &good);
+    if (good && scan && config_.check_legs) {
+      // Negative evidence: a beam that passes through where a leg should stand refutes
+      // the rack, whatever the cascade said; and a rack shows at least two of its legs.
+      const LegEvidence ev =
+          CheckLegs(*scan, rack.pipeline.model, refined[static_cast<std::size_t>(i)].T_sensor_rack, config_.legs);
+      good = ev.absent == 0 && ev.present >= config_.legs.min_present;
+    }
     ok[static_cast<std::size_t>(i)] = good;
   });
   result.icp_ms = MsSince(t0);

@@ -82,7 +82,8 @@ void RaycastScene::AddSegment(const Point2& a, const Point2& b, int object) {
 
 void RaycastScene::AddBox(const Pose2& T_world_box, double half_x, double half_y, int object) {
   const Point2 c[4] = {T_world_box * Point2(half_x, half_y), T_world_box * Point2(-half_x, half_y),
-                       T_world_box * Point2(-half_x, -half_y), T_world_box * Point2(half_x, -half_y)};
+                       T_world_box * Point2(-half_x, -half_y),
+                       T_world_box * Point2(half_x, -half_y)};
   for (int k = 0; k < 4; ++k) AddSegment(c[k], c[(k + 1) % 4], object);
 }
 
@@ -203,7 +204,8 @@ std::vector<RayHit> CastRays(const RaycastScene& scene, const Point2& origin,
     const Point2 dir(std::cos(angles[r]), std::sin(angles[r]));
     const int b = bin_of(angles[r]);
     RayHit best;
-    for (int k = offsets[b]; k < offsets[b + 1]; ++k) TestPrimitive(scene, items[k], origin, dir, best);
+    for (int k = offsets[b]; k < offsets[b + 1]; ++k)
+      TestPrimitive(scene, items[k], origin, dir, best);
     hits[r] = best;
   }
   return hits;

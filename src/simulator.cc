@@ -71,8 +71,9 @@ SensorSpec ParseSensor(const std::string& text) {
   if (auto preset = SensorPreset(text)) return *preset;
   std::string names;
   for (const auto& n : SensorPresetNames()) names += (names.empty() ? "" : ", ") + n;
-  const std::string usage = "expected one of " + names +
-                            " or custom:<fov_deg>,<step_deg>,<beams>,<range_min_m>,<range_max_m>,<hz>";
+  const std::string usage =
+      "expected one of " + names +
+      " or custom:<fov_deg>,<step_deg>,<beams>,<range_min_m>,<range_max_m>,<hz>";
   const std::string prefix = "custom:";
   if (text.compare(0, prefix.size(), prefix) != 0) {
     throw std::invalid_argument("unknown sensor '" + text + "': " + usage);
@@ -84,7 +85,8 @@ SensorSpec ParseSensor(const std::string& text) {
     char* end = nullptr;
     const double d = std::strtod(field.c_str(), &end);
     if (field.empty() || *end != '\0' || !std::isfinite(d)) {
-      throw std::invalid_argument("sensor '" + text + "': '" + field + "' is not a number; " + usage);
+      throw std::invalid_argument("sensor '" + text + "': '" + field + "' is not a number; " +
+                                  usage);
     }
     v.push_back(d);
   }
@@ -188,7 +190,8 @@ Scan SimulateScan(const SensorSpec& sensor, const RaycastScene& scene, const Pos
       // their combined sigma.
       const double sigma = std::hypot(noise.range_sigma, noise.range_sigma_proportional * r);
       if (sigma > 0.0) r += sigma * Normal(rng);
-      if (noise.range_resolution > 0.0) r = std::round(r / noise.range_resolution) * noise.range_resolution;
+      if (noise.range_resolution > 0.0)
+        r = std::round(r / noise.range_resolution) * noise.range_resolution;
     }
     if (!std::isfinite(r) || r > sensor.range_max) {
       scan.ranges[i] = std::numeric_limits<float>::infinity();  // no echo
@@ -207,7 +210,8 @@ Scan SimulateScan(const SensorSpec& sensor, const RaycastScene& scene, const Pos
 Scan SimulateScanExact(const SensorSpec& sensor, const RaycastScene& scene,
                        const Pose2& T_world_sensor, double stamp, std::vector<int>* beam_objects) {
   std::mt19937_64 unused(0);
-  return SimulateScan(sensor, scene, T_world_sensor, NoiseModel::None(), unused, stamp, beam_objects);
+  return SimulateScan(sensor, scene, T_world_sensor, NoiseModel::None(), unused, stamp,
+                      beam_objects);
 }
 
 int CountVisibleLegs(const std::vector<int>& beam_objects, int rack_index, int min_returns) {
@@ -341,12 +345,26 @@ void AddRandomClutter(World& w, std::mt19937_64& rng, double x0, double x1, doub
   const int kind = UniformInt(rng, 0, 5);
   double hx = 0.0, hy = 0.0;
   switch (kind) {
-    case 0: hx = Uniform(rng, 0.15, 0.6); hy = Uniform(rng, 0.15, 0.5); break;  // box
-    case 1: hx = hy = Uniform(rng, 0.03, 0.12); break;                          // round post
-    case 2: hx = hy = Uniform(rng, 0.05, 0.12); break;                          // square post
-    case 3: hx = hy = Uniform(rng, 0.25, 0.3); break;                           // barrel
-    case 4: hx = 0.6; hy = Uniform(rng, 0.4, 0.5); break;                       // loaded pallet
-    default: hx = hy = Uniform(rng, 0.2, 0.23); break;                          // chair
+    case 0:
+      hx = Uniform(rng, 0.15, 0.6);
+      hy = Uniform(rng, 0.15, 0.5);
+      break;  // box
+    case 1:
+      hx = hy = Uniform(rng, 0.03, 0.12);
+      break;  // round post
+    case 2:
+      hx = hy = Uniform(rng, 0.05, 0.12);
+      break;  // square post
+    case 3:
+      hx = hy = Uniform(rng, 0.25, 0.3);
+      break;  // barrel
+    case 4:
+      hx = 0.6;
+      hy = Uniform(rng, 0.4, 0.5);
+      break;  // loaded pallet
+    default:
+      hx = hy = Uniform(rng, 0.2, 0.23);
+      break;  // chair
   }
   const double radius = std::hypot(hx, hy) + 0.1;
   for (int attempt = 0; attempt < 40; ++attempt) {
@@ -355,9 +373,16 @@ void AddRandomClutter(World& w, std::mt19937_64& rng, double x0, double x1, doub
     if (!IsFree(w, c, radius)) continue;
     const Pose2 T(c.x(), c.y(), yaw);
     switch (kind) {
-      case 1: case 3: w.statics.AddCircle(c, hx, kBeamClutter); break;
-      case 5: AddFourLegs(w, T, 2.0 * hx, 2.0 * hy, true, 0.025); break;
-      default: w.statics.AddBox(T, hx, hy, kBeamClutter); break;
+      case 1:
+      case 3:
+        w.statics.AddCircle(c, hx, kBeamClutter);
+        break;
+      case 5:
+        AddFourLegs(w, T, 2.0 * hx, 2.0 * hy, true, 0.025);
+        break;
+      default:
+        w.statics.AddBox(T, hx, hy, kBeamClutter);
+        break;
     }
     Occupy(w, T, hx, hy);
     return;
@@ -418,12 +443,14 @@ struct Path {
   Pose2 At(double d) const {
     if (d <= 0.0) return poses.front();
     if (d >= length()) return poses.back();
-    const std::size_t k = static_cast<std::size_t>(std::upper_bound(s.begin(), s.end(), d) - s.begin());
+    const std::size_t k =
+        static_cast<std::size_t>(std::upper_bound(s.begin(), s.end(), d) - s.begin());
     const double seg = s[k] - s[k - 1];
     const double f = seg > 0.0 ? (d - s[k - 1]) / seg : 0.0;
     const Pose2& a = poses[k - 1];
     const Pose2& b = poses[k];
-    return {a.x + f * (b.x - a.x), a.y + f * (b.y - a.y), WrapAngle(a.yaw + f * AngleDiff(b.yaw, a.yaw))};
+    return {a.x + f * (b.x - a.x), a.y + f * (b.y - a.y),
+            WrapAngle(a.yaw + f * AngleDiff(b.yaw, a.yaw))};
   }
 };
 
@@ -431,7 +458,8 @@ struct Path {
 // a cubic Hermite curve from the start pose to a pre-dock pose on the x axis before the
 // target, then straight along the x axis to the end pose under the target.
 Path ApproachPath(const Pose2& T_world_target, double target_half_x, std::mt19937_64& rng) {
-  const Pose2 start(-Uniform(rng, 3.0, 4.0), Uniform(rng, -0.5, 0.5), DegToRad(Uniform(rng, -20.0, 20.0)));
+  const Pose2 start(-Uniform(rng, 3.0, 4.0), Uniform(rng, -0.5, 0.5),
+                    DegToRad(Uniform(rng, -20.0, 20.0)));
   const double pre_x = -(target_half_x + 0.6);
   const Pose2 end(Uniform(rng, -0.02, 0.02), Uniform(rng, -0.02, 0.02), 0.0);
   Path path;
@@ -448,19 +476,21 @@ Path ApproachPath(const Pose2& T_world_target, double target_half_x, std::mt1993
                       (3 * u2 - 2 * u) * m1;
     path.Append(T_world_target * Pose2(p.x(), p.y(), std::atan2(dp.y(), dp.x())));
   }
-  for (double x = pre_x + 0.01; x < end.x; x += 0.01) path.Append(T_world_target * Pose2(x, end.y, 0.0));
+  for (double x = pre_x + 0.01; x < end.x; x += 0.01)
+    path.Append(T_world_target * Pose2(x, end.y, 0.0));
   path.Append(T_world_target * end);
   return path;
 }
 
 // Drives approaches one after another: cruise at 0.3-0.5 m/s, brake at 0.1 m/s^2 down to
 // 2 cm/s, stop at the end, dwell 1 s, then a new approach to the next target.
-std::vector<Pose2> DriveApproaches(const std::vector<Pose2>& targets, const std::vector<double>& half_x,
-                                   int scans, double dt, std::mt19937_64& rng) {
+std::vector<Pose2> DriveApproaches(const std::vector<Pose2>& targets,
+                                   const std::vector<double>& half_x, int scans, double dt,
+                                   std::mt19937_64& rng) {
   std::vector<Pose2> out;
   out.reserve(static_cast<std::size_t>(scans));
-  constexpr double kBrake = 0.1;   // [m/s^2]
-  constexpr double kVMin = 0.02;   // [m/s]
+  constexpr double kBrake = 0.1;  // [m/s^2]
+  constexpr double kVMin = 0.02;  // [m/s]
   const int dwell = std::max(1, static_cast<int>(std::lround(1.0 / dt)));
   for (std::size_t episode = 0; static_cast<int>(out.size()) < scans; ++episode) {
     const std::size_t t = episode % targets.size();
@@ -474,7 +504,8 @@ std::vector<Pose2> DriveApproaches(const std::vector<Pose2>& targets, const std:
       const double v = std::clamp(std::sqrt(2.0 * kBrake * rest), kVMin, cruise);
       s = std::min(path.length(), s + v * dt);
     }
-    for (int k = 0; k < dwell && static_cast<int>(out.size()) < scans; ++k) out.push_back(path.At(path.length()));
+    for (int k = 0; k < dwell && static_cast<int>(out.size()) < scans; ++k)
+      out.push_back(path.At(path.length()));
   }
   return out;
 }
@@ -488,7 +519,8 @@ const RackModel& FindRack(const ScenarioConfig& c, int* index) {
       return c.racks[i];
     }
   }
-  throw std::invalid_argument("target rack '" + c.target_rack + "' is not among the rack models given");
+  throw std::invalid_argument("target rack '" + c.target_rack +
+                              "' is not among the rack models given");
 }
 
 // The target rack at the world origin (entry along +x, from -x), neighbours beside it, a
@@ -538,22 +570,26 @@ World DockWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
 // the aisle; a wall behind, shelving across the aisle, clutter and people in it.
 struct AisleWorld {
   World world;
-  double x_end = 0.0;      ///< [m] end of the row
-  double aisle_y = 0.0;    ///< [m] the shelving front across the aisle (negative)
+  double x_end = 0.0;    ///< [m] end of the row
+  double aisle_y = 0.0;  ///< [m] the shelving front across the aisle (negative)
 };
 
 AisleWorld MakeAisleWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
-  if (c.racks.empty()) throw std::invalid_argument("the aisle scenario needs at least one rack model");
+  if (c.racks.empty())
+    throw std::invalid_argument("the aisle scenario needs at least one rack model");
   AisleWorld a;
   World& w = a.world;
   const int n = UniformInt(rng, 6, 9);
   std::vector<int> types(static_cast<std::size_t>(n));
   for (int i = 0; i < n; ++i) {
-    types[static_cast<std::size_t>(i)] = i < static_cast<int>(c.racks.size())
-                                             ? i
-                                             : UniformInt(rng, 0, static_cast<int>(c.racks.size()) - 1);
+    types[static_cast<std::size_t>(i)] =
+        i < static_cast<int>(c.racks.size())
+            ? i
+            : UniformInt(rng, 0, static_cast<int>(c.racks.size()) - 1);
   }
-  for (int i = n - 1; i > 0; --i) std::swap(types[static_cast<std::size_t>(i)], types[static_cast<std::size_t>(UniformInt(rng, 0, i))]);
+  for (int i = n - 1; i > 0; --i)
+    std::swap(types[static_cast<std::size_t>(i)],
+              types[static_cast<std::size_t>(UniformInt(rng, 0, i))]);
   double x = 0.0, depth = 0.0;
   for (int i = 0; i < n; ++i) {
     const int m = types[static_cast<std::size_t>(i)];
@@ -580,7 +616,8 @@ AisleWorld MakeAisleWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
   // The robot's lane stays clear; clutter stands along the shelving.
   Occupy(w, Pose2(x / 2.0, -1.15, 0.0), x / 2.0 + 6.0, 0.55);
   const int clutter = UniformInt(rng, 3, 6);
-  for (int k = 0; k < clutter; ++k) AddRandomClutter(w, rng, -5.0, x + 5.0, a.aisle_y + 0.1, a.aisle_y + 1.0);
+  for (int k = 0; k < clutter; ++k)
+    AddRandomClutter(w, rng, -5.0, x + 5.0, a.aisle_y + 0.1, a.aisle_y + 1.0);
   const int people = UniformInt(rng, 0, 2);
   for (int k = 0; k < people; ++k) AddRandomPerson(w, rng, -4.0, x + 4.0, a.aisle_y + 0.4, -0.3);
   return a;
@@ -593,7 +630,8 @@ std::vector<Pose2> DriveAisle(const AisleWorld& a, int scans, double dt, std::mt
     const bool forward = episode % 2 == 0;
     const double lane = -Uniform(rng, 0.8, 1.5);
     const double v = Uniform(rng, 0.4, 0.6);
-    const double sway = Uniform(rng, 0.0, 0.04), period = Uniform(rng, 6.0, 12.0), phase = Uniform(rng, 0.0, 2.0 * kPi);
+    const double sway = Uniform(rng, 0.0, 0.04), period = Uniform(rng, 6.0, 12.0),
+                 phase = Uniform(rng, 0.0, 2.0 * kPi);
     const double x0 = forward ? -3.0 : a.x_end + 3.0;
     const double len = a.x_end + 6.0;
     for (double s = 0.0; s <= len && static_cast<int>(out.size()) < scans; s += v * dt) {
@@ -638,7 +676,8 @@ World ClutterWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
     const bool round = Chance(rng, 0.5);
     const double leg = Uniform(rng, 0.03, 0.06);
     for (int attempt = 0; attempt < 60; ++attempt) {
-      const Pose2 T(Uniform(rng, -hx + 1.0, hx - 1.0), Uniform(rng, -hy + 1.0, hy - 1.0), Uniform(rng, -kPi, kPi));
+      const Pose2 T(Uniform(rng, -hx + 1.0, hx - 1.0), Uniform(rng, -hy + 1.0, hy - 1.0),
+                    Uniform(rng, -kPi, kPi));
       // The table and its approach corridor (4.5 m back along -x) must be free and inside.
       const Point2 start = T * Point2(-4.5, 0.0);
       if (std::abs(start.x()) > hx - 0.5 || std::abs(start.y()) > hy - 0.5) continue;
@@ -655,9 +694,11 @@ World ClutterWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
     }
   }
   const int items = UniformInt(rng, 8, 14);
-  for (int k = 0; k < items; ++k) AddRandomClutter(w, rng, -hx + 0.3, hx - 0.3, -hy + 0.3, hy - 0.3);
+  for (int k = 0; k < items; ++k)
+    AddRandomClutter(w, rng, -hx + 0.3, hx - 0.3, -hy + 0.3, hy - 0.3);
   const int people = UniformInt(rng, 1, 3);
-  for (int k = 0; k < people; ++k) AddRandomPerson(w, rng, -hx + 0.5, hx - 0.5, -hy + 0.5, hy - 0.5);
+  for (int k = 0; k < people; ++k)
+    AddRandomPerson(w, rng, -hx + 0.5, hx - 0.5, -hy + 0.5, hy - 0.5);
   if (w.tables.empty()) {  // nothing to drive under: drive through the room instead
     w.tables.push_back(Pose2(hx - 1.0, 0.0, 0.0));
     w.table_half_x.push_back(0.3);
@@ -697,7 +738,8 @@ std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config) {
 void SimulateScenario(const ScenarioConfig& config, const std::function<void(SimFrame&&)>& sink) {
   const SensorSpec& sensor = config.sensor;
   if (sensor.beam_count <= 0 || !(sensor.scan_period > 0.0) || !(sensor.range_max > 0.0)) {
-    throw std::invalid_argument("sensor '" + sensor.name + "' needs beams, a scan period and a range");
+    throw std::invalid_argument("sensor '" + sensor.name +
+                                "' needs beams, a scan period and a range");
   }
   if (config.scans < 0) throw std::invalid_argument("scans must be >= 0");
   const double dt = sensor.scan_period;
@@ -712,7 +754,8 @@ void SimulateScenario(const ScenarioConfig& config, const std::function<void(Sim
     world = DockWorld(config, world_rng);
     if (name == "dock-approach") {
       const RackExtent e = ExtentOf(config.racks[static_cast<std::size_t>(world.racks[0].model)]);
-      poses = DriveApproaches({world.racks[0].T_world_rack}, {e.half_x}, config.scans, dt, motion_rng);
+      poses =
+          DriveApproaches({world.racks[0].T_world_rack}, {e.half_x}, config.scans, dt, motion_rng);
     } else {
       poses = UnderRackPoses(config.scans, dt, motion_rng);
     }
@@ -734,13 +777,15 @@ void SimulateScenario(const ScenarioConfig& config, const std::function<void(Sim
     const double t = static_cast<double>(k) * dt;
     f.T_world_sensor = poses[k];
     const RaycastScene scene = SceneAt(world, t);
-    f.scan = SimulateScan(sensor, scene, f.T_world_sensor, config.noise, noise_rng, t, &f.beam_objects);
+    f.scan =
+        SimulateScan(sensor, scene, f.T_world_sensor, config.noise, noise_rng, t, &f.beam_objects);
     const Pose2 T_sensor_world = f.T_world_sensor.Inverse();
     for (std::size_t r = 0; r < world.racks.size(); ++r) {
       const Pose2 T_sensor_rack = T_sensor_world * world.racks[r].T_world_rack;
       if (std::hypot(T_sensor_rack.x, T_sensor_rack.y) > sensor.range_max) continue;
       const int index = static_cast<int>(r);
-      f.truth.push_back({config.racks[static_cast<std::size_t>(world.racks[r].model)].name, T_sensor_rack});
+      f.truth.push_back(
+          {config.racks[static_cast<std::size_t>(world.racks[r].model)].name, T_sensor_rack});
       f.truth_rack_index.push_back(index);
       f.legs_visible.push_back(CountVisibleLegs(f.beam_objects, index, config.min_leg_returns));
     }

@@ -448,9 +448,12 @@ TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
   ASSERT_TRUE(shutdown);
   EXPECT_EQ(shutdown->Find("reason")->as_string(), "input ended");
   double last = 0;
+  bool end_reported = false;
   for (const auto& m : seen) {
     if (IsDetection(m)) last = Num(m, "seq");
+    end_reported = end_reported || IsStatus(m, "input_end");
   }
+  EXPECT_TRUE(end_reported) << "an input_end status before the shutdown";
   EXPECT_EQ(last, 50.0) << "the last scan is published before the shutdown";
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
   EXPECT_FALSE(fs::exists(socket_));
@@ -542,9 +545,12 @@ TEST_F(DaemonTest, SubscribeTargetEnableDisable) {
   ASSERT_TRUE(r);
   ASSERT_TRUE(r->Find("ok")->as_bool());
   // Detections after the reply follow the hint: only rack-b, at the prior + 0.01 (the fake).
+  // The scan that was in hand when the request came (at most one) used the old hint.
+  auto first = c.ReadUntil(IsDetection);
+  ASSERT_TRUE(first);
   bool saw_target = false;
   for (int i = 0; i < 5; ++i) {
-    const auto m = c.ReadUntil(IsDetection);
+    const auto m = i == 0 && first->Find("detections")->as_array().size() == 1 ? first : c.ReadUntil(IsDetection);
     ASSERT_TRUE(m);
     const auto& dets = m->Find("detections")->as_array();
     ASSERT_EQ(dets.size(), 1u) << "only the target rack type";

@@ -1,9 +1,9 @@
 #include "rackdet/raycast.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
-
-#include <gtest/gtest.h>
 
 namespace rackdet {
 namespace {
@@ -83,8 +83,9 @@ TEST(CastRay, OnlyFacesTurnedToTheSensorAreHit) {
       ++hits;
       const Point2 p_leg = T_world_leg.Inverse() * (origin + h.range * Dir(a));
       // The outward normal of the face the point is on must face the sensor.
-      Point2 n_leg = std::abs(p_leg.x()) > std::abs(p_leg.y()) ? Point2(std::copysign(1.0, p_leg.x()), 0.0)
-                                                                : Point2(0.0, std::copysign(1.0, p_leg.y()));
+      Point2 n_leg = std::abs(p_leg.x()) > std::abs(p_leg.y())
+                         ? Point2(std::copysign(1.0, p_leg.x()), 0.0)
+                         : Point2(0.0, std::copysign(1.0, p_leg.y()));
       const Point2 n_world = Pose2(0, 0, T_world_leg.yaw) * n_leg;
       const Point2 to_sensor = origin - T_world_leg * p_leg;
       EXPECT_GT(n_world.dot(to_sensor), 0.0) << "trial " << trial << " beam " << k;
@@ -99,7 +100,7 @@ TEST(CastRay, EdgeCases) {
   EXPECT_FALSE(CastRay(empty, Point2::Zero(), Dir(0.3)).hit());
 
   RaycastScene scene;
-  scene.AddCircle(Point2(0.0, 0.0), 0.5, 1);        // contains the origin: invisible
+  scene.AddCircle(Point2(0.0, 0.0), 0.5, 1);                // contains the origin: invisible
   scene.AddSegment(Point2(1.0, 0.0), Point2(3.0, 0.0), 2);  // edge-on along the ray
   scene.AddSegment(Point2(-1.0, -1.0), Point2(-1.0, 1.0), 3);
   EXPECT_FALSE(CastRay(scene, Point2::Zero(), Dir(0.0)).hit());
@@ -123,7 +124,8 @@ TEST(CastRay, BoxCornerHasNoGap) {
 TEST(AddRackParts, TagsEachLegAndPanel) {
   RackModel m;
   m.name = "r";
-  m.legs = {{RackLeg::Shape::kSquare, Point2(1.0, 1.0), 0.05}, {RackLeg::Shape::kRound, Point2(1.0, -1.0), 0.04}};
+  m.legs = {{RackLeg::Shape::kSquare, Point2(1.0, 1.0), 0.05},
+            {RackLeg::Shape::kRound, Point2(1.0, -1.0), 0.04}};
   m.panels = {{Point2(-1.0, -1.0), Point2(-1.0, 1.0)}};
   RaycastScene scene;
   scene.AddRackParts(m, Pose2(0.0, 0.0, 0.0), 3);
@@ -150,8 +152,10 @@ TEST(CastRays, MatchesCastRayExactly) {
   for (int trial = 0; trial < 20; ++trial) {
     RaycastScene scene;
     for (int k = 0; k < 60; ++k) scene.AddCircle(Point2(pos(rng), pos(rng)), size(rng), k);
-    for (int k = 0; k < 30; ++k) scene.AddBox(Pose2(pos(rng), pos(rng), angle(rng)), size(rng), size(rng), 100 + k);
-    for (int k = 0; k < 20; ++k) scene.AddSegment(Point2(pos(rng), pos(rng)), Point2(pos(rng), pos(rng)), 200 + k);
+    for (int k = 0; k < 30; ++k)
+      scene.AddBox(Pose2(pos(rng), pos(rng), angle(rng)), size(rng), size(rng), 100 + k);
+    for (int k = 0; k < 20; ++k)
+      scene.AddSegment(Point2(pos(rng), pos(rng)), Point2(pos(rng), pos(rng)), 200 + k);
     // Edge cases: a long wall close by, a segment through the origin, a duplicate circle
     // (ties), the origin inside a circle.
     const Point2 origin(pos(rng) / 3.0, pos(rng) / 3.0);

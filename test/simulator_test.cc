@@ -1,10 +1,10 @@
 #include "rackdet/simulator.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <set>
 #include <stdexcept>
-
-#include <gtest/gtest.h>
 
 namespace rackdet {
 namespace {
@@ -16,7 +16,8 @@ RackModel RackA() {
   m.name = "rack-a";
   m.symmetry = 2;
   for (const double x : {0.55, -0.55})
-    for (const double y : {0.45, -0.45}) m.legs.push_back({RackLeg::Shape::kSquare, Point2(x, y), 0.05});
+    for (const double y : {0.45, -0.45})
+      m.legs.push_back({RackLeg::Shape::kSquare, Point2(x, y), 0.05});
   return m;
 }
 RackModel RackB() {
@@ -24,7 +25,8 @@ RackModel RackB() {
   m.name = "rack-b";
   m.symmetry = 2;
   for (const double x : {0.4, -0.4})
-    for (const double y : {0.3, -0.3}) m.legs.push_back({RackLeg::Shape::kRound, Point2(x, y), 0.04});
+    for (const double y : {0.3, -0.3})
+      m.legs.push_back({RackLeg::Shape::kRound, Point2(x, y), 0.04});
   return m;
 }
 
@@ -215,7 +217,8 @@ TEST(SimulateScan, MixedPixelsLieBetweenForegroundAndBackground) {
     EXPECT_GT(scan.ranges[i], 0.9 - 1e-6) << "beam " << i;
     EXPECT_LT(scan.ranges[i], 3.0 / std::cos(scan.Angle(i)) + 1e-6) << "beam " << i;
     // Only next to the post's silhouette (+-5.7 deg).
-    EXPECT_NEAR(std::abs(scan.Angle(i)), std::asin(0.1), 2.0 * scan.angle_increment) << "beam " << i;
+    EXPECT_NEAR(std::abs(scan.Angle(i)), std::asin(0.1), 2.0 * scan.angle_increment)
+        << "beam " << i;
   }
   EXPECT_GE(mixed, 2);
   EXPECT_LE(mixed, 4);
@@ -251,9 +254,16 @@ TEST(SimulateScan, RangesAreQuantized) {
 }
 
 TEST(CountVisibleLegs, CountsLegsWithEnoughReturns) {
-  const std::vector<int> objects = {RackPartObject(0, 0), RackPartObject(0, 0), RackPartObject(0, 1),
-                                    RackPartObject(1, 2), RackPartObject(1, 2), RackPartObject(0, kRackPanelPart),
-                                    RackPartObject(0, kRackPanelPart), kBeamClutter, kBeamArtifact, kBeamNoReturn};
+  const std::vector<int> objects = {RackPartObject(0, 0),
+                                    RackPartObject(0, 0),
+                                    RackPartObject(0, 1),
+                                    RackPartObject(1, 2),
+                                    RackPartObject(1, 2),
+                                    RackPartObject(0, kRackPanelPart),
+                                    RackPartObject(0, kRackPanelPart),
+                                    kBeamClutter,
+                                    kBeamArtifact,
+                                    kBeamNoReturn};
   EXPECT_EQ(CountVisibleLegs(objects, 0, 1), 2);
   EXPECT_EQ(CountVisibleLegs(objects, 0, 2), 1);
   EXPECT_EQ(CountVisibleLegs(objects, 1, 2), 1);
@@ -293,7 +303,8 @@ TEST(SimulateScenario, UnknownNamesThrow) {
 }
 
 // Points tagged as a rack's legs lie on those legs (at the truth pose, within the noise).
-void ExpectLegPointsOnLegs(const SimFrame& f, const std::vector<RackModel>& racks, const std::string& what) {
+void ExpectLegPointsOnLegs(const SimFrame& f, const std::vector<RackModel>& racks,
+                           const std::string& what) {
   const Points2 points = ScanToPoints(f.scan);
   const std::vector<int> objects = PointObjects(f.scan, f.beam_objects);
   ASSERT_EQ(points.size(), objects.size());
@@ -303,7 +314,8 @@ void ExpectLegPointsOnLegs(const SimFrame& f, const std::vector<RackModel>& rack
     ASSERT_NE(model, nullptr);
     const Pose2 T_rack_sensor = f.truth[t].T_sensor_rack.Inverse();
     for (std::size_t k = 0; k < points.size(); ++k) {
-      if (ObjectRackIndex(objects[k]) != f.truth_rack_index[t] || ObjectLegIndex(objects[k]) < 0) continue;
+      if (ObjectRackIndex(objects[k]) != f.truth_rack_index[t] || ObjectLegIndex(objects[k]) < 0)
+        continue;
       const RackLeg& leg = model->legs[static_cast<std::size_t>(ObjectLegIndex(objects[k]))];
       const Point2 p_rack = T_rack_sensor * points[k];
       const double range = points[k].norm();
@@ -344,7 +356,8 @@ TEST(SimulateScenario, DockApproachDrivesUnderTheTarget) {
         EXPECT_GT(d, 2.9);
         EXPECT_LT(d, 4.2);
         // A 4 cm leg at 4 m gets one or two beams of a TiM571 (0.23 m apart at 4 m).
-        EXPECT_GE(CountVisibleLegs(f.beam_objects, 0, 1), 2) << "the target's legs should be in view";
+        EXPECT_GE(CountVisibleLegs(f.beam_objects, 0, 1), 2)
+            << "the target's legs should be in view";
       }
       if (k > 0) {
         const Pose2& p = frames[k - 1].T_world_sensor;
@@ -416,9 +429,7 @@ TEST(SimulateScenario, InvalidBeamsNeverBecomePoints) {
   }
 }
 
-TEST(SimulateScenario, ZeroScans) {
-  EXPECT_TRUE(SimulateScenario(Config("aisle", 0)).empty());
-}
+TEST(SimulateScenario, ZeroScans) { EXPECT_TRUE(SimulateScenario(Config("aisle", 0)).empty()); }
 
 }  // namespace
 }  // namespace rackdet

@@ -52,6 +52,23 @@ struct DetectionResult {
   double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;
 };
 
+/// The last check of a detection: do the beams agree that its legs are there?
+struct LegCheckConfig {
+  double core_fraction = 0.7;     ///< [-] of a leg's half width whose beams are examined
+  double support_distance = 0.06; ///< [m] a return this close to the leg's near face supports it
+  double through_margin = 0.10;   ///< [m] a return this far beyond the leg went through it
+  int min_present = 2;            ///< legs with support a detection needs
+};
+
+/// Per leg of a rack at T_sensor_rack: supported by a return (present), passed through by
+/// beams that return from beyond it or not at all (absent), or neither (hidden by another
+/// leg or something closer, outside the field of view or range: unknown).
+struct LegEvidence {
+  int present = 0, absent = 0, unknown = 0;
+};
+LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
+                      const LegCheckConfig& config = {});
+
 /// Every stage's parameters, defaults in the structs; parsed and validated in one place
 /// (config.h) at start-up.
 struct DetectorConfig {
@@ -65,6 +82,8 @@ struct DetectorConfig {
   double max_fit_error = 0.025;     ///< [m] an ICP fit with a larger RMS error is rejected
   double max_icp_shift = 0.20;      ///< [m] ICP moving a ROI further than this is rejected
   double duplicate_radius = 0.30;   ///< [m] detections closer than this are one rack
+  bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
+  LegCheckConfig legs;
 };
 
 /// One rack type's trained pieces: the model, its cascade and its reference views.
@@ -85,7 +104,8 @@ class Detector {
   Detector(std::vector<RackPipeline> racks, const DetectorConfig& config);
 
   DetectionResult Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint = {}) const;
-  /// The same on points already in the sensor frame.
+  /// The same on points already in the sensor frame, without the beams: the leg evidence
+  /// check (which needs them) is skipped.
   DetectionResult DetectPoints(const Points2& points_sensor, ThreadPool& pool,
                                const SearchHint& hint = {}) const;
 
@@ -100,6 +120,8 @@ class Detector {
     MultiReferenceIcp multi_icp;   // the viewpoint references
     MultiReferenceIcp single_icp;  // the outline reference alone
   };
+  DetectionResult Run(const Points2& points_sensor, const Scan* scan, ThreadPool& pool,
+                      const SearchHint& hint) const;
   bool Wanted(int rack_index, const SearchHint& hint) const;
   std::vector<Candidate> SlideCascade(int rack_index, const Points2& points) const;
   Detection Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points, bool* ok) const;

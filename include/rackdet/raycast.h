@@ -59,7 +59,7 @@ inline int ObjectLegIndex(int object) {
 
 struct RayHit {
   double range = std::numeric_limits<double>::infinity();  ///< [m] inf = nothing hit
-  int object = -1;  ///< object id of the primitive hit
+  int object = -1;                                         ///< object id of the primitive hit
   /// Which primitive was hit: its index in scene.circles, or circles.size() + its index in
   /// scene.segments; -1 for no hit.
   int primitive = -1;

@@ -52,19 +52,19 @@ SensorSpec ParseSensor(const std::string& text);
 
 /// What the simulated sensor gets wrong. Defaults: a realistic low-cost safety-class LiDAR.
 struct NoiseModel {
-  double range_sigma = 0.010;           ///< [m] Gaussian range noise, constant part
+  double range_sigma = 0.010;               ///< [m] Gaussian range noise, constant part
   double range_sigma_proportional = 0.002;  ///< [-] extra Gaussian sigma per metre of range
-  double angle_jitter = 0.0002;         ///< [rad] sigma of each beam's true direction
-  double dropout_probability = 0.003;   ///< [-] a beam returns no echo (inf)
-  double spurious_probability = 0.001;  ///< [-] a beam returns a short range (dust, glare)
+  double angle_jitter = 0.0002;             ///< [rad] sigma of each beam's true direction
+  double dropout_probability = 0.003;       ///< [-] a beam returns no echo (inf)
+  double spurious_probability = 0.001;      ///< [-] a beam returns a short range (dust, glare)
   /// [-] probability that a beam whose footprint straddles a depth edge returns a mixed
   /// pixel: a range between the foreground and the background.
   double mixed_pixel_probability = 0.3;
-  double mixed_pixel_min_gap = 0.05;    ///< [m] depth step that makes an edge
+  double mixed_pixel_min_gap = 0.05;  ///< [m] depth step that makes an edge
   /// [rad] width of a beam's footprint; 0 = one angle increment. Sub-rays at both edges
   /// of the footprint find depth edges.
   double beam_width = 0.0;
-  double range_resolution = 0.001;      ///< [m] ranges are reported in steps of this; 0 = exact
+  double range_resolution = 0.001;  ///< [m] ranges are reported in steps of this; 0 = exact
 
   /// No noise at all: exact ranges of the central ray (inf beyond range_max).
   static NoiseModel None();
@@ -73,7 +73,8 @@ struct NoiseModel {
 /// One scan of `sensor` at T_world_sensor against `scene` (world frame). Beams whose true
 /// range exceeds range_max are inf (no echo); returns closer than range_min are nan
 /// (invalid). `beam_objects`, if given, is resized to one id per beam (encoding above).
-/// No intensities. Draws from `rng` only when the noise model needs it.
+/// No intensities. Draws from `rng` only when the noise model needs it. The whole revolution
+/// is taken at T_world_sensor: no motion distortion within a scan.
 Scan SimulateScan(const SensorSpec& sensor, const RaycastScene& scene, const Pose2& T_world_sensor,
                   const NoiseModel& noise, std::mt19937_64& rng, double stamp,
                   std::vector<int>* beam_objects = nullptr);
@@ -106,17 +107,17 @@ std::vector<std::string> ScenarioNames();
 ///     walking people, boxes, posts, walls; the robot approaches and enters the tables.
 struct ScenarioConfig {
   std::string scenario = "dock-approach";
-  SensorSpec sensor;                ///< e.g. *SensorPreset("tim571")
+  SensorSpec sensor;  ///< e.g. *SensorPreset("tim571")
   NoiseModel noise;
-  std::vector<RackModel> racks;     ///< all known rack types (at least the target)
+  std::vector<RackModel> racks;        ///< all known rack types (at least the target)
   std::string target_rack = "rack-a";  ///< rack type docked to / under (dock, under-rack)
   std::uint64_t seed = 1;
   int scans = 300;
-  int min_leg_returns = 2;          ///< returns for a leg to count as visible
+  int min_leg_returns = 2;  ///< returns for a leg to count as visible
 };
 
 struct SimFrame {
-  Scan scan;                        ///< sensor frame; stamp = index * scan_period
+  Scan scan;  ///< sensor frame; stamp = index * scan_period
   /// Every rack whose centre is within range_max of the sensor (yaw in (-pi, pi]).
   std::vector<TruthRack> truth;
   std::vector<int> truth_rack_index;  ///< per truth: the rack's index (object ids above)

@@ -78,7 +78,7 @@ MethodFigures RunMethod(const DetectorSetup& base, DetectionMethod method, const
   const double cpu0 = ProcessCpuSeconds();
   for (int r = 0; r < repeat; ++r) {
     for (const Loaded& s : scans) {
-      const DetectionResult result = detector->DetectPoints(s.points, pool);
+      const DetectionResult result = detector->Detect(s.record.scan, pool);
       if (r == 0) eval.Add(s.scene, s.record, s.points, result);
       f.raster_ms += result.raster_ms;
       f.match_ms += result.match_ms;

@@ -129,7 +129,7 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
     while (auto rec = source->Next()) {
       if (max_scans > 0 && n++ >= max_scans) break;
       const Points2 points = ScanToPoints(rec->scan);
-      eval.Add(scene, *rec, points, detector->DetectPoints(points, pool));
+      eval.Add(scene, *rec, points, detector->Detect(rec->scan, pool));
     }
     skipped += source->skipped();
   }

@@ -67,21 +67,23 @@ std::string Join(const std::vector<std::string>& names) {
 }  // namespace
 
 int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
-  ArgParser args({"scenario", "sensor", "seed", "scans", "out", "rack", "models", "noise-sigma",
-                  "noise-prop", "dropout", "spurious", "mixed-pixels", "angle-jitter-deg",
-                  "range-resolution"},
-                 {"no-noise", "help"});
+  ArgParser args(
+      {"scenario", "sensor", "seed", "scans", "out", "rack", "models", "noise-sigma", "noise-prop",
+       "dropout", "spurious", "mixed-pixels", "angle-jitter-deg", "range-resolution"},
+      {"no-noise", "help"});
   args.Parse(argv);
   if (args.Has("help")) {
     out << kUsage;
     return 0;
   }
-  if (!args.positional().empty()) throw UsageError("unexpected argument '" + args.positional()[0] + "'");
+  if (!args.positional().empty())
+    throw UsageError("unexpected argument '" + args.positional()[0] + "'");
   const auto scenario = args.Get("scenario");
   if (!scenario) throw UsageError("--scenario is required (" + Join(ScenarioNames()) + ")");
   bool known = false;
   for (const auto& n : ScenarioNames()) known = known || n == *scenario;
-  if (!known) throw UsageError("unknown scenario '" + *scenario + "' (" + Join(ScenarioNames()) + ")");
+  if (!known)
+    throw UsageError("unknown scenario '" + *scenario + "' (" + Join(ScenarioNames()) + ")");
   const auto out_path = args.Get("out");
   if (!out_path || out_path->empty()) throw UsageError("--out FILE is required");
 
@@ -100,11 +102,14 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
 
   NoiseModel& noise = config.noise;
   noise.range_sigma = NonNegative(args, "noise-sigma", noise.range_sigma, 10.0);
-  noise.range_sigma_proportional = NonNegative(args, "noise-prop", noise.range_sigma_proportional, 1.0);
+  noise.range_sigma_proportional =
+      NonNegative(args, "noise-prop", noise.range_sigma_proportional, 1.0);
   noise.dropout_probability = NonNegative(args, "dropout", noise.dropout_probability, 1.0);
   noise.spurious_probability = NonNegative(args, "spurious", noise.spurious_probability, 1.0);
-  noise.mixed_pixel_probability = NonNegative(args, "mixed-pixels", noise.mixed_pixel_probability, 1.0);
-  noise.angle_jitter = DegToRad(NonNegative(args, "angle-jitter-deg", RadToDeg(noise.angle_jitter), 10.0));
+  noise.mixed_pixel_probability =
+      NonNegative(args, "mixed-pixels", noise.mixed_pixel_probability, 1.0);
+  noise.angle_jitter =
+      DegToRad(NonNegative(args, "angle-jitter-deg", RadToDeg(noise.angle_jitter), 10.0));
   noise.range_resolution = NonNegative(args, "range-resolution", noise.range_resolution, 1.0);
   if (args.Has("no-noise")) noise = NoiseModel::None();
 
@@ -137,8 +142,8 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
   {
     std::ostringstream os;
     os << "scenario " << config.scenario << ", sensor " << config.sensor.name << ", target "
-       << config.target_rack << ", racks " << Join(rack_names) << ", seed " << config.seed
-       << ", " << config.scans << " scans; noise sigma " << noise.range_sigma << " m + "
+       << config.target_rack << ", racks " << Join(rack_names) << ", seed " << config.seed << ", "
+       << config.scans << " scans; noise sigma " << noise.range_sigma << " m + "
        << noise.range_sigma_proportional << " * range, dropout " << noise.dropout_probability
        << ", spurious " << noise.spurious_probability << ", mixed pixels "
        << noise.mixed_pixel_probability << ", angle jitter " << noise.angle_jitter

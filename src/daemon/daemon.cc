@@ -215,6 +215,7 @@ class Daemon {
   SearchHint target_;
   bool target_set_ = false;
   bool input_ended_ = false;
+  bool input_end_reported_ = false;
   bool input_restart_ = false;
 
   enum class Phase { kRunning, kFinishing, kFlushing, kDone };
@@ -277,6 +278,7 @@ bool Daemon::StartInput(std::string* error) {
     return false;
   }
   input_ended_ = false;
+  input_end_reported_ = false;
   input_->Start(MonotonicNow());
   input_description_ = input_->Describe();
   SyncSensorFd();
@@ -383,6 +385,13 @@ void Daemon::AfterEvents() {
     sensor_connected_ = false;
     std::string error;
     if (!StartInput(&error)) log_.Error(error + "; running without input until the next reload");
+  }
+  if (input_ended_ && !input_end_reported_) {
+    input_end_reported_ = true;
+    log_.Info("input ended: " + input_description_ +
+              (config_.input.exit_on_end ? "; stopping" : "; serving clients without scans"));
+    Broadcast(EncodeStatus("input_end", [this](JsonWriter& w) { w.Key("input").String(input_description_); }),
+              kMessageStatus);
   }
   if (input_ended_ && phase_ == Phase::kRunning && config_.input.exit_on_end && worker_->idle()) {
     BeginShutdown("input ended");
