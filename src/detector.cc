@@ -39,7 +39,7 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
   const double fov_max = std::max(scan.angle_min, scan.Angle(scan.ranges.size() - 1));
   for (std::size_t l = 0; l < views.size(); ++l) {
     const LegView& v = views[l];
-    if (v.range <= v.half + 0.05 || v.range > scan.range_max) {
+    if (v.range <= v.half + 0.05 || v.range > scan.range_max || v.bearing < fov_min || v.bearing > fov_max) {
       ++ev.unknown;
       continue;
     }
@@ -56,7 +56,8 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
       ++ev.unknown;
       continue;
     }
-    int support = 0, through = 0, beams = 0;
+    ++ev.in_view;
+    int support = 0, through = 0, closer = 0, beams = 0;
     const double near_face = v.range - v.half;
     for (double a = v.bearing - core; a <= v.bearing + core + 1e-12; a += std::abs(scan.angle_increment) / 2) {
       if (a < fov_min || a > fov_max) continue;
@@ -68,6 +69,7 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
       if (scan.IsValid(static_cast<std::size_t>(i))) {
         if (std::abs(r - near_face) <= config.support_distance) ++support;
         else if (r > v.range + v.half + config.through_margin) ++through;
+        else if (r < near_face) ++closer;
       } else if (no_echo) {
         ++through;
       }
@@ -75,6 +77,7 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
     if (beams == 0) ++ev.unknown;
     else if (support > 0) ++ev.present;
     else if (through > 0) ++ev.absent;
+    else if (closer > 0) ++ev.occluded;
     else ++ev.unknown;
   }
   return ev;
@@ -347,7 +350,10 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       // the rack, whatever the cascade said; and a rack shows at least two of its legs.
       const LegEvidence ev =
           CheckLegs(*scan, rack.pipeline.model, refined[static_cast<std::size_t>(i)].T_sensor_rack, config_.legs);
-      good = ev.absent == 0 && ev.present >= config_.legs.min_present;
+      // Every leg in view that nothing closer hides must show: a rack seen whole shows at
+      // least three legs.
+      good = ev.absent == 0 && ev.present >= config_.legs.min_present &&
+             ev.present + ev.occluded >= std::min(ev.in_view, 3);
     }
     ok[static_cast<std::size_t>(i)] = good;
   });

@@ -346,3 +346,94 @@ TEST(CliRenderTest, HelpListsTheOptions) {
 }
 
 }  // namespace
+
+namespace {
+
+// `rackdet replay`: one JSON object per scan in input order with the contract's fields.
+TEST(CliReplayTest, JsonLinesFollowTheContract) {
+  const fs::path dir = TestDir();
+  // A short log of our own keeps the test quick under qemu.
+  const std::string small = (dir / "under.scanlog").string();
+  const CliResult sim = RunCli({"simulate", "--scenario", "under-rack", "--sensor", "tim571", "--seed", "5",
+                                "--scans", "6", "--out", small, "--models", kModels});
+  ASSERT_EQ(sim.exit_code, 0) << sim;
+  const CliResult r = RunCli({"replay", small, "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  std::istringstream lines(r.out);
+  int n = 0, with_rack = 0;
+  double last_stamp = -1;
+  for (std::string line; std::getline(lines, line); ++n) {
+    ASSERT_EQ(line.rfind("{\"stamp\":", 0), 0u) << line;
+    EXPECT_TRUE(Contains(line, "\"detections\":[")) << line;
+    const double stamp = std::stod(line.substr(9));
+    EXPECT_GT(stamp, last_stamp) << "scans out of input order";
+    last_stamp = stamp;
+    if (Contains(line, "\"rack\":\"rack-a\"")) {
+      ++with_rack;
+      for (const char* field : {"\"x\":", "\"y\":", "\"yaw\":", "\"score\":"}) {
+        EXPECT_TRUE(Contains(line, field)) << field << " missing in " << line;
+      }
+    }
+  }
+  EXPECT_EQ(n, 6);
+  EXPECT_GE(with_rack, 5) << r.out;  // the sensor is under rack-a in every scan
+}
+
+TEST(CliReplayTest, SameSeedSameFileAndDeterministicReplay) {
+  const fs::path dir = TestDir();
+  const std::string a = (dir / "a.scanlog").string(), b = (dir / "b.scanlog").string();
+  for (const std::string& out : {a, b}) {
+    const CliResult r = RunCli({"simulate", "--scenario", "dock-approach", "--sensor", "ust10lx", "--seed", "9",
+                                "--scans", "4", "--out", out, "--models", kModels});
+    ASSERT_EQ(r.exit_code, 0) << r;
+  }
+  EXPECT_EQ(Slurp(a), Slurp(b));
+  const CliResult one = RunCli({"replay", a, "--models", kModels, "--threads", "1"});
+  const CliResult four = RunCli({"replay", a, "--models", kModels, "--threads", "4"});
+  ASSERT_EQ(one.exit_code, 0) << one;
+  EXPECT_EQ(one.out, four.out) << "one thread and four differ";
+}
+
+TEST(CliReplayTest, BadMethodAndMissingModelsAreClearErrors) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.scanlog");
+  const CliResult bad = RunCli({"replay", log, "--method", "magic"});
+  EXPECT_EQ(bad.exit_code, 2) << bad;
+  EXPECT_TRUE(Contains(bad.err, "--method")) << bad;
+  const CliResult missing = RunCli({"replay", log, "--models", (dir / "nowhere").string()});
+  EXPECT_EQ(missing.exit_code, 1) << missing;
+  EXPECT_TRUE(Contains(missing.err, "nowhere")) << missing;
+}
+
+TEST(CliEvalTest, ReportsRecallAndWritesJsonAndPlots) {
+  const fs::path dir = TestDir();
+  const std::string log = (dir / "approach.scanlog").string();
+  ASSERT_EQ(RunCli({"simulate", "--scenario", "under-rack", "--sensor", "tim571", "--seed", "3", "--scans", "5",
+                    "--out", log, "--models", kModels})
+                .exit_code,
+            0);
+  const std::string json = (dir / "eval.json").string();
+  const CliResult r = RunCli({"eval", log, "--models", kModels, "--json", json, "--plots", (dir / "plots").string()});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "recall")) << r;
+  EXPECT_TRUE(Contains(r.out, "ROC AUC")) << r;
+  const std::string j = Slurp(json);
+  EXPECT_TRUE(Contains(j, "\"recall\":")) << j;
+  EXPECT_TRUE(Contains(j, "\"roc_curve\":")) << j;
+  EXPECT_TRUE(Contains(Slurp((dir / "plots" / "roc.svg").string()), "<svg"));
+  EXPECT_TRUE(Contains(Slurp((dir / "plots" / "pr.svg").string()), "<svg"));
+}
+
+TEST(CliConvertTest, ConvertsARealBagTopicToTheNativeFormat) {
+  const std::string bag = std::string(RACKDET_SOURCE_DIR) + "/data/scans/real/hokuyo-urg04lx-lab.bag";
+  if (!fs::exists(bag)) GTEST_SKIP() << bag << " is not in this checkout";
+  const fs::path dir = TestDir();
+  const std::string out = (dir / "lab.scanlog").string();
+  const CliResult r = RunCli({"convert", bag, out});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  const CliResult info = RunCli({"info", out});
+  ASSERT_EQ(info.exit_code, 0) << info;
+  EXPECT_TRUE(Contains(info.out, "360")) << info;
+}
+
+}  // namespace

@@ -65,6 +65,8 @@ struct LegCheckConfig {
 /// leg or something closer, outside the field of view or range: unknown).
 struct LegEvidence {
   int present = 0, absent = 0, unknown = 0;
+  int occluded = 0;  ///< of the unknown: hidden by something closer than the leg
+  int in_view = 0;   ///< legs in the field of view and range, not hidden by another leg
 };
 LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
                       const LegCheckConfig& config = {});

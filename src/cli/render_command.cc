@@ -2,6 +2,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
+#include <optional>
 #include <ostream>
 #include <set>
 #include <string>
@@ -10,7 +12,9 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/detector_options.h"
 #include "cli/paths.h"
+#include "rackdet/thread_pool.h"
 #include "rackdet/model_io.h"
 #include "rackdet/scan_log.h"
 #include "rackdet/svg.h"
@@ -34,7 +38,9 @@ constexpr const char* kUsage =
     "                 models/, or the installed ones)\n"
     "  --extent M     half-width of the view [m] (default: fit the scan and racks)\n"
     "  --size PX      side of the picture [px] (default 800)\n"
-    "  --topic T      a ROS bag's LaserScan topic / CARMEN laser type (default: all)\n";
+    "  --topic T      a ROS bag's LaserScan topic / CARMEN laser type (default: all)\n"
+    "  --detect       run the detector and draw its detections (red) and the ROIs the\n"
+    "                 cascade judged; with --config/--racks/--method as for replay\n";
 
 struct RenderOptions {
   double half_extent = 0.0;  ///< [m] 0: fit
@@ -44,12 +50,10 @@ struct RenderOptions {
 /// Truth rack types without a model, reported once at the end.
 using MissingModels = std::set<std::string>;
 
-/// The picture of one record. HOOK for the lead: detections go into `picture.detections`
-/// here (SvgRack{FindRackModel(models, d.rack), d.T_sensor_rack, label}), and ICP inliers
-/// into `picture.extra_points`, e.g. from a Detector run on `rec.scan`.
+/// The picture of one record, with the detector's output when `result` is given.
 ScanPicture BuildScanPicture(const LogRecord& rec, std::uint64_t index, const std::string& log_name,
                              const std::vector<RackModel>& models, const RenderOptions& options,
-                             MissingModels* missing) {
+                             MissingModels* missing, const DetectionResult* result = nullptr) {
   ScanPicture picture;
   char stamp[48];
   std::snprintf(stamp, sizeof(stamp), "%.3f", rec.scan.stamp);
@@ -69,6 +73,18 @@ ScanPicture BuildScanPicture(const LogRecord& rec, std::uint64_t index, const st
     if (model == nullptr) missing->insert(t.rack);
     picture.truth.push_back({model, t.T_sensor_rack, t.rack});
   }
+  if (result) {
+    for (const Detection& d : result->detections) {
+      char label[96];
+      std::snprintf(label, sizeof label, "%s score %.2f fit %.1f mm", d.rack.c_str(), d.score, 1000 * d.fit_error);
+      picture.detections.push_back({FindRackModel(models, d.rack), d.T_sensor_rack, label});
+    }
+    // The ROIs the cascade rejected, as their origins: where the 1st classifier looked.
+    for (const RoiOutcome& roi : result->rois) {
+      if (!roi.accepted) picture.extra_points.push_back({roi.T_sensor_rack.x, roi.T_sensor_rack.y});
+    }
+    picture.extra_points_label = "ROIs rejected by the cascade";
+  }
   return picture;
 }
 
@@ -86,7 +102,9 @@ std::vector<RackModel> LoadModels(const ArgParser& parser, std::ostream& err) {
 }  // namespace
 
 int RunRender(const Args& args, std::ostream& out, std::ostream& err) {
-  ArgParser parser({"scan", "out", "all-dir", "every", "models", "extent", "size", "topic"}, {"help"});
+  std::set<std::string> option_names = {"scan", "out", "all-dir", "every", "models", "extent", "size", "topic"};
+  for (const std::string& o : DetectorOptionNames()) option_names.insert(o);
+  ArgParser parser(option_names, {"help", "detect"});
   parser.Parse(args);
   if (parser.Has("help")) {
     out << kUsage;
@@ -118,6 +136,13 @@ int RunRender(const Args& args, std::ostream& out, std::ostream& err) {
   const std::vector<RackModel> models = LoadModels(parser, err);
   auto source = OpenAnyScanSource(log, parser.Get("topic", ""));
   MissingModels missing;
+  std::unique_ptr<Detector> detector;
+  std::unique_ptr<ThreadPool> pool;
+  if (parser.Has("detect")) {
+    const DetectorSetup setup = ReadDetectorSetup(parser);
+    detector = MakeDetector(setup);
+    pool = std::make_unique<ThreadPool>(setup.threads);
+  }
 
   std::string dir;
   if (all) {
@@ -132,7 +157,9 @@ int RunRender(const Args& args, std::ostream& out, std::ostream& err) {
     const std::uint64_t i = index++;
     if (one && i != static_cast<std::uint64_t>(wanted)) continue;
     if (all && i % static_cast<std::uint64_t>(every) != 0) continue;
-    const ScanPicture picture = BuildScanPicture(*rec, i, log, models, options, &missing);
+    std::optional<DetectionResult> result;
+    if (detector) result = detector->Detect(rec->scan, *pool);
+    const ScanPicture picture = BuildScanPicture(*rec, i, log, models, options, &missing, result ? &*result : nullptr);
     if (one) {
       WriteSvgFile(*parser.Get("out"), RenderScanSvg(picture));
       found = true;
