@@ -130,7 +130,11 @@ Detector::Detector(std::vector<RackPipeline> racks, const DetectorConfig& config
     if (outline.empty()) outline.push_back(BuildOutlineReference(p.model, ReferenceViewConfig{}));
     TemplateMatcher matcher(p.model, static_cast<int>(i), config.raster, config.matcher);
     MultiReferenceIcp multi(std::move(views), config.icp);
-    MultiReferenceIcp single(std::move(outline), config.icp);
+    // The outline holds every face, so back-facing pairs are not rejected there: with the
+    // rejection on, the outline baseline does worse than the paper's single ICP would.
+    IcpConfig outline_config = config.icp;
+    outline_config.reject_back_facing = false;
+    MultiReferenceIcp single(std::move(outline), outline_config);
     models_.push_back(p.model);
     racks_.push_back(Rack{std::move(p), std::move(matcher), std::move(multi), std::move(single)});
   }
