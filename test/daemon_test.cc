@@ -33,6 +33,7 @@
 #include "rackdet/detector_io.h"
 #include "rackdet/model_io.h"
 #include "rackdet/scan_log.h"
+#include "rackdet/sensor_emulators.h"
 #include "rackdet/simulator.h"
 #include "rackdet/thread_pool.h"
 
@@ -434,6 +435,55 @@ TEST_F(DaemonTest, RealDetectorPosesEqualTheLibrarysWithin1e9) {
   EXPECT_GT(with_racks, 0) << "a docking approach with no detection compares nothing";
   d.Signal(SIGTERM);
   EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
+}
+
+// The real rackdetd against loopback emulators of both sensors: detections out, then the
+// sensor dropped mid-frame is reported lost, reconnected, and detections resume.
+void RunSensorEmulatorTest(SensorProtocol protocol, const std::string& scheme,
+                           const std::string& socket, const std::string& config, const std::string& log) {
+  const std::string models = std::string(RACKDET_SOURCE_DIR) + "/models";
+  if (AvailableRacks(models).empty()) GTEST_SKIP() << "no trained models in " << models;
+  ScenarioConfig scenario;
+  scenario.sensor = *SensorPreset("ust10lx");
+  scenario.racks = LoadRackModelsDir(models);
+  scenario.scenario = "under-rack";
+  scenario.seed = 3;
+  scenario.scans = 20;
+  std::vector<Scan> scans;
+  for (SimFrame& f : SimulateScenario(scenario)) scans.push_back(std::move(f.scan));
+  EmulatorOptions options;
+  options.protocol = protocol;
+  options.rate_hz = 40;
+  SensorEmulator emulator(options, scenario.sensor, CyclingFeed(scans));
+  WriteFile(config, "[input]\nuri = \"" + scheme + "://127.0.0.1:" + std::to_string(emulator.port()) +
+                        "\"\nreconnect_min_s = 0.05\n[output]\nsocket = \"" + socket +
+                        "\"\nstatus_interval_s = 0\n[detector]\nmodels_dir = \"" + models + "\"\n");
+  DaemonProcess d(RACKDET_DAEMON_BINARY, {"--config", config}, log);
+  Client c(socket, 60.0);
+  ASSERT_TRUE(c.connected());
+  const auto with_rack = [](const JsonValue& m) {
+    return IsDetection(m) && !m.Find("detections")->as_array().empty() &&
+           m.Find("detections")->as_array()[0].Find("rack")->as_string() == "rack-a";
+  };
+  ASSERT_TRUE(c.ReadUntil(with_rack, 60.0)) << "no rack-a detection from the " << scheme << " sensor";
+  emulator.InjectFault(EmulatorFault::kDropMidFrame);
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) {
+    return IsStatus(m, "sensor") && m.Find("connected") && !m.Find("connected")->as_bool();
+  }, 30.0)) << "the dropped sensor was not reported lost";
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) {
+    return IsStatus(m, "sensor") && m.Find("connected") && m.Find("connected")->as_bool();
+  }, 30.0)) << "the sensor was not reconnected";
+  EXPECT_TRUE(c.ReadUntil(with_rack, 30.0)) << "detections did not resume after the reconnect";
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, Scip2SensorInDetectionsOutAndReconnectAfterADrop) {
+  RunSensorEmulatorTest(SensorProtocol::kScip2, "scip2", socket_, config_, log_);
+}
+
+TEST_F(DaemonTest, ColaASensorInDetectionsOutAndReconnectAfterADrop) {
+  RunSensorEmulatorTest(SensorProtocol::kColaA, "cola-a", socket_, config_, log_);
 }
 
 TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
