@@ -35,7 +35,8 @@ constexpr const char* kUsage =
     "--haar-scans limits the (slow) Traditional Haar row to the first N scans of each log.\n";
 
 struct MethodFigures {
-  double scans = 0, wall_s = 0, cpu_s = 0, scan_period_s = 0;
+  double scans = 0, wall_s = 0, cpu_s = 0;
+  double cpu_percent = NAN;  ///< mean over scans of CPU time / the scan's sensor period
   double rmse_x = NAN, rmse_y = NAN, rmse_yaw = NAN, recall = NAN;
   double false_per_1000 = NAN;
   double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;
@@ -55,41 +56,39 @@ MethodFigures RunMethod(const DetectorSetup& base, DetectionMethod method, const
   setup.config.method = method;
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
-  // Scans are loaded before timing: the figures are the detector's, not the reader's.
-  struct Loaded {
-    std::string scene;
-    LogRecord record;
-    Points2 points;
-  };
-  std::vector<Loaded> scans;
+  // Scans are read as they are used, so the peak memory is the detector's and the reader's,
+  // not that of a preloaded data set; only the Detect() calls are timed.
   MethodFigures f;
-  for (const std::string& path : logs) {
-    const auto source = OpenAnyScanSource(path);
-    long n = 0;
-    while (auto rec = source->Next()) {
-      if (max_scans > 0 && n++ >= max_scans) break;
-      Points2 points = ScanToPoints(rec->scan);
-      scans.push_back({SceneName(path), std::move(*rec), std::move(points)});
-    }
-    if (!source->sensors().empty()) f.scan_period_s = source->sensors().front().scan_period;
-  }
   Evaluation eval(detector->models(), MatchConfig{}, /*oracle=*/false);
-  const auto wall0 = std::chrono::steady_clock::now();
-  const double cpu0 = ProcessCpuSeconds();
+  double cpu_share = 0.0;  // sum over scans of CPU time / that sensor's scan period
+  long count = 0;
   for (int r = 0; r < repeat; ++r) {
-    for (const Loaded& s : scans) {
-      const DetectionResult result = detector->Detect(s.record.scan, pool);
-      if (r == 0) eval.Add(s.scene, s.record, s.points, result);
-      f.raster_ms += result.raster_ms;
-      f.match_ms += result.match_ms;
-      f.merge_ms += result.merge_ms;
-      f.cascade_ms += result.cascade_ms;
-      f.icp_ms += result.icp_ms;
+    for (const std::string& path : logs) {
+      const auto source = OpenAnyScanSource(path);
+      const std::string scene = SceneName(path);
+      long n = 0;
+      while (auto rec = source->Next()) {
+        if (max_scans > 0 && n++ >= max_scans) break;
+        const double period = source->sensors().empty() ? 0.0 : source->sensors().front().scan_period;
+        const auto wall0 = std::chrono::steady_clock::now();
+        const double cpu0 = ProcessCpuSeconds();
+        const DetectionResult result = detector->Detect(rec->scan, pool);
+        const double cpu = ProcessCpuSeconds() - cpu0;
+        f.wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+        f.cpu_s += cpu;
+        if (period > 0) cpu_share += cpu / period;
+        ++count;
+        if (r == 0) eval.Add(scene, *rec, ScanToPoints(rec->scan), result);
+        f.raster_ms += result.raster_ms;
+        f.match_ms += result.match_ms;
+        f.merge_ms += result.merge_ms;
+        f.cascade_ms += result.cascade_ms;
+        f.icp_ms += result.icp_ms;
+      }
     }
   }
-  f.cpu_s = ProcessCpuSeconds() - cpu0;
-  f.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-  f.scans = double(scans.size()) * repeat;
+  f.cpu_percent = count ? 100.0 * cpu_share / double(count) : NAN;
+  f.scans = double(count);
   const SceneStats total = eval.Total();
   PoseErrorStats all;
   for (const BandStats& b : total.bands) {
@@ -106,7 +105,7 @@ MethodFigures RunMethod(const DetectorSetup& base, DetectionMethod method, const
 std::string Serialize(const MethodFigures& f) {
   std::ostringstream os;
   os.precision(17);
-  os << f.scans << ' ' << f.wall_s << ' ' << f.cpu_s << ' ' << f.scan_period_s << ' ' << f.rmse_x << ' '
+  os << f.scans << ' ' << f.wall_s << ' ' << f.cpu_s << ' ' << f.cpu_percent << ' ' << f.rmse_x << ' '
      << f.rmse_y << ' ' << f.rmse_yaw << ' ' << f.recall << ' ' << f.false_per_1000 << ' ' << f.raster_ms << ' '
      << f.match_ms << ' ' << f.merge_ms << ' ' << f.cascade_ms << ' ' << f.icp_ms;
   return os.str();
@@ -118,7 +117,7 @@ bool Deserialize(const std::string& s, MethodFigures* f) {
   for (auto& t : tok) {
     if (!(is >> t)) return false;
   }
-  double* fields[] = {&f->scans, &f->wall_s, &f->cpu_s, &f->scan_period_s, &f->rmse_x, &f->rmse_y, &f->rmse_yaw,
+  double* fields[] = {&f->scans, &f->wall_s, &f->cpu_s, &f->cpu_percent, &f->rmse_x, &f->rmse_y, &f->rmse_yaw,
                       &f->recall, &f->false_per_1000, &f->raster_ms, &f->match_ms, &f->merge_ms,
                       &f->cascade_ms, &f->icp_ms};
   for (int i = 0; i < 14; ++i) fields[i][0] = std::strtod(tok[i].c_str(), nullptr);
@@ -212,7 +211,8 @@ int RunBench(const Args& argv, std::ostream& out, std::ostream& err) {
   const std::vector<std::string> logs = args.positional();
 
   out << "Table I on " << logs.size() << " log(s), " << setup.threads << " detector thread(s); each method in its own process.\n";
-  out << "CPU % is process CPU time per scan over the sensor's scan period (100 % = one core).\n\n";
+  out << "CPU % is process CPU time of Detect() over each scan's sensor period, averaged (100 % = one\n"
+         "core); scans/s is 1 / wall time of Detect(); peak MB is the child's peak resident memory.\n\n";
   char line[512];
   std::snprintf(line, sizeof line, "%-18s %7s %9s %9s %9s %8s %8s %8s %8s %8s\n", "method", "scans", "scans/s",
                 "CPU %", "peak MB", "x mm", "y mm", "yaw deg", "recall", "false/1k");
@@ -223,9 +223,8 @@ int RunBench(const Args& argv, std::ostream& out, std::ostream& err) {
                                                               : max_scans;
     const MethodFigures f = RunInChild(setup, m, logs, limit, m == DetectionMethod::kTraditionalHaar ? 1 : repeat, err);
     figures.push_back(f);
-    const double cpu_per_scan = f.cpu_s / f.scans;
     std::snprintf(line, sizeof line, "%-18s %7.0f %9.1f %9s %9.1f %8s %8s %8s %8s %8s\n", MethodName(m), f.scans,
-                  f.scans / f.wall_s, Num("%.2f", 100.0 * cpu_per_scan / f.scan_period_s).c_str(),
+                  f.scans / f.wall_s, Num("%.2f", f.cpu_percent).c_str(),
                   double(f.peak_kb) / 1024.0, Num("%.2f", 1000 * f.rmse_x).c_str(),
                   Num("%.2f", 1000 * f.rmse_y).c_str(), Num("%.3f", RadToDeg(f.rmse_yaw)).c_str(),
                   Num("%.2f%%", 100 * f.recall).c_str(), Num("%.2f", f.false_per_1000).c_str());
