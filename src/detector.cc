@@ -247,7 +247,9 @@ Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points
   d.converged = r.converged;
   const double shift = std::hypot(r.T_sensor_rack.x - roi.T_sensor_rack.x,
                                   r.T_sensor_rack.y - roi.T_sensor_rack.y);
-  *ok = r.converged && r.inliers >= config_.min_inliers && r.fit_error <= config_.max_fit_error &&
+  const double range = std::hypot(r.T_sensor_rack.x, r.T_sensor_rack.y);
+  *ok = r.converged && r.inliers >= config_.min_inliers &&
+        r.fit_error <= config_.max_fit_error + config_.max_fit_error_per_m * range &&
         shift <= config_.max_icp_shift;
   return d;
 }

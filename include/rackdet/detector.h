@@ -81,7 +81,12 @@ struct DetectorConfig {
   DetectionMethod method = DetectionMethod::kProposed;
   int roi_attempts = 6;             ///< candidates of a ROI tried by the cascade, best first
   int min_inliers = 5;              ///< an ICP fit with fewer inlier pairs is rejected
-  double max_fit_error = 0.025;     ///< [m] an ICP fit with a larger RMS error is rejected
+  /// An ICP fit whose RMS error exceeds max_fit_error + max_fit_error_per_m * range is
+  /// rejected: a rack's fit is as good as the sensor's noise at that range allows, a
+  /// look-alike's (a table, chair legs) is worse. Defaults suit a sensor of about 10 mm +
+  /// 0.2 % of range; widen them for a noisier one.
+  double max_fit_error = 0.011;        ///< [m]
+  double max_fit_error_per_m = 0.002;  ///< [m/m]
   double max_icp_shift = 0.20;      ///< [m] ICP moving a ROI further than this is rejected
   double duplicate_radius = 0.30;   ///< [m] detections closer than this are one rack
   bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
