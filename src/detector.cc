@@ -312,6 +312,9 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
     o.match_score = roi.score;
     const HaarCascade& cascade = racks_[static_cast<std::size_t>(roi.rack_index)].pipeline.cascade;
     const double period = periods[static_cast<std::size_t>(roi.rack_index)];
+    // The cascade's own decision is score >= accept_score(); a slack of k lets a window
+    // through that fails only its last k stages (the ICP and leg checks come after).
+    const double accept_score = cascade.accept_score() - config_.cascade_slack;
     int attempts = 0;
     bool first = true;
     for (const Candidate& c : candidates) {  // sorted best first
@@ -324,19 +327,20 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       }
       ++attempts;
       const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, c.T_sensor_rack, cascade.resolution()));
-      if (first || cr.accepted) {
+      const bool accepted = cr.score >= accept_score;
+      if (first || accepted) {
         o.T_sensor_rack = c.T_sensor_rack;
         o.match_score = c.score;
         o.cascade_score = cr.score;
-        o.accepted = cr.accepted;
+        o.accepted = accepted;
         first = false;
       }
-      if (cr.accepted) break;
+      if (accepted) break;
     }
     if (first) {  // the ROI's own pose is not among the candidates (should not happen)
       const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, roi.T_sensor_rack, cascade.resolution()));
       o.cascade_score = cr.score;
-      o.accepted = cr.accepted;
+      o.accepted = cr.score >= accept_score;
     }
   });
   if (!slid) result.cascade_ms = MsSince(t0);

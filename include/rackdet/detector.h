@@ -79,6 +79,7 @@ struct DetectorConfig {
   RoiMergeConfig merge;
   IcpConfig icp;
   DetectionMethod method = DetectionMethod::kProposed;
+  double cascade_slack = 0.0;       ///< [stages] a ROI may fail this many of the cascade's last stages
   int roi_attempts = 6;             ///< candidates of a ROI tried by the cascade, best first
   int min_inliers = 5;              ///< an ICP fit with fewer inlier pairs is rejected
   /// An ICP fit whose RMS error exceeds max_fit_error + max_fit_error_per_m * range is
