@@ -1,7 +1,8 @@
 #include "rackdet/model_io.h"
 
+#include "internal/line_tokens.h"
+
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -15,53 +16,7 @@ namespace {
 
 constexpr double kSymmetryTolerance = 1e-3;  // [m] how far a rotated leg may be from its twin
 
-class LineParser {
- public:
-  LineParser(const std::string& source, std::uint64_t line, const std::string& text)
-      : source_(source), line_(line) {
-    std::istringstream ss(text);
-    std::string tok;
-    while (ss >> tok) tokens_.push_back(tok);
-  }
-
-  [[noreturn]] void Fail(const std::string& what) const { throw FormatError(source_, line_, what); }
-
-  bool empty() const { return tokens_.empty(); }
-  const std::string& keyword() const { return tokens_.front(); }
-
-  const std::string& Word(const char* what) {
-    if (next_ >= tokens_.size()) Fail(std::string("expected ") + what + ", got the end of the line");
-    return tokens_[next_++];
-  }
-  double Number(const char* what) {
-    const std::string& tok = Word(what);
-    const char* first = tok.data();
-    const char* last = tok.data() + tok.size();
-    if (first < last && *first == '+') ++first;
-    double v = 0.0;
-    const auto [ptr, ec] = std::from_chars(first, last, v);
-    if (ec != std::errc() || ptr != last || !std::isfinite(v)) {
-      Fail(std::string("expected ") + what + " (a finite number), got '" + tok + "'");
-    }
-    return v;
-  }
-  double Positive(const char* what) {
-    const double v = Number(what);
-    if (v <= 0.0) Fail(std::string(what) + " must be > 0, got " + tokens_[next_ - 1]);
-    return v;
-  }
-  void End() {
-    if (next_ < tokens_.size()) {
-      Fail("unexpected '" + tokens_[next_] + "' after the last field of the " + keyword() + " line");
-    }
-  }
-
- private:
-  const std::string& source_;
-  std::uint64_t line_;
-  std::vector<std::string> tokens_;
-  std::size_t next_ = 1;  // tokens_[0] is the keyword
-};
+using LineParser = internal::LineTokens;
 
 bool Near(const Point2& a, const Point2& b) { return (a - b).norm() <= kSymmetryTolerance; }
 

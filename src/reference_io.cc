@@ -1,7 +1,8 @@
 // Reference view files (see reference_io.h).
 #include "rackdet/reference_io.h"
 
-#include <charconv>
+#include "internal/line_tokens.h"
+
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -17,56 +18,7 @@ namespace {
 
 constexpr double kNormalTolerance = 1e-3;  // [-] how far |n| may be from 1
 
-class Tokens {
- public:
-  Tokens(const std::string& source, std::uint64_t line, const std::string& text)
-      : source_(source), line_(line) {
-    std::istringstream ss(text);
-    std::string tok;
-    while (ss >> tok) tokens_.push_back(tok);
-  }
-  [[noreturn]] void Fail(const std::string& what) const { throw FormatError(source_, line_, what); }
-  bool empty() const { return tokens_.empty(); }
-  std::size_t size() const { return tokens_.size(); }
-  const std::string& keyword() const { return tokens_.front(); }
-
-  const std::string& Word(const char* what) {
-    if (next_ >= tokens_.size()) Fail(std::string("expected ") + what + ", got the end of the line");
-    return tokens_[next_++];
-  }
-  double Number(const char* what) {
-    const std::string& tok = Word(what);
-    const char* first = tok.data();
-    const char* last = tok.data() + tok.size();
-    if (first < last && *first == '+') ++first;
-    double v = 0.0;
-    const auto [ptr, ec] = std::from_chars(first, last, v);
-    if (ec != std::errc() || ptr != last || !std::isfinite(v)) {
-      Fail(std::string("expected ") + what + " (a finite number), got '" + tok + "'");
-    }
-    return v;
-  }
-  long Count(const char* what) {
-    const std::string& tok = Word(what);
-    long v = 0;
-    const auto [ptr, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
-    if (ec != std::errc() || ptr != tok.data() + tok.size() || v < 1) {
-      Fail(std::string("expected ") + what + " (an integer >= 1), got '" + tok + "'");
-    }
-    return v;
-  }
-  void End() {
-    if (next_ < tokens_.size()) {
-      Fail("unexpected '" + tokens_[next_] + "' after the last field of the " + keyword() + " line");
-    }
-  }
-
- private:
-  const std::string& source_;
-  std::uint64_t line_;
-  std::vector<std::string> tokens_;
-  std::size_t next_ = 1;  // tokens_[0] is the keyword
-};
+using Tokens = internal::LineTokens;
 
 }  // namespace
 

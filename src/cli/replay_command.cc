@@ -9,6 +9,7 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "daemon/json.h"
+#include "daemon/protocol.h"
 #include "rackdet/scan_log.h"
 #include "rackdet/thread_pool.h"
 
@@ -31,16 +32,7 @@ void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t
   w.Key("detections").BeginArray();
   for (const Detection& d : result.detections) {
     w.BeginObject();
-    w.Key("rack").String(d.rack);
-    w.Key("x").Number(d.T_sensor_rack.x);
-    w.Key("y").Number(d.T_sensor_rack.y);
-    w.Key("yaw").Number(d.T_sensor_rack.yaw);
-    w.Key("score").Number(d.score);
-    w.Key("match_score").Number(d.match_score);
-    w.Key("fit_error").Number(d.fit_error);
-    w.Key("reference").String(d.reference_name);
-    w.Key("icp_iterations").Int(d.icp_iterations);
-    w.Key("inliers").Int(d.inliers);
+    daemon::WriteSensorFrameFields(w, d);
     w.EndObject();
   }
   w.EndArray();

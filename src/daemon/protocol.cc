@@ -38,8 +38,7 @@ std::string EncodeHello(const HelloInfo& hello) {
   return Finish(w);
 }
 
-void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_sensor) {
-  w.BeginObject();
+void WriteSensorFrameFields(JsonWriter& w, const Detection& d) {
   w.Key("rack").String(d.rack);
   w.Key("x").Number(d.T_sensor_rack.x);
   w.Key("y").Number(d.T_sensor_rack.y);
@@ -51,6 +50,11 @@ void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_
   w.Key("reference").String(d.reference_name);
   w.Key("icp_iterations").Int(d.icp_iterations);
   w.Key("inliers").Int(d.inliers);
+}
+
+void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_sensor) {
+  w.BeginObject();
+  WriteSensorFrameFields(w, d);
   // Composed left to right (the paper's eq. (9) convention): T_base_rack = T_base_sensor *
   // T_sensor_rack; the robot in the rack's frame (the paper's T_TR) is its inverse.
   const Pose2 T_base_rack = T_base_sensor * d.T_sensor_rack;

@@ -48,6 +48,10 @@ struct DetectionMessage {
 };
 std::string EncodeDetection(const DetectionMessage& message);
 
+/// Writes the fields of a detection in the sensor frame (rack, x, y, yaw, score and the
+/// stages' diagnostics) into an open object: the fields `rackdet replay` prints too.
+void WriteSensorFrameFields(JsonWriter& w, const Detection& d);
+
 /// Writes a detection entry's pose fields: sensor frame, base frame, robot in rack frame.
 void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_sensor);
 
