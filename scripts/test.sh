@@ -18,6 +18,13 @@ for preset in host-release armhf; do
   ctest --preset "$preset" -j"$jobs"
 done
 
+# The ARM build must detect what the host build detects: the same racks on the same scans,
+# poses within 0.1 mm and 0.01 deg, over the whole regression set.
+echo "=== armhf vs host: rackdet replay of data/scans"
+build/host-release/rackdet replay data/scans/*.log.gz > build/replay-host.jsonl
+qemu-arm-static build/armhf/rackdet replay data/scans/*.log.gz > build/replay-armhf.jsonl
+python3 scripts/compare_replays.py build/replay-host.jsonl build/replay-armhf.jsonl
+
 echo "=== armhf binaries"
 file build/armhf/rackdet | grep -q 'ARM' || { echo "build/armhf/rackdet is not an ARM ELF" >&2; exit 1; }
 file build/armhf/rackdet
