@@ -17,29 +17,13 @@
 #include "rackdet/raycast.h"
 #include "rackdet/reference_views.h"
 #include "rackdet/simulator.h"
+#include "test_racks.h"
 
 namespace rackdet {
 namespace {
 
-RackModel SquareRack() {  // models/rack-a.rack
-  RackModel m;
-  m.name = "rack-a";
-  m.symmetry = 2;
-  for (const double x : {0.55, -0.55}) {
-    for (const double y : {0.45, -0.45}) m.legs.push_back({RackLeg::Shape::kSquare, {x, y}, 0.05});
-  }
-  return m;
-}
-
-RackModel RoundRack() {  // models/rack-b.rack
-  RackModel m;
-  m.name = "rack-b";
-  m.symmetry = 2;
-  for (const double x : {0.4, -0.4}) {
-    for (const double y : {0.3, -0.3}) m.legs.push_back({RackLeg::Shape::kRound, {x, y}, 0.04});
-  }
-  return m;
-}
+using testing::RoundRack;
+using testing::SquareRack;
 
 NoiseModel RangeNoise(double sigma) {
   NoiseModel n = NoiseModel::None();

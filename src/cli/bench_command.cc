@@ -190,12 +190,7 @@ int RunBench(const Args& argv, std::ostream& out, std::ostream& err) {
   std::set<std::string> options = DetectorOptionNames();
   for (const char* o : {"methods", "max-scans", "haar-scans", "repeat"}) options.insert(o);
   ArgParser args(options, {"help"});
-  args.Parse(argv);
-  if (args.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + kUsage);
+  if (!ParseLogCommand(args, argv, kUsage, out)) return 0;
   const DetectorSetup setup = ReadDetectorSetup(args);
   std::vector<DetectionMethod> methods;
   std::stringstream ss(args.Get("methods", "haar,f-haar,f-haar-icp,proposed"));

@@ -12,6 +12,16 @@ std::set<std::string> DetectorOptionNames() {
   return {"config", "models", "racks", "threads", "method", "resolution", "heading-step-deg"};
 }
 
+bool ParseLogCommand(ArgParser& args, const Args& argv, const char* usage, std::ostream& out) {
+  args.Parse(argv);
+  if (args.Has("help")) {
+    out << usage;
+    return false;
+  }
+  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + usage);
+  return true;
+}
+
 DetectorSetup ReadDetectorSetup(const ArgParser& args) {
   DetectorSetup setup;
   setup.models_dir = DefaultModelsDir();

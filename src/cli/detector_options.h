@@ -4,10 +4,12 @@
 #pragma once
 
 #include <memory>
+#include <ostream>
 #include <set>
 #include <string>
 
 #include "cli/args.h"
+#include "cli/commands.h"
 #include "rackdet/detector.h"
 
 namespace rackdet::cli {
@@ -21,6 +23,11 @@ struct DetectorSetup {
   int threads = 1;
   DetectorConfig config;
 };
+
+/// Parses a detector command's arguments into `args` (built with DetectorOptionNames() plus
+/// the command's own). Returns false when --help was given (the usage is then printed to
+/// `out`); throws UsageError when no log is given.
+bool ParseLogCommand(ArgParser& args, const Args& argv, const char* usage, std::ostream& out);
 
 /// From --config FILE (a rackdetd.toml), then --models, --racks a,b, --threads, --method,
 /// --resolution, --heading-step-deg on top. Throws UsageError / ConfigError with the reason.

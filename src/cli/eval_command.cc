@@ -109,12 +109,7 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
   std::set<std::string> options = DetectorOptionNames();
   for (const char* o : {"json", "plots", "max-scans", "topic"}) options.insert(o);
   ArgParser args(options, {"help", "no-oracle"});
-  args.Parse(argv);
-  if (args.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + kUsage);
+  if (!ParseLogCommand(args, argv, kUsage, out)) return 0;
   const DetectorSetup setup = ReadDetectorSetup(args);
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
