@@ -10,9 +10,30 @@ list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
 
 option(RACKDET_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(RACKDET_BUILD_BENCHMARKS "Build the Google Benchmark stage benchmarks (host only)" ON)
+option(RACKDET_BUILD_FUZZERS "Build the libFuzzer targets, everything sanitized (Clang only; see scripts/fuzz.sh)" OFF)
 
 include(GNUInstallDirs)
 include(RackdetTargets)
+include(RackdetFuzz)  # before any target: with RACKDET_BUILD_FUZZERS every target is instrumented
+# An installed binary finds its data relative to itself (bin/../share/rackdet), so the
+# tree stays relocatable; the configured prefix is the fallback.
+file(RELATIVE_PATH RACKDET_DATADIR_FROM_BINDIR "${CMAKE_INSTALL_FULL_BINDIR}"
+  "${CMAKE_INSTALL_FULL_DATADIR}/rackdet")
+
+# The version lives in the project() line above and nowhere else: version.h carries it to
+# the code, CPack to the packages; rackdet_revision adds the git commit for --version.
+configure_file(include/rackdet/version.h.in
+  "${PROJECT_BINARY_DIR}/generated/include/rackdet/version.h" @ONLY)
+set(RACKDET_REVISION_SOURCE "${PROJECT_BINARY_DIR}/generated/git_revision.cc")
+add_custom_target(rackdet_git_revision
+  COMMAND "${CMAKE_COMMAND}" -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DOUTPUT=${RACKDET_REVISION_SOURCE} -P "${PROJECT_SOURCE_DIR}/cmake/GitRevision.cmake"
+  BYPRODUCTS "${RACKDET_REVISION_SOURCE}"
+  COMMENT "Reading the git revision" VERBATIM)
+add_library(rackdet_revision STATIC "${RACKDET_REVISION_SOURCE}")
+add_dependencies(rackdet_revision rackdet_git_revision)
+target_include_directories(rackdet_revision PRIVATE "${PROJECT_SOURCE_DIR}/src")
+include(RackdetSanitize)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -43,6 +64,7 @@ add_library(rackdet_core
 add_library(rackdet::core ALIAS rackdet_core)
 target_include_directories(rackdet_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(rackdet_core
@@ -96,13 +118,13 @@ target_include_directories(rackdet_cli PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(rackdet_cli PUBLIC rackdet_io rackdet_core)
 target_compile_definitions(rackdet_cli PRIVATE
   RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RACKDET_BUILD_BINDIR="${PROJECT_BINARY_DIR}"
   RACKDET_INSTALL_DATADIR="${CMAKE_INSTALL_FULL_DATADIR}/rackdet"
-  RACKDET_VERSION="${PROJECT_VERSION}")
+  RACKDET_DATADIR_FROM_BINDIR="${RACKDET_DATADIR_FROM_BINDIR}")
 rackdet_set_warnings(rackdet_cli)
 
 add_executable(rackdet src/tools/rackdet_main.cc)
-target_link_libraries(rackdet PRIVATE rackdet_cli)
-target_compile_definitions(rackdet PRIVATE RACKDET_VERSION="${PROJECT_VERSION}")
+target_link_libraries(rackdet PRIVATE rackdet_cli rackdet_revision)
 rackdet_set_warnings(rackdet)
 
 if(RACKDET_BUILD_TESTS)
@@ -157,8 +179,7 @@ else()
 endif()
 rackdet_set_warnings(rackdet_daemon)
 add_executable(rackdetd src/tools/rackdetd_main.cc)
-target_link_libraries(rackdetd PRIVATE rackdet_daemon)
-target_compile_definitions(rackdetd PRIVATE RACKDET_VERSION="${PROJECT_VERSION}")
+target_link_libraries(rackdetd PRIVATE rackdet_daemon rackdet_revision)
 rackdet_set_warnings(rackdetd)
 target_sources(rackdet_cli PRIVATE src/cli/listen_command.cc)
 target_link_libraries(rackdet_cli PUBLIC rackdet_protocol rackdet_daemon)
@@ -176,6 +197,12 @@ if(RACKDET_BUILD_TESTS)
     RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}"
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(daemon_test rackdetd rackdetd_fake rackdet)
+  # Sensors, clients and the host misbehaving, against rackdetd_fake.
+  rackdet_add_gtest(daemon_fault_test SOURCES test/daemon_fault_test.cc LIBS rackdet_daemon)
+  target_compile_definitions(daemon_fault_test PRIVATE
+    RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
+    RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+  add_dependencies(daemon_fault_test rackdetd_fake)
 endif()
 
 if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
@@ -186,3 +213,22 @@ if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
     target_compile_definitions(rackdet_stage_bench PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   endif()
 endif()
+
+if(RACKDET_BUILD_FUZZERS)
+  # One libFuzzer binary per input surface; scripts/fuzz.sh builds the seeds and runs them.
+  add_custom_target(rackdet_fuzzers)
+  foreach(reader IN ITEMS scan_log rosbag_reader carmen_reader scip2 cola_a rack_model
+      reference_io cascade_io)
+    rackdet_add_fuzzer(${reader}_fuzz LIBS rackdet_io)
+  endforeach()
+  rackdet_add_fuzzer(config_fuzz LIBS rackdet_daemon)
+  rackdet_add_fuzzer(protocol_fuzz LIBS rackdet_protocol)
+  # Writes the generated seeds (small bags, SCIP 2.0 and CoLa-A sessions) into a directory.
+  add_executable(rackdet_fuzz_seeds test/fuzz/make_seeds.cc)
+  target_link_libraries(rackdet_fuzz_seeds PRIVATE rackdet_io BZip2::BZip2 LZ4::LZ4)
+  target_include_directories(rackdet_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/test)
+  rackdet_set_warnings(rackdet_fuzz_seeds)
+  add_dependencies(rackdet_fuzzers rackdet_fuzz_seeds)
+endif()
+
+include(RackdetInstall)

@@ -17,6 +17,7 @@ function(rackdet_add_gtest name)
     RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     RACKDET_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   rackdet_set_warnings(${name})
+  # LABELS: the binary's name, so a test preset can pick whole binaries (host-tsan does).
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
-    PROPERTIES TIMEOUT 600)
+    PROPERTIES TIMEOUT 600 LABELS ${name})
 endfunction()

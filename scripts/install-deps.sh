@@ -20,9 +20,10 @@ multiarch_libs=(
   zlib1g-dev libbz2-dev
 )
 host_pkgs=(
-  build-essential cmake ninja-build pkg-config git
+  build-essential cmake ninja-build pkg-config git file dpkg-dev
+  clang libclang-rt-14-dev
   libeigen3-dev libflann-dev libbenchmark-dev
-  socat python3
+  socat python3 systemd
 )
 
 if [[ $want_armhf -eq 1 ]] && ! dpkg --print-foreign-architectures | grep -qx armhf; then

@@ -28,3 +28,8 @@ python3 scripts/compare_replays.py build/replay-host.jsonl build/replay-armhf.js
 echo "=== armhf binaries"
 file build/armhf/rackdet | grep -q 'ARM' || { echo "build/armhf/rackdet is not an ARM ELF" >&2; exit 1; }
 file build/armhf/rackdet
+
+# Debian packages for both, the installed CMake package used by an outside project, and (as
+# root) dpkg -i / --check-config / dpkg --purge leaving nothing behind.
+echo "=== packages"
+bash scripts/package.sh

@@ -93,7 +93,7 @@ struct SensorEmulator::Impl {
   double next_scan_s = 0.0;
   std::uint32_t telegram_counter = 0;
   std::uint32_t scan_counter = 0;
-  bool drop_mid_frame = false, bad_checksum = false, garbage = false;
+  bool drop_mid_frame = false, bad_checksum = false, garbage = false, stamp_back = false;
 
   double Now() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
@@ -107,6 +107,14 @@ struct SensorEmulator::Impl {
     const auto t = options.clock_start + static_cast<std::uint64_t>(Now() * ticks_per_s);
     return options.protocol == SensorProtocol::kScip2 ? t % scip2::kTimestampModulus
                                                       : t % (1ull << 32);
+  }
+  /// The counter for the scan being sent: 1 s early once after kStampBack.
+  std::uint64_t ScanCounter() const {
+    if (!stamp_back) return SensorCounter();
+    const bool scip = options.protocol == SensorProtocol::kScip2;
+    const std::uint64_t modulus = scip ? scip2::kTimestampModulus : (1ull << 32);
+    const std::uint64_t one_second = scip ? 1000u : 1000000u;
+    return (SensorCounter() + modulus - one_second) % modulus;
   }
 
   void Listen(int requested_port) {
@@ -153,7 +161,7 @@ struct SensorEmulator::Impl {
     stalled = false;
     laser_on = false;
     md_remaining = 0;
-    drop_mid_frame = bad_checksum = garbage = false;
+    drop_mid_frame = bad_checksum = garbage = stamp_back = false;
     std::lock_guard<std::mutex> lock(mu);
     if (replacement) {
       spec = std::move(replacement->first);
@@ -187,6 +195,9 @@ struct SensorEmulator::Impl {
           break;
         case EmulatorFault::kDisconnect:
           CloseClient();
+          break;
+        case EmulatorFault::kStampBack:
+          stamp_back = true;
           break;
       }
     }
@@ -358,7 +369,7 @@ struct SensorEmulator::Impl {
     d.serial_number = 0x107375C;
     d.telegram_counter = ++telegram_counter;
     d.scan_counter = ++scan_counter;
-    d.time_since_startup_us = static_cast<std::uint32_t>(SensorCounter());
+    d.time_since_startup_us = static_cast<std::uint32_t>(ScanCounter());
     d.time_of_transmission_us = d.time_since_startup_us;
     d.scan_frequency = static_cast<std::uint32_t>(std::lround(100.0 / Period()));
     d.measurement_frequency = static_cast<std::uint32_t>(
@@ -394,7 +405,7 @@ struct SensorEmulator::Impl {
     if (options.protocol == SensorProtocol::kScip2) {
       if (md_remaining > 0 && --md_remaining == 0) streaming = false;
       frame = scip2::EncodeMeasurementReply(md_prefix + TwoDigits(md_remaining), "99",
-                                            static_cast<std::uint32_t>(SensorCounter()),
+                                            static_cast<std::uint32_t>(ScanCounter()),
                                             ScipRanges(*scan));
       if (bad_checksum) {
         // The last data line's checksum sits just before the final "\n\n".
@@ -411,6 +422,7 @@ struct SensorEmulator::Impl {
       frame = cola_a::Frame(body);
     }
     bad_checksum = false;
+    stamp_back = false;
     if (garbage) {
       std::string junk(64, '\0');
       for (char& c : junk) c = static_cast<char>(rng() & 0xFFu);

@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string_view>
@@ -124,6 +125,7 @@ class TcpSensorInput : public SensorInput {
             have_scan_ ? last_scan_ + options_.stale_timeout_s
                        : connected_at_ + options_.connect_timeout_s + options_.stale_timeout_s;
         if (now > deadline) {
+          if (have_scan_ && events_.on_stale) events_.on_stale(now - last_scan_);
           Lose(have_scan_ ? "no scan for " + Seconds(now - last_scan_) + " (stale)"
                           : "no scan within " + Seconds(now - connected_at_) + " of connecting",
                now);
@@ -454,6 +456,9 @@ class ColaAInput final : public TcpSensorInput {
 // ---------------------------------------------------------------------------------------
 // Replay: a recording paced by its stamps on a timerfd.
 
+/// `rate=max`: every scan is due at once (the gaps divided by infinity).
+constexpr double kMaxRate = std::numeric_limits<double>::infinity();
+
 class ReplayInput final : public SensorInput {
  public:
   ReplayInput(std::string path, double rate, bool loop, SensorEvents events)
@@ -493,7 +498,8 @@ class ReplayInput final : public SensorInput {
   std::string Describe() const override {
     std::ostringstream os;
     os << "replay:" << path_;
-    if (rate_ != 1.0) os << " at " << rate_ << "x";
+    if (rate_ == kMaxRate) os << " at maximum speed";
+    else if (rate_ != 1.0) os << " at " << rate_ << "x";
     if (loop_) os << ", looping";
     if (beams_) os << " (" << beams_ << " beams)";
     return os.str();
@@ -560,6 +566,7 @@ class ReplayInput final : public SensorInput {
     }
     delivered_in_pass_ = 0;
     pending_ = Read();
+    if (pending_ && events_.on_restart) events_.on_restart();
     return true;
   }
 
@@ -672,10 +679,14 @@ std::unique_ptr<SensorInput> MakeReplay(const std::string& uri, std::string_view
     const std::string key(item.substr(0, eq));
     const std::string value(eq == std::string_view::npos ? "" : item.substr(eq + 1));
     if (key == "rate") {
+      if (value == "max") {
+        rate = kMaxRate;
+        continue;
+      }
       char* end = nullptr;
       rate = std::strtod(value.c_str(), &end);
       if (value.empty() || *end != '\0' || !(rate > 0.0) || !std::isfinite(rate)) {
-        Bad(uri, "rate must be a positive number, got '" + value + "'");
+        Bad(uri, "rate must be a positive number or max, got '" + value + "'");
       }
     } else if (key == "loop") {
       if (value == "1" || value == "true" || value.empty()) {

@@ -86,12 +86,24 @@ class FakeProcessor : public daemon::ScanProcessor {
   int copies_;
 };
 
+/// FakeScan(k) made malformed, in turn: no beams, a NaN stamp, a zero angle step.
+inline Scan MalformedFakeScan(std::uint64_t k, std::uint64_t turn) {
+  Scan s = FakeScan(k);
+  switch (turn % 3) {
+    case 0: s.ranges.clear(); break;
+    case 1: s.stamp = std::nan(""); break;
+    default: s.angle_increment = 0.0; break;
+  }
+  return s;
+}
+
 /// `fake:RATE[:COUNT]`: FakeScan(0), FakeScan(1), ... at RATE Hz from a timerfd, COUNT scans
-/// (0: forever), then on_end.
+/// (0: forever), then on_end. With `malformed_every` N > 0, scan k with k % N == N - 1 is
+/// MalformedFakeScan instead.
 class FakeTimedInput : public SensorInput {
  public:
-  FakeTimedInput(double rate, std::uint64_t count, SensorEvents events)
-      : rate_(rate), count_(count), events_(std::move(events)) {}
+  FakeTimedInput(double rate, std::uint64_t count, SensorEvents events, std::uint64_t malformed_every = 0)
+      : rate_(rate), count_(count), events_(std::move(events)), malformed_every_(malformed_every) {}
   ~FakeTimedInput() override { Stop(); }
 
   void Start(double) override {
@@ -114,7 +126,9 @@ class FakeTimedInput : public SensorInput {
         if (events_.on_end) events_.on_end();
         return;
       }
-      if (events_.on_scan) events_.on_scan(FakeScan(next_++));
+      const std::uint64_t k = next_++;
+      const bool malformed = malformed_every_ > 0 && k % malformed_every_ == malformed_every_ - 1;
+      if (events_.on_scan) events_.on_scan(malformed ? MalformedFakeScan(k, k / malformed_every_) : FakeScan(k));
     }
   }
   void OnTick(double) override {}
@@ -128,6 +142,7 @@ class FakeTimedInput : public SensorInput {
   double rate_;
   std::uint64_t count_;
   SensorEvents events_;
+  std::uint64_t malformed_every_;
   int fd_ = -1;
   std::uint64_t next_ = 0;
 };

@@ -2,7 +2,8 @@
 // daemon_fake.h, for the integration tests. Input `fake:RATE[:COUNT]` is the fake timed
 // input; every other URI goes to MakeSensorInput (replay:, scip2://, cola-a://).
 // RACKDET_FAKE_DELAY_MS makes each detection take that long; RACKDET_FAKE_COPIES repeats
-// each detection (bigger messages).
+// each detection (bigger messages); RACKDET_FAKE_MALFORMED_EVERY=N makes every Nth fake scan
+// malformed.
 #include <cstdlib>
 #include <string>
 
@@ -32,7 +33,9 @@ int main(int argc, char** argv) {
       const double rate = std::stod(spec.substr(0, colon));
       const unsigned long long count = colon == std::string::npos ? 0 : std::stoull(spec.substr(colon + 1));
       if (!(rate > 0.0)) throw std::invalid_argument("fake: needs a positive rate");
-      return std::make_unique<rackdet::testing::FakeTimedInput>(rate, count, std::move(events));
+      const int malformed_every = EnvInt("RACKDET_FAKE_MALFORMED_EVERY", 0);
+      return std::make_unique<rackdet::testing::FakeTimedInput>(
+          rate, count, std::move(events), static_cast<std::uint64_t>(malformed_every < 0 ? 0 : malformed_every));
     }
     return rackdet::MakeSensorInput(uri, options, std::move(events));
   };

@@ -32,6 +32,7 @@ enum class EmulatorFault {
   kGarbage,       ///< send 64 bytes of garbage before the next scan
   kStall,         ///< stop sending scans, keep the connection open, until the next connection
   kDisconnect,    ///< close the connection at once
+  kStampBack,     ///< stamp the next scan 1 s before the previous one (a counter glitch)
 };
 
 struct EmulatorOptions {

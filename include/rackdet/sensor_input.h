@@ -38,6 +38,12 @@ struct SensorEvents {
   std::function<void(const std::string& error)> on_input_error;
   /// End of a non-looping replay.
   std::function<void()> on_end;
+  /// A looping replay starts its next pass: the recorded stamps start over, so they go
+  /// back once here (the daemon's stamp-order check restarts).
+  std::function<void()> on_restart;
+  /// A live connection is dropped as stale: connected, but no complete scan for
+  /// `silent_s` [s] (> stale_timeout_s). Called just before the on_connection(false).
+  std::function<void(double silent_s)> on_stale;
 };
 
 struct SensorInputOptions {
@@ -66,7 +72,7 @@ class SensorInput {
   virtual std::string Describe() const = 0;
 };
 
-/// Parses the URI (`replay:PATH[?rate=R][&loop=1]`, `scip2://HOST:PORT`,
+/// Parses the URI (`replay:PATH[?rate=R|max][&loop=1]`, `scip2://HOST:PORT`,
 /// `cola-a://HOST:PORT`) and makes the input. Throws std::invalid_argument with the
 /// reason for a malformed or unknown URI (or impossible options).
 ///
@@ -83,6 +89,8 @@ class SensorInput {
 /// for more than 1 s continues from now instead of bursting), and keep their recorded
 /// stamps, also on every pass of a loop. fd() is a timerfd (CLOCK_MONOTONIC, the clock of
 /// every `now`); OnTick paces as well. A malformed record ends the pass (on_input_error).
+/// `rate=max` ignores the stamps: scans follow each other as fast as the loop takes them
+/// (at most 64 per call; for soak tests and benchmarks).
 std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const SensorInputOptions& options,
                                              SensorEvents events);
 

@@ -5,9 +5,11 @@
 
 namespace rackdet::cli {
 
-/// The rack models directory: $RACKDET_MODELS_DIR if set (and non-empty), else the source
-/// tree's models/ when it exists (running from a build directory), else the installed
-/// <datadir>/rackdet/models. The result may not exist; loading it reports that.
+/// The rack models directory: $RACKDET_MODELS_DIR if set (and non-empty); else, for a
+/// program running from its build tree, the checkout's models/; else the installed models
+/// beside the program (<bindir>/../share/rackdet/models, so an installed tree can be moved);
+/// else the configured <datadir>/rackdet/models. The result may not exist; loading it
+/// reports that.
 std::string DefaultModelsDir();
 
 }  // namespace rackdet::cli

@@ -13,21 +13,17 @@ ClientConnection::~ClientConnection() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-bool ClientConnection::ReadLines(std::vector<Line>* lines) {
-  char buf[16384];
+bool ClientConnection::ReadLines(std::vector<Line>* lines, std::size_t max_lines) {
+  constexpr std::size_t kReadBytes = 16384;
+  std::size_t taken = 0;
   for (;;) {
-    const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
-    if (n == 0) return false;
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      return errno == EAGAIN || errno == EWOULDBLOCK;
-    }
-    for (ssize_t i = 0; i < n; ++i) {
-      const char c = buf[i];
+    while (raw_pos_ < raw_.size() && taken < max_lines) {
+      const char c = raw_[raw_pos_++];
       if (c == '\n') {
         if (!discarding_) {
           if (!in_.empty() && in_.back() == '\r') in_.pop_back();
           lines->push_back({std::move(in_), false});
+          ++taken;
         }
         in_.clear();
         discarding_ = false;
@@ -37,11 +33,22 @@ bool ClientConnection::ReadLines(std::vector<Line>* lines) {
       if (in_.size() >= max_line_bytes_) {
         // Reported once; the rest of the line is thrown away so memory stays bounded.
         lines->push_back({std::string(), true});
+        ++taken;
         in_.clear();
         discarding_ = true;
         continue;
       }
       in_ += c;
+    }
+    if (taken >= max_lines) return true;  // the rest waits for the next batch
+    raw_.resize(kReadBytes);
+    raw_pos_ = 0;
+    const ssize_t n = ::recv(fd_, raw_.data(), raw_.size(), 0);
+    raw_.resize(n > 0 ? static_cast<std::size_t>(n) : 0);
+    if (n == 0) return false;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return errno == EAGAIN || errno == EWOULDBLOCK;
     }
   }
 }

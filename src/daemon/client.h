@@ -1,5 +1,8 @@
 // One connected client of the daemon's socket: a bounded outgoing queue (oldest dropped and
 // counted, so a client that never reads cannot stall anyone) and a bounded request reader.
+// Requests are read in batches that fit the queue's free room: a client that sends requests
+// faster than it reads the replies is slowed to its own pace (the loop stops reading it while
+// its queue is full) instead of losing replies or holding up the loop.
 //
 // Contract: owned and used by the loop's thread only; the descriptor is non-blocking and is
 // closed by the destructor. Messages are shared between clients (one string per broadcast).
@@ -32,9 +35,16 @@ class ClientConnection {
     std::string text;
     bool too_long = false;
   };
-  /// Reads what the socket has; appends complete lines. False when the peer closed or the
-  /// connection failed (the caller then drops the client).
-  bool ReadLines(std::vector<Line>* lines);
+  /// Appends up to `max_lines` complete lines: first from bytes read earlier, then from the
+  /// socket until it has no more. Bytes past the last line taken stay buffered (see
+  /// has_buffered_input). False when the peer closed or the connection failed (the caller
+  /// then drops the client; a partial line is discarded).
+  bool ReadLines(std::vector<Line>* lines, std::size_t max_lines);
+  /// Bytes read from the socket but not yet scanned for lines: the loop must come back
+  /// without waiting for the descriptor.
+  bool has_buffered_input() const { return raw_pos_ < raw_.size(); }
+  /// Messages the queue takes before it drops one.
+  std::size_t queue_room() const { return queue_.size() < queue_limit_ ? queue_limit_ - queue_.size() : 0; }
 
   /// Queues a message. A full queue drops its oldest message that is not half written.
   void Enqueue(SharedMessage message);
@@ -50,8 +60,8 @@ class ClientConnection {
 
   unsigned subscription = ~0u;  ///< MessageType bits the client receives
 
-  /// Set while registered for EPOLLOUT (the loop's bookkeeping).
-  bool epoll_out = false;
+  /// The epoll events it is registered for (the loop's bookkeeping).
+  std::uint32_t epoll_events = 0;
 
  private:
   int fd_;
@@ -60,6 +70,8 @@ class ClientConnection {
   std::size_t max_line_bytes_;
   std::deque<SharedMessage> queue_;
   std::size_t front_offset_ = 0;  ///< bytes of queue_.front() already written
+  std::string raw_;               ///< bytes received, scanned up to raw_pos_
+  std::size_t raw_pos_ = 0;
   std::string in_;                ///< partial request line
   bool discarding_ = false;       ///< inside an over-long line
   std::uint64_t dropped_ = 0;

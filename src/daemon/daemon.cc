@@ -2,13 +2,16 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <grp.h>
 #include <map>
 #include <stdexcept>
+#include <string_view>
 #include <sys/epoll.h>
+#include <sys/resource.h>
 #include <sys/signalfd.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -37,6 +40,13 @@ constexpr double kTickS = 0.025;        // the input contract asks for a tick at
 constexpr double kNotifyStatusS = 1.0;  // STATUS= refresh for `systemctl status`
 constexpr double kShutdownFlushS = 2.0; // clients get this long to read the last messages
 constexpr std::size_t kLatencyWindow = 1024;
+// Requests taken from one client per turn of the loop: a client pipelining thousands of
+// requests is served in slices, between the other clients and the sensor.
+constexpr std::size_t kRequestsPerTurn = 32;
+// Scans whose stamp goes back are not published, but a run this long is a new time base
+// (the sensor's or the host's clock stepped back): then it is taken.
+constexpr int kOutOfOrderRebase = 10;
+constexpr double kAcceptPauseS = 0.2;  // accept() out of descriptors: retry after this
 
 std::string Errno(const std::string& what) { return what + ": " + std::strerror(errno); }
 
@@ -51,6 +61,55 @@ double Percentile(std::vector<double> v, double q) {
   const std::size_t k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
   return v[k];
+}
+
+/// Why a scan cannot be published at all (nothing in it can be trusted), or empty.
+std::string MalformedScan(const Scan& s) {
+  if (s.ranges.empty()) return "no beams";
+  if (!std::isfinite(s.stamp)) return "a non-finite stamp";
+  if (!std::isfinite(s.angle_min) || !std::isfinite(s.angle_increment) || s.angle_increment == 0.0) {
+    return "a non-finite or zero angle";
+  }
+  if (!std::isfinite(s.range_min) || !std::isfinite(s.range_max) || !(s.range_max > s.range_min)) {
+    return "impossible range limits";
+  }
+  if (!s.intensities.empty() && s.intensities.size() != s.ranges.size()) return "intensities not matching the beams";
+  return "";
+}
+
+/// Well-formed UTF-8 (no overlong forms, surrogates or code points past U+10FFFF). The
+/// protocol is UTF-8 both ways and a reply may quote its request, so a request that is not
+/// is refused before it is parsed.
+bool IsUtf8(std::string_view s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const auto b0 = static_cast<unsigned char>(s[i]);
+    if (b0 < 0x80) {
+      ++i;
+      continue;
+    }
+    std::size_t n = 0;
+    std::uint32_t cp = 0, min = 0;
+    if ((b0 & 0xE0) == 0xC0) n = 1, cp = b0 & 0x1Fu, min = 0x80;
+    else if ((b0 & 0xF0) == 0xE0) n = 2, cp = b0 & 0x0Fu, min = 0x800;
+    else if ((b0 & 0xF8) == 0xF0) n = 3, cp = b0 & 0x07u, min = 0x10000;
+    else return false;
+    if (i + n >= s.size()) return false;  // cut short
+    for (std::size_t k = 1; k <= n; ++k) {
+      const auto b = static_cast<unsigned char>(s[i + k]);
+      if ((b & 0xC0) != 0x80) return false;
+      cp = (cp << 6) | (b & 0x3Fu);
+    }
+    if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return false;
+    i += n + 1;
+  }
+  return true;
+}
+
+bool AnyValidBeam(const Scan& s) {
+  for (std::size_t i = 0; i < s.ranges.size(); ++i) {
+    if (s.IsValid(i)) return true;
+  }
+  return false;
 }
 
 bool SameDetector(const DetectorSection& a, const DetectorSection& b) {
@@ -108,8 +167,10 @@ int OpenListenSocket(const OutputConfig& out, const Logger& log, std::string* er
   const int bind_errno = errno;
   ::umask(old_umask);
   if (bound != 0) {
-    errno = bind_errno;
-    *error = Errno("bind " + path);
+    const std::size_t slash = path.rfind('/');
+    const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+    *error = "cannot create the socket " + path + ": " + std::strerror(bind_errno) + " (the directory " + dir +
+             " must exist and be writable by the daemon; under systemd RuntimeDirectory= makes it)";
     ::close(fd);
     return -1;
   }
@@ -122,8 +183,19 @@ int OpenListenSocket(const OutputConfig& out, const Logger& log, std::string* er
   return fd;
 }
 
+/// The socket's mode bits: never writable by others (writing is what connecting needs, so
+/// o+w would let any local user command the detector).
+mode_t SocketMode(const OutputConfig& out) { return static_cast<mode_t>(out.mode) & 0770; }
+
 /// Applies mode and group to the socket file; returns an empty string or the problem.
-std::string ApplySocketPermissions(const OutputConfig& out) {
+std::string ApplySocketPermissions(const OutputConfig& out, const Logger& log) {
+  if (static_cast<mode_t>(out.mode) != SocketMode(out)) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%04o", static_cast<unsigned>(out.mode));
+    std::string asked = buf;
+    std::snprintf(buf, sizeof buf, "%04o", static_cast<unsigned>(SocketMode(out)));
+    log.Warning("output.mode " + asked + " gives others access to the socket; using " + buf);
+  }
   if (!out.group.empty()) {
     const group* g = ::getgrnam(out.group.c_str());
     if (!g) return "unknown group '" + out.group + "' for " + out.socket;
@@ -131,7 +203,7 @@ std::string ApplySocketPermissions(const OutputConfig& out) {
       return Errno("chown " + out.socket + " to group " + out.group);
     }
   }
-  if (::chmod(out.socket.c_str(), static_cast<mode_t>(out.mode)) != 0) return Errno("chmod " + out.socket);
+  if (::chmod(out.socket.c_str(), SocketMode(out)) != 0) return Errno("chmod " + out.socket);
   return "";
 }
 
@@ -154,7 +226,10 @@ class Daemon {
  private:
   // --- set-up
   int Start();
-  bool StartInput(std::string* error);
+  /// The input for a configuration, not started (nothing happens until StartInput), or
+  /// null with the reason.
+  std::unique_ptr<SensorInput> MakeInput(const InputConfig& input, std::string* error);
+  void StartInput(std::unique_ptr<SensorInput> input);
   void Watch(int fd, std::uint64_t tag, std::uint32_t events);
   void SyncSensorFd();
 
@@ -164,6 +239,9 @@ class Daemon {
   void OnWorker();
   void OnAccept();
   void OnClient(std::uint64_t id, std::uint32_t events);
+  void ServeRequests(ClientConnection& client);
+  void ServeBufferedRequests();
+  void PauseAccepting(double now);
   void OnSensor(std::uint32_t events);
   void AfterEvents();
 
@@ -171,6 +249,7 @@ class Daemon {
   void HandleScan(Scan&& scan);
   void HandleConnection(bool connected, const std::string& detail);
   void HandleInputError(const std::string& error);
+  void RestartStampOrder();
 
   // --- clients
   void HandleRequest(ClientConnection& client, const ClientConnection::Line& line);
@@ -194,6 +273,8 @@ class Daemon {
   Logger& log_;
   SystemdNotifier notifier_;
   RepeatedLog input_error_log_;
+  RepeatedLog scan_reject_log_;
+  RepeatedLog accept_error_log_;
 
   int epoll_fd_ = -1, signal_fd_ = -1, timer_fd_ = -1, listen_fd_ = -1;
   std::string socket_path_;
@@ -208,6 +289,9 @@ class Daemon {
 
   std::map<std::uint64_t, std::unique_ptr<ClientConnection>> clients_;
   std::vector<std::uint64_t> failed_clients_;
+  std::vector<std::uint64_t> buffered_clients_;  ///< requests read but not served yet
+  bool accept_paused_ = false;
+  double accept_resume_at_ = 0.0;
   std::uint64_t next_client_id_ = 1;
 
   bool detection_enabled_ = true;
@@ -217,6 +301,10 @@ class Daemon {
   bool input_ended_ = false;
   bool input_end_reported_ = false;
   bool input_restart_ = false;
+  std::unique_ptr<SensorInput> next_input_;  ///< made by Reload, started after the event
+  bool have_last_stamp_ = false;
+  double last_stamp_ = 0.0;  ///< [s] of the last scan taken
+  int out_of_order_run_ = 0;
 
   enum class Phase { kRunning, kFinishing, kFlushing, kDone };
   Phase phase_ = Phase::kRunning;
@@ -227,6 +315,9 @@ class Daemon {
   std::uint64_t scans_received_ = 0, scans_processed_ = 0, scans_dropped_ = 0, scans_skipped_ = 0;
   std::uint64_t detections_sent_ = 0, input_errors_ = 0, processor_errors_ = 0;
   std::uint64_t connections_ = 0, clients_refused_ = 0, departed_client_drops_ = 0, reloads_ = 0;
+  std::uint64_t scans_malformed_ = 0, scans_out_of_order_ = 0, scans_no_valid_beam_ = 0;
+  std::uint64_t sensor_connects_ = 0, sensor_losses_ = 0, sensor_stale_ = 0;
+  std::uint64_t reloads_failed_ = 0, requests_ = 0, request_errors_ = 0;
   std::vector<double> latencies_ms_;  ///< ring of the last kLatencyWindow
   std::size_t latency_next_ = 0;
   double latency_last_ = 0.0, latency_max_ = 0.0, latency_sum_ = 0.0;
@@ -261,29 +352,35 @@ void Daemon::SyncSensorFd() {
   sensor_fd_ = fd;
 }
 
-bool Daemon::StartInput(std::string* error) {
-  if (config_.input.uri.empty()) {
+std::unique_ptr<SensorInput> Daemon::MakeInput(const InputConfig& input, std::string* error) {
+  if (input.uri.empty()) {
     *error = "no input: set [input] uri in the configuration or pass --input URI";
-    return false;
+    return nullptr;
   }
   SensorEvents events;
   events.on_scan = [this](Scan&& scan) { HandleScan(std::move(scan)); };
   events.on_connection = [this](bool connected, const std::string& detail) { HandleConnection(connected, detail); };
   events.on_input_error = [this](const std::string& e) { HandleInputError(e); };
   events.on_end = [this] { input_ended_ = true; };
+  events.on_restart = [this] { RestartStampOrder(); };
+  events.on_stale = [this](double) { ++sensor_stale_; };
   try {
-    input_ = setup_.make_input(config_.input.uri, config_.input.options, std::move(events));
+    return setup_.make_input(input.uri, input.options, std::move(events));
   } catch (const std::exception& e) {
-    *error = "input '" + config_.input.uri + "': " + e.what();
-    return false;
+    *error = "input '" + input.uri + "': " + e.what();
+    return nullptr;
   }
+}
+
+void Daemon::StartInput(std::unique_ptr<SensorInput> input) {
+  input_ = std::move(input);
   input_ended_ = false;
   input_end_reported_ = false;
+  RestartStampOrder();
   input_->Start(MonotonicNow());
   input_description_ = input_->Describe();
   SyncSensorFd();
   log_.Info("input: " + input_description_);
-  return true;
 }
 
 int Daemon::Start() {
@@ -298,6 +395,16 @@ int Daemon::Start() {
   sigaddset(&mask, SIGHUP);
   ::pthread_sigmask(SIG_BLOCK, &mask, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
+  // Every client is a descriptor: make room for max_clients if the hard limit allows it.
+  rlimit files{};
+  const rlim_t want_files = static_cast<rlim_t>(config_.output.max_clients) + 64;
+  if (::getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur != RLIM_INFINITY && files.rlim_cur < want_files) {
+    files.rlim_cur = files.rlim_max == RLIM_INFINITY ? want_files : std::min(want_files, files.rlim_max);
+    if (::setrlimit(RLIMIT_NOFILE, &files) != 0 || files.rlim_cur < want_files) {
+      log_.Warning("the descriptor limit (" + std::to_string(files.rlim_cur) + ") is below max_clients + 64 (" +
+                   std::to_string(want_files) + "): raise LimitNOFILE=; connections beyond it wait");
+    }
+  }
 
   try {
     processor_ = setup_.make_processor(config_);
@@ -331,16 +438,18 @@ int Daemon::Start() {
     return 1;
   }
   socket_created_ = true;
-  if (const std::string why = ApplySocketPermissions(config_.output); !why.empty()) {
+  if (const std::string why = ApplySocketPermissions(config_.output, log_); !why.empty()) {
     log_.Error(why);
     return 1;
   }
   Watch(listen_fd_, kTagListen, EPOLLIN);
 
-  if (!StartInput(&error)) {
+  std::unique_ptr<SensorInput> input = MakeInput(config_.input, &error);
+  if (!input) {
     log_.Error(error);
     return kExitConfig;
   }
+  StartInput(std::move(input));
   std::string racks;
   for (const auto& r : racks_) racks += (racks.empty() ? "" : ", ") + r;
   log_.Info("rackdetd " + setup_.version + " listening on " + socket_path_ + " (racks: " + racks + ", " +
@@ -353,7 +462,8 @@ int Daemon::Run() {
   if (const int rc = Start(); rc != 0) return rc;
   epoll_event events[64];
   while (phase_ != Phase::kDone) {
-    const int n = ::epoll_wait(epoll_fd_, events, 64, -1);
+    // Requests already read and not yet served: look at the descriptors without waiting.
+    const int n = ::epoll_wait(epoll_fd_, events, 64, buffered_clients_.empty() ? -1 : 0);
     if (n < 0) {
       if (errno == EINTR) continue;
       log_.Error(Errno("epoll_wait"));
@@ -376,6 +486,7 @@ int Daemon::Run() {
 }
 
 void Daemon::AfterEvents() {
+  ServeBufferedRequests();
   RemoveFailedClients();
   if (input_restart_ && phase_ == Phase::kRunning) {
     input_restart_ = false;
@@ -383,8 +494,7 @@ void Daemon::AfterEvents() {
     input_.reset();
     SyncSensorFd();
     sensor_connected_ = false;
-    std::string error;
-    if (!StartInput(&error)) log_.Error(error + "; running without input until the next reload");
+    StartInput(std::move(next_input_));  // made and checked by Reload()
   }
   if (input_ended_ && !input_end_reported_) {
     input_end_reported_ = true;
@@ -431,6 +541,12 @@ void Daemon::OnTimer() {
   }
   notifier_.MaybeWatchdog(now);
   input_error_log_.Flush(log_, now);
+  scan_reject_log_.Flush(log_, now);
+  accept_error_log_.Flush(log_, now);
+  if (accept_paused_ && now >= accept_resume_at_ && listen_fd_ >= 0) {
+    accept_paused_ = false;
+    Watch(listen_fd_, kTagListen, EPOLLIN);
+  }
   if (now - last_notify_ >= kNotifyStatusS) {
     last_notify_ = now;
     notifier_.Status(StatusLine());
@@ -484,6 +600,25 @@ void Daemon::OnSensor(std::uint32_t events) {
 void Daemon::HandleScan(Scan&& scan) {
   ++scans_received_;
   if (phase_ != Phase::kRunning) return;
+  const double now = MonotonicNow();
+  if (const std::string why = MalformedScan(scan); !why.empty()) {
+    ++scans_malformed_;
+    scan_reject_log_.Report(log_, LogLevel::kWarning, "scan not published: " + why, now);
+    return;
+  }
+  if (have_last_stamp_ && scan.stamp < last_stamp_) {
+    if (++out_of_order_run_ < kOutOfOrderRebase) {
+      ++scans_out_of_order_;
+      scan_reject_log_.Report(log_, LogLevel::kWarning, "scan not published: its stamp is before the previous scan's",
+                              now);
+      return;
+    }
+    log_.Warning("the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) + " s for " +
+                 std::to_string(kOutOfOrderRebase) + " scans in a row: taking them as the new time base");
+  }
+  out_of_order_run_ = 0;
+  have_last_stamp_ = true;
+  last_stamp_ = scan.stamp;
   if (!detection_enabled_) {
     ++scans_skipped_;  // disabled: no detection work at all
     return;
@@ -492,12 +627,25 @@ void Daemon::HandleScan(Scan&& scan) {
   job.seq = scans_received_;
   job.scan = std::move(scan);
   job.hint = target_;
-  job.received = MonotonicNow();
+  job.received = now;
+  job.no_valid_beam = !AnyValidBeam(job.scan);
+  if (job.no_valid_beam) ++scans_no_valid_beam_;
   if (worker_->Submit(std::move(job))) ++scans_dropped_;  // the newest scan wins
+}
+
+void Daemon::RestartStampOrder() {
+  have_last_stamp_ = false;
+  out_of_order_run_ = 0;
 }
 
 void Daemon::HandleConnection(bool connected, const std::string& detail) {
   sensor_connected_ = connected;
+  if (connected) {
+    ++sensor_connects_;
+    RestartStampOrder();  // a new session: the sensor's clock is mapped afresh
+  } else {
+    ++sensor_losses_;
+  }
   if (connected) log_.Info("sensor connected: " + detail);
   else log_.Warning("sensor lost: " + detail);
   if (input_) input_description_ = input_->Describe();
@@ -532,7 +680,15 @@ void Daemon::OnAccept() {
     const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
     if (fd < 0) {
       if (errno == EINTR) continue;
-      if (errno != EAGAIN && errno != EWOULDBLOCK) log_.Warning(Errno("accept"));
+      if (errno == EMFILE || errno == ENFILE || errno == ENOBUFS || errno == ENOMEM) {
+        // The connection waits in the backlog; the listening socket stays readable, so it is
+        // left alone for a moment instead of spinning on it.
+        accept_error_log_.Report(log_, LogLevel::kWarning, Errno("accept") + "; pausing new connections",
+                                 MonotonicNow());
+        PauseAccepting(MonotonicNow());
+      } else if (errno != EAGAIN && errno != EWOULDBLOCK) {
+        log_.Warning(Errno("accept"));
+      }
       return;
     }
     if (phase_ != Phase::kRunning ||
@@ -549,7 +705,14 @@ void Daemon::OnAccept() {
     ++connections_;
     auto client = std::make_unique<ClientConnection>(fd, id, static_cast<std::size_t>(config_.output.client_queue),
                                                      static_cast<std::size_t>(config_.output.max_request_bytes));
-    Watch(fd, kTagClientBase + id, EPOLLIN | EPOLLRDHUP);
+    epoll_event ev{};
+    ev.events = EPOLLIN | EPOLLRDHUP;
+    ev.data.u64 = kTagClientBase + id;
+    if (::epoll_ctl(epoll_fd_, EPOLL_CTL_ADD, fd, &ev) != 0) {
+      log_.Warning(Errno("cannot watch a new client"));
+      continue;  // the client's destructor closes it
+    }
+    client->epoll_events = ev.events;
     ClientConnection& c = *client;
     clients_.emplace(id, std::move(client));
     log_.Debug("client " + std::to_string(id) + " connected (" + std::to_string(clients_.size()) + " now)");
@@ -566,14 +729,52 @@ void Daemon::OnClient(std::uint64_t id, std::uint32_t events) {
       failed_clients_.push_back(id);
       return;
     }
+  }
+  if ((events & (EPOLLHUP | EPOLLERR)) && c.queue_room() == 0) {
+    // Gone (or broken) while its reading was paused: nobody is left to read the replies.
+    failed_clients_.push_back(id);
+    return;
+  }
+  if (events & (EPOLLIN | EPOLLRDHUP | EPOLLHUP | EPOLLERR)) ServeRequests(c);
+  UpdateInterest(c);
+}
+
+void Daemon::ServeRequests(ClientConnection& c) {
+  // Never more requests than the queue has room for replies: a client that does not read
+  // its replies is not read either (its own sends block), and loses none of them.
+  const std::size_t budget = std::min(kRequestsPerTurn, c.queue_room());
+  if (budget == 0) return;
+  std::vector<ClientConnection::Line> lines;
+  const bool open = c.ReadLines(&lines, budget);
+  for (const auto& line : lines) HandleRequest(c, line);
+  if (!open) {
+    (void)c.Flush();  // what it can still take, e.g. after shutdown(SHUT_WR)
+    failed_clients_.push_back(c.id());
+  } else if (c.has_buffered_input()) {
+    buffered_clients_.push_back(c.id());
+  }
+}
+
+void Daemon::ServeBufferedRequests() {
+  std::vector<std::uint64_t> ids;
+  ids.swap(buffered_clients_);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  for (const std::uint64_t id : ids) {
+    const auto it = clients_.find(id);
+    if (it == clients_.end()) continue;
+    ClientConnection& c = *it->second;
+    if (c.queue_room() == 0) continue;  // resumed from OnClient once its queue drains
+    ServeRequests(c);
     UpdateInterest(c);
   }
-  if (events & (EPOLLIN | EPOLLRDHUP | EPOLLHUP | EPOLLERR)) {
-    std::vector<ClientConnection::Line> lines;
-    const bool open = c.ReadLines(&lines);
-    for (const auto& line : lines) HandleRequest(c, line);
-    if (!open) failed_clients_.push_back(id);
-  }
+}
+
+void Daemon::PauseAccepting(double now) {
+  if (accept_paused_ || listen_fd_ < 0) return;
+  ::epoll_ctl(epoll_fd_, EPOLL_CTL_DEL, listen_fd_, nullptr);
+  accept_paused_ = true;
+  accept_resume_at_ = now + kAcceptPauseS;
 }
 
 void Daemon::Send(ClientConnection& client, SharedMessage message) {
@@ -586,11 +787,17 @@ void Daemon::Send(ClientConnection& client, SharedMessage message) {
 }
 
 void Daemon::UpdateInterest(ClientConnection& c) {
-  if (c.want_write() == c.epoll_out) return;
+  // Reading pauses while the queue is full (see ServeRequests); requests already buffered
+  // are served from buffered_clients_ once it drains.
+  const bool reading = c.queue_room() > 0;
+  const std::uint32_t events = (reading ? static_cast<std::uint32_t>(EPOLLIN | EPOLLRDHUP) : 0u) |
+                               (c.want_write() ? static_cast<std::uint32_t>(EPOLLOUT) : 0u);
+  if (reading && c.has_buffered_input() && !(c.epoll_events & EPOLLIN)) buffered_clients_.push_back(c.id());
+  if (events == c.epoll_events) return;
   epoll_event ev{};
-  ev.events = EPOLLIN | EPOLLRDHUP | (c.want_write() ? static_cast<std::uint32_t>(EPOLLOUT) : 0u);
+  ev.events = events;
   ev.data.u64 = kTagClientBase + c.id();
-  if (::epoll_ctl(epoll_fd_, EPOLL_CTL_MOD, c.fd(), &ev) == 0) c.epoll_out = c.want_write();
+  if (::epoll_ctl(epoll_fd_, EPOLL_CTL_MOD, c.fd(), &ev) == 0) c.epoll_events = events;
 }
 
 void Daemon::Broadcast(const std::string& message, unsigned type) {
@@ -650,13 +857,22 @@ void Daemon::WriteCounters(JsonWriter& w) const {
   w.Key("scans_processed").Uint(scans_processed_);
   w.Key("scans_dropped").Uint(scans_dropped_);
   w.Key("scans_skipped").Uint(scans_skipped_);
+  w.Key("scans_malformed").Uint(scans_malformed_);
+  w.Key("scans_out_of_order").Uint(scans_out_of_order_);
+  w.Key("scans_no_valid_beam").Uint(scans_no_valid_beam_);
   w.Key("input_errors").Uint(input_errors_);
+  w.Key("sensor_connects").Uint(sensor_connects_);
+  w.Key("sensor_losses").Uint(sensor_losses_);
+  w.Key("sensor_stale").Uint(sensor_stale_);
   w.Key("detection_errors").Uint(processor_errors_);
   w.Key("clients").Uint(clients_.size());
   w.Key("connections").Uint(connections_);
   w.Key("clients_refused").Uint(clients_refused_);
   w.Key("client_messages_dropped").Uint(client_drops);
+  w.Key("requests").Uint(requests_);
+  w.Key("request_errors").Uint(request_errors_);
   w.Key("reloads").Uint(reloads_);
+  w.Key("reloads_failed").Uint(reloads_failed_);
   w.Key("latency_ms").BeginObject();
   w.Key("last").Number(latency_last_);
   w.Key("mean").Number(latency_sum_ / processed);
@@ -691,16 +907,25 @@ void Daemon::SetDetection(bool enabled) {
 }
 
 void Daemon::HandleRequest(ClientConnection& client, const ClientConnection::Line& line) {
+  if (!line.too_long && line.text.find_first_not_of(" \t\r") == std::string::npos) return;  // blank: ignored
+  ++requests_;
   if (line.too_long) {
+    ++request_errors_;
     Send(client, std::make_shared<const std::string>(EncodeErrorReply(
                      "", std::nullopt,
                      "request line longer than " + std::to_string(config_.output.max_request_bytes) +
                          " bytes; discarded")));
     return;
   }
-  if (line.text.find_first_not_of(" \t\r") == std::string::npos) return;  // blank lines are ignored
+  if (!IsUtf8(line.text)) {
+    ++request_errors_;
+    Send(client, std::make_shared<const std::string>(
+                     EncodeErrorReply("", std::nullopt, "request is not valid UTF-8; discarded")));
+    return;
+  }
   const RequestParse parsed = ParseRequest(line.text);
   if (!parsed.request) {
+    ++request_errors_;
     Send(client, std::make_shared<const std::string>(EncodeErrorReply(parsed.name, parsed.id, parsed.error)));
     return;
   }
@@ -720,6 +945,7 @@ void Daemon::HandleRequest(ClientConnection& client, const ClientConnection::Lin
       if (!r.target.rack.empty() && std::find(racks_.begin(), racks_.end(), r.target.rack) == racks_.end()) {
         std::string known;
         for (const auto& k : racks_) known += (known.empty() ? "" : ", ") + k;
+        ++request_errors_;
         reply = EncodeErrorReply(r.name, r.id, "unknown rack type '" + r.target.rack + "' (known: " + known + ")");
         break;
       }
@@ -804,39 +1030,52 @@ void Daemon::Reload() {
     return;
   }
   notifier_.Reloading();
+  // Anything wrong with the new configuration rejects all of it: the running one is kept.
+  const auto reject = [&](const std::string& why) {
+    ++reloads_failed_;
+    log_.Error("SIGHUP: new configuration rejected, keeping the running one: " + why);
+    Broadcast(EncodeStatus("reload", [&](JsonWriter& w) { w.Key("ok").Bool(false).Key("error").String(why); }),
+              kMessageStatus);
+    notifier_.Ready(StatusLine());
+  };
   DaemonConfig next;
   try {
     next = LoadDaemonConfig(setup_.config_path);
   } catch (const std::exception& e) {
-    log_.Error(std::string("SIGHUP: new configuration rejected, keeping the running one: ") + e.what());
-    Broadcast(EncodeStatus("reload", [&](JsonWriter& w) { w.Key("ok").Bool(false).Key("error").String(e.what()); }),
-              kMessageStatus);
-    notifier_.Ready(StatusLine());
+    reject(e.what());
     return;
   }
   ApplyOverrides(setup_.overrides, &next);
   std::vector<std::string> changes;
-  if (!SameDetector(next.detector, config_.detector)) {
-    try {
-      std::shared_ptr<ScanProcessor> p = setup_.make_processor(next);
-      racks_ = p->rack_names();
-      processor_ = p;
-      worker_->SetProcessor(std::move(p));
-      changes.push_back("detector");
-      if (!target_.rack.empty() && std::find(racks_.begin(), racks_.end(), target_.rack) == racks_.end()) {
-        target_ = SearchHint{};
-        target_set_ = false;
-      }
-    } catch (const std::exception& e) {
-      log_.Error(std::string("SIGHUP: cannot load the new detector, keeping the running configuration: ") +
-                 e.what());
-      Broadcast(EncodeStatus("reload", [&](JsonWriter& w) { w.Key("ok").Bool(false).Key("error").String(e.what()); }),
-                kMessageStatus);
-      notifier_.Ready(StatusLine());
+  // The new input is made (its URI checked, a replay file opened) before anything changes.
+  std::unique_ptr<SensorInput> next_input;
+  if (!SameInput(next.input, config_.input)) {
+    std::string error;
+    next_input = MakeInput(next.input, &error);
+    if (!next_input) {
+      reject(error);
       return;
     }
   }
-  if (!SameInput(next.input, config_.input)) {
+  if (!SameDetector(next.detector, config_.detector)) {
+    std::shared_ptr<ScanProcessor> p;
+    try {
+      p = setup_.make_processor(next);
+    } catch (const std::exception& e) {
+      reject(std::string("cannot load the new detector: ") + e.what());
+      return;
+    }
+    racks_ = p->rack_names();
+    processor_ = p;
+    worker_->SetProcessor(std::move(p));
+    changes.push_back("detector");
+    if (!target_.rack.empty() && std::find(racks_.begin(), racks_.end(), target_.rack) == racks_.end()) {
+      target_ = SearchHint{};
+      target_set_ = false;
+    }
+  }
+  if (next_input) {
+    next_input_ = std::move(next_input);
     input_restart_ = true;  // done after this event, outside any input callback
     changes.push_back("input");
   }
@@ -846,7 +1085,9 @@ void Daemon::Reload() {
     next.output.socket = socket_path_;
   }
   if (next.output.mode != config_.output.mode || next.output.group != config_.output.group) {
-    if (const std::string why = ApplySocketPermissions(next.output); !why.empty()) log_.Warning("SIGHUP: " + why);
+    if (const std::string why = ApplySocketPermissions(next.output, log_); !why.empty()) {
+      log_.Warning("SIGHUP: " + why);
+    }
     changes.push_back("socket permissions");
   }
   if (next.output.client_queue != config_.output.client_queue ||

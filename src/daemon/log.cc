@@ -4,6 +4,29 @@
 
 namespace rackdet::daemon {
 
+namespace {
+
+/// Control characters as "\xNN": a message may quote a sensor's or a client's bytes, and a
+/// newline there would start a forged log line (under journald even with its own "<N>"
+/// priority).
+std::string Printable(const std::string& message) {
+  std::string out;
+  out.reserve(message.size());
+  for (const char c : message) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u == 0x7F) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", static_cast<unsigned>(u));
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 Logger::Logger(std::FILE* out, LogLevel level, bool journal_prefix)
     : out_(out), level_(level), journal_prefix_(journal_prefix) {}
 
@@ -16,9 +39,9 @@ void Logger::Log(LogLevel level, const std::string& message) const {
   if (journal_prefix_) {
     // sd-daemon(3) priorities: 3 err, 4 warning, 6 info, 7 debug.
     static constexpr int kPriority[] = {3, 4, 6, 7};
-    std::fprintf(out_, "<%d>%s\n", kPriority[static_cast<int>(level)], message.c_str());
+    std::fprintf(out_, "<%d>%s\n", kPriority[static_cast<int>(level)], Printable(message).c_str());
   } else {
-    std::fprintf(out_, "rackdetd: %s: %s\n", LogLevelName(level), message.c_str());
+    std::fprintf(out_, "rackdetd: %s: %s\n", LogLevelName(level), Printable(message).c_str());
   }
   std::fflush(out_);
 }

@@ -95,7 +95,7 @@ void DetectionWorker::Run() {
     done.received = job.received;
     const double t0 = MonotonicNow();
     try {
-      done.result = processor->Process(job.scan, job.hint);
+      if (!job.no_valid_beam) done.result = processor->Process(job.scan, job.hint);
     } catch (const std::exception& e) {
       done.error = e.what();  // reported by the loop; the daemon keeps running
     }

@@ -36,6 +36,9 @@ struct ScanJob {
   Scan scan;
   SearchHint hint;
   double received = 0.0;  ///< [s] CLOCK_MONOTONIC when the loop got the scan
+  /// No beam of the scan is valid: the result is empty without running the processor, so
+  /// that nothing is ever detected in a scan that has no measurement.
+  bool no_valid_beam = false;
 };
 
 struct ScanDone {

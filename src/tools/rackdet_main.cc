@@ -7,10 +7,8 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-
-#ifndef RACKDET_VERSION
-#define RACKDET_VERSION "unknown"
-#endif
+#include "internal/git_revision.h"
+#include "rackdet/version.h"
 
 namespace {
 
@@ -54,7 +52,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   if (!std::strcmp(argv[1], "--version")) {
-    std::cout << "rackdet " << RACKDET_VERSION << "\n";
+    std::cout << "rackdet " << RACKDET_VERSION_STRING << " (git " << rackdet::GitRevision() << ")\n";
     return 0;
   }
   const auto it = Commands().find(argv[1]);

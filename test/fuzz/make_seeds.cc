@@ -1,0 +1,130 @@
+// rackdet_fuzz_seeds DIR: writes small generated seeds that are awkward to commit as bytes:
+// ROS bags (uncompressed, bz2 and lz4 chunks; with and without the index; a second,
+// non-LaserScan connection; a wildcard md5sum) into DIR/rosbag_reader/, a few kB each, so
+// the fuzzer mutates whole bags, index included, within its -max_len (the real bags of
+// data/scans/real are megabytes and only their first bytes fit); and sensor sessions as
+// the emulators' encoders write them (SCIP 2.0 PP + MD/GD replies, CoLa-A LMDscandata
+// telegrams) into DIR/scip2/ and DIR/cola_a/.
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "rackdet/cola_a.h"
+#include "rackdet/scip2.h"
+#include "rackdet/types.h"
+#include "test_bag_writer.h"
+
+namespace t = rackdet::testing;
+
+namespace {
+
+std::vector<t::TestMessage> Messages(int count, bool intensities) {
+  std::vector<t::TestMessage> msgs;
+  for (int i = 0; i < count; ++i) {
+    t::TestScan scan;
+    scan.seq = static_cast<std::uint32_t>(i);
+    scan.sec = 100 + static_cast<std::uint32_t>(i);
+    scan.ranges = {1.0f, 2.0f, 0.01f, 4.0f, 1e30f, 6.0f, 7.0f};
+    if (intensities) scan.intensities = {10, 20, 30, 40, 50, 60, 70};
+    msgs.push_back({0, scan.sec, 0, scan.Serialize()});
+  }
+  return msgs;
+}
+
+rackdet::Scan SensorScan(int beams, bool intensities) {
+  rackdet::Scan scan;
+  scan.angle_increment = 0.25 * rackdet::kPi / 180.0;
+  scan.angle_min = -0.5 * (beams - 1) * scan.angle_increment;
+  scan.range_min = 0.06;
+  scan.range_max = 30.0;
+  for (int i = 0; i < beams; ++i) {
+    // A wall with a gap and an error code, so that every value class is present.
+    scan.ranges.push_back(i % 17 == 0 ? 0.0f : i % 29 == 0 ? 0.01f : 1.0f + 0.01f * static_cast<float>(i % 100));
+    if (intensities) scan.intensities.push_back(static_cast<float>(100 + i % 50));
+  }
+  return scan;
+}
+
+void WriteSensorSeeds(const std::filesystem::path& root) {
+  namespace scip2 = rackdet::scip2;
+  namespace cola_a = rackdet::cola_a;
+  std::filesystem::create_directories(root / "scip2");
+  std::filesystem::create_directories(root / "cola_a");
+  for (int beams : {21, 181, 1081}) {
+    const rackdet::Scan scan = SensorScan(beams, false);
+    rackdet::SensorSpec spec;
+    spec.name = "ust";
+    spec.angle_min = scan.angle_min;
+    spec.angle_increment = scan.angle_increment;
+    spec.beam_count = beams;
+    spec.range_min = scan.range_min;
+    spec.range_max = scan.range_max;
+    spec.scan_period = 0.025;
+    const scip2::SensorParameters p = scip2::ParametersForSpec(spec);
+    std::vector<std::uint32_t> mm;
+    for (float r : scan.ranges) mm.push_back(static_cast<std::uint32_t>(r * 1000.0f));
+    std::string md = scip2::MdCommand(p.amin, p.amax);
+    md.pop_back();  // the echo, without its LF
+    std::string session = scip2::EncodeParametersReply(p) + scip2::EncodeReply(md, "00") +
+                          scip2::EncodeMeasurementReply(md, "99", 1234, mm) +
+                          scip2::EncodeMeasurementReply(md, "99", 16777215, mm);
+    std::string gd = "GD" + md.substr(2, 10);
+    session += scip2::EncodeMeasurementReply(gd, "00", 77, mm);
+    t::WriteFile((root / "scip2" / ("session-" + std::to_string(beams))).string(), session);
+
+    for (bool rssi : {false, true}) {
+      const cola_a::ScanData data = cola_a::ScanDataFromScan(SensorScan(beams, rssi));
+      const std::string telegram = cola_a::Frame(cola_a::EncodeScanData(data));
+      const std::string stream = cola_a::Frame("sEA LMDscandata 1") + "garbage" + telegram +
+                                 telegram.substr(0, telegram.size() / 2) + telegram;
+      t::WriteFile((root / "cola_a" / ("stream-" + std::to_string(beams) + (rssi ? "-rssi" : ""))).string(), stream);
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: rackdet_fuzz_seeds DIR\n");
+    return 2;
+  }
+  try {
+    const std::filesystem::path dir = std::filesystem::path(argv[1]) / "rosbag_reader";
+    std::filesystem::create_directories(dir);
+    t::TestConnection other;
+    other.id = 1;
+    other.topic = "/chatter";
+    other.type = "std_msgs/String";
+    other.md5sum = "992ce8a1687cec8c8bd883ec73ca41d1";
+    other.definition = "string data\n";
+    t::TestConnection wildcard;
+    wildcard.id = 2;
+    wildcard.topic = "/scan_any";
+    wildcard.md5sum = "*";
+    for (const char* compression : {"none", "bz2", "lz4"}) {
+      for (bool index : {true, false}) {
+        t::TestBagOptions opt;
+        opt.compression = compression;
+        opt.write_index = index;
+        opt.messages_per_chunk = 2;
+        std::vector<t::TestMessage> msgs = Messages(4, index);
+        msgs.push_back({1, 101, 5, t::U32(5) + "hello"});
+        t::TestMessage any = msgs[0];
+        any.conn = 2;
+        msgs.push_back(any);
+        const std::string name = std::string(compression) + (index ? "-indexed" : "-unindexed") + ".bag";
+        t::WriteFile((dir / name).string(), t::BuildBag({t::TestConnection{}, other, wildcard}, msgs, opt));
+      }
+    }
+    WriteSensorSeeds(argv[1]);
+    t::TestBagOptions one;
+    t::WriteFile((dir / "one-message.bag").string(), t::BuildBag({t::TestConnection{}}, Messages(1, false), one));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rackdet_fuzz_seeds: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,60 @@
+// libFuzzer target: the socket request parser. Each line of the input is a request, as the
+// daemon reads them (ParseRequest, then the reply it would send, which must be valid JSON
+// that reads back); the whole input also goes to ParseJson, and a parsed value must write
+// out and read back to the same text. ParseRequest and ParseJson report errors as values,
+// so any exception is a finding too (the daemon's loop does not expect one).
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "daemon/json.h"
+#include "daemon/protocol.h"
+#include "fuzz_util.h"
+
+namespace proto = rackdet::daemon;
+
+namespace {
+
+void CheckMessage(const std::string& message) {
+  if (message.empty() || message.back() != '\n') rackdet::fuzz::Finding("protocol: a message without its newline");
+  const proto::JsonParseResult back = proto::ParseJson(std::string_view(message).substr(0, message.size() - 1));
+  if (!back.value) rackdet::fuzz::Finding("protocol: a reply that is not valid JSON");
+}
+
+void ParseLine(std::string_view line) {
+  const proto::RequestParse parse = proto::ParseRequest(line);
+  if (parse.request) {
+    CheckMessage(proto::EncodeReply(parse.request->name, parse.request->id));
+  } else {
+    CheckMessage(proto::EncodeErrorReply(parse.name, parse.id, parse.error));
+  }
+}
+
+std::string Write(const proto::JsonValue& v) {
+  proto::JsonWriter w;
+  w.Value(v);
+  return w.Take();
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view text = rackdet::fuzz::AsText(data, size);
+  for (std::size_t begin = 0; begin <= text.size();) {
+    const std::size_t end = std::min(text.find('\n', begin), text.size());
+    ParseLine(text.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  const proto::JsonParseResult parsed = proto::ParseJson(text);
+  if (parsed.value) {
+    const std::string once = Write(*parsed.value);
+    const proto::JsonParseResult again = proto::ParseJson(once);
+    if (!again.value) rackdet::fuzz::Finding("json: written value does not read back");
+    if (Write(*again.value) != once) rackdet::fuzz::Finding("json: write/read round trip is not exact");
+  } else if (parsed.offset > text.size()) {
+    rackdet::fuzz::Finding("json: error offset past the end of the text");
+  }
+  return 0;
+}
