@@ -3,7 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+
+#include <Eigen/Eigenvalues>
 
 #include "rackdet/thread_pool.h"
 
@@ -23,17 +26,107 @@ bool IcpMethod(DetectionMethod m) {
 
 }  // namespace
 
+namespace {
+
+// True when the returns beside a leg continue the surface its support returns lie on: the
+// "leg" is a stretch of a wall or a panel. Each side is examined over `silhouette_span`
+// beyond the edge, after one guard beam for mixed pixels. A side whose returns are mostly
+// clearly closer than the leg is hidden by an occluder and tells nothing. On the others a
+// surface must return nearly every beam (a neighbouring rack's leg beside this one covers
+// a few beams, then the background shows: a silhouette). One line is fitted through the
+// returns of those sides: a free-standing post is in front of it, a stretch of wall on it.
+bool IsFlush(const Scan& scan, double bearing, double edge_angle, const Point2& support,
+             const LegCheckConfig& config) {
+  constexpr double kReach = 0.6;  // [m] side returns farther from the leg are another object
+  const double step = std::abs(scan.angle_increment);
+  const double support_range = support.norm();
+  const int beams = std::clamp(
+      static_cast<int>(std::ceil(config.silhouette_span / (support_range * step))), 3, 24);
+  std::vector<Point2> surface;
+  for (const double side : {-1.0, 1.0}) {
+    std::vector<Point2> near;
+    int closer = 0, examined = 0;
+    for (int k = 1; k <= beams; ++k) {
+      const double a = bearing + side * (edge_angle + (k + 1) * step);
+      const long i = std::lround((a - scan.angle_min) / scan.angle_increment);
+      if (i < 0 || i >= static_cast<long>(scan.ranges.size())) continue;
+      ++examined;
+      const std::size_t u = static_cast<std::size_t>(i);
+      if (!scan.IsValid(u)) continue;
+      const double r = scan.ranges[u], t = scan.Angle(u);
+      if (r < support_range - config.silhouette_margin) {
+        ++closer;
+        continue;
+      }
+      const Point2 p(r * std::cos(t), r * std::sin(t));
+      if ((p - support).norm() <= kReach) near.push_back(p);
+    }
+    // Beams stopped by something in front tell nothing of this side; if those are most of
+    // them the side is occluded. Of the others nearly all must return from the surface.
+    const int open = examined - closer;
+    if (open < 2 || closer * 2 > examined) continue;
+    if (near.size() * 4 < static_cast<std::size_t>(open) * 3) return false;  // a silhouette
+    surface.insert(surface.end(), near.begin(), near.end());
+  }
+  if (surface.size() < 3) return false;
+  // Total least squares line through the side returns; they must themselves lie on it.
+  Point2 mean = Point2::Zero();
+  for (const Point2& p : surface) mean += p;
+  mean /= static_cast<double>(surface.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const Point2& p : surface) cov += (p - mean) * (p - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+  const Point2 normal = eig.eigenvectors().col(0);  // of the smallest eigenvalue
+  const double rms = std::sqrt(std::max(0.0, eig.eigenvalues()(0)) / static_cast<double>(surface.size()));
+  return rms < config.silhouette_margin && std::abs((support - mean).dot(normal)) < config.silhouette_margin;
+}
+
+}  // namespace
+
+int CountInteriorReturns(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack, double margin) {
+  if (rack.legs.empty()) return 0;
+  // The footprint: the box of the legs' centres, less each leg's half size and the margin.
+  double x0 = rack.legs[0].center.x(), x1 = x0, y0 = rack.legs[0].center.y(), y1 = y0, half = 0.0;
+  for (const RackLeg& leg : rack.legs) {
+    x0 = std::min(x0, leg.center.x());
+    x1 = std::max(x1, leg.center.x());
+    y0 = std::min(y0, leg.center.y());
+    y1 = std::max(y1, leg.center.y());
+    half = std::max(half, leg.size / 2);
+  }
+  x0 += half + margin, x1 -= half + margin, y0 += half + margin, y1 -= half + margin;
+  if (x0 >= x1 || y0 >= y1) return 0;
+  const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
+  int count = 0;
+  for (std::size_t i = 0; i < scan.ranges.size(); ++i) {
+    if (!scan.IsValid(i)) continue;
+    const double a = scan.Angle(i), r = scan.ranges[i];
+    const Point2 p = T_rack_sensor * Point2(r * std::cos(a), r * std::sin(a));
+    if (p.x() <= x0 || p.x() >= x1 || p.y() <= y0 || p.y() >= y1) continue;
+    bool on_panel = false;
+    for (const RackPanel& panel : rack.panels) {
+      const Eigen::Vector2d ab = panel.b - panel.a;
+      const double t = std::clamp((p - panel.a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+      if ((panel.a + t * ab - p).norm() < margin) on_panel = true;
+    }
+    if (!on_panel) ++count;
+  }
+  return count;
+}
+
 LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
                       const LegCheckConfig& config) {
   LegEvidence ev;
   if (scan.ranges.empty() || scan.angle_increment == 0.0) return ev;
   struct LegView {
     double range, bearing, half;
+    double outer;  ///< [m] half the widest silhouette the leg can cast
   };
   std::vector<LegView> views;
   for (const RackLeg& leg : rack.legs) {
     const Point2 c = T_sensor_rack * leg.center;
-    views.push_back({c.norm(), std::atan2(c.y(), c.x()), leg.size / 2});
+    const double outer = leg.shape == RackLeg::Shape::kSquare ? leg.size / std::sqrt(2.0) : leg.size / 2;
+    views.push_back({c.norm(), std::atan2(c.y(), c.x()), leg.size / 2, outer});
   }
   const double fov_min = std::min(scan.angle_min, scan.Angle(scan.ranges.size() - 1));
   const double fov_max = std::max(scan.angle_min, scan.Angle(scan.ranges.size() - 1));
@@ -58,6 +151,7 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
     }
     ++ev.in_view;
     int support = 0, through = 0, closer = 0, beams = 0;
+    Point2 support_sum = Point2::Zero();
     const double near_face = v.range - v.half;
     for (double a = v.bearing - core; a <= v.bearing + core + 1e-12; a += std::abs(scan.angle_increment) / 2) {
       if (a < fov_min || a > fov_max) continue;
@@ -67,7 +161,11 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
       const float r = scan.ranges[static_cast<std::size_t>(i)];
       const bool no_echo = std::isinf(r) || (std::isfinite(r) && r > scan.range_max);
       if (scan.IsValid(static_cast<std::size_t>(i))) {
-        if (std::abs(r - near_face) <= config.support_distance) ++support;
+        if (std::abs(r - near_face) <= config.support_distance) {
+          ++support;
+          const double t = scan.Angle(static_cast<std::size_t>(i));
+          support_sum += Point2(r * std::cos(t), r * std::sin(t));
+        }
         else if (r > v.range + v.half + config.through_margin) ++through;
         else if (r < near_face) ++closer;
       } else if (no_echo) {
@@ -75,11 +173,15 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
       }
     }
     if (beams == 0) ++ev.unknown;
+    else if (support > 0 &&
+             IsFlush(scan, v.bearing, std::asin(std::min(1.0, v.outer / v.range)), support_sum / support, config))
+      ++ev.flush;
     else if (support > 0) ++ev.present;
     else if (through > 0) ++ev.absent;
     else if (closer > 0) ++ev.occluded;
     else ++ev.unknown;
   }
+  ev.interior = CountInteriorReturns(scan, rack, T_sensor_rack, config.interior_margin);
   return ev;
 }
 
@@ -349,6 +451,7 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
   t0 = Clock::now();
   std::vector<Detection> refined(rois.size());
   std::vector<char> ok(rois.size(), 0);
+  std::vector<LegEvidence> evidence(rois.size());
   pool.ParallelFor(static_cast<int>(rois.size()), [&](int i) {
     const RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
     if (!o.accepted) return;
@@ -360,10 +463,12 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       // the rack, whatever the cascade said; and a rack shows at least two of its legs.
       const LegEvidence ev =
           CheckLegs(*scan, rack.pipeline.model, refined[static_cast<std::size_t>(i)].T_sensor_rack, config_.legs);
+      evidence[static_cast<std::size_t>(i)] = ev;
       // Every leg in view that nothing closer hides must show: a rack seen whole shows at
-      // least three legs.
+      // least three legs. Legs flush with a wall do not count.
       good = ev.absent == 0 && ev.present >= config_.legs.min_present &&
              ev.present + ev.occluded >= std::min(ev.in_view, 3);
+      if (config_.legs.max_interior >= 0 && ev.interior > config_.legs.max_interior) good = false;
     }
     ok[static_cast<std::size_t>(i)] = good;
   });
@@ -375,12 +480,59 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
   for (int i = 0; i < static_cast<int>(rois.size()); ++i) {
     if (ok[static_cast<std::size_t>(i)]) order.push_back(i);
   }
+  // Two racks cannot share a leg: detections with a leg where another has one conflict.
+  // A phantom pieced together from neighbours' legs conflicts with each of them, so the
+  // detections with the fewest conflicts go first, then those with more legs standing free
+  // (a phantom that borrows a wall for legs shows fewer), then the cascade's score.
+  const auto legs_of = [&](int i) {
+    std::vector<std::pair<Point2, double>> legs;  // centre [m], half size [m]
+    const RackModel& model =
+        racks_[static_cast<std::size_t>(result.rois[static_cast<std::size_t>(i)].rack_index)].pipeline.model;
+    for (const RackLeg& leg : model.legs) {
+      legs.emplace_back(refined[static_cast<std::size_t>(i)].T_sensor_rack * leg.center, leg.size / 2);
+    }
+    return legs;
+  };
+  const auto share_leg = [&](const std::vector<std::pair<Point2, double>>& a,
+                             const std::vector<std::pair<Point2, double>>& b) {
+    for (const auto& [ca, ha] : a) {
+      for (const auto& [cb, hb] : b) {
+        if ((ca - cb).norm() < ha + hb + config_.leg_clearance) return true;
+      }
+    }
+    return false;
+  };
+  const auto centre_distance = [&](int a, int b) {
+    const Pose2& ta = refined[static_cast<std::size_t>(a)].T_sensor_rack;
+    const Pose2& tb = refined[static_cast<std::size_t>(b)].T_sensor_rack;
+    return std::hypot(ta.x - tb.x, ta.y - tb.y);
+  };
+  std::vector<std::vector<std::pair<Point2, double>>> legs(rois.size());
+  for (int i : order) legs[static_cast<std::size_t>(i)] = legs_of(i);
+  // Conflicts are counted per rack, not per ROI: several ROIs on one rack are one conflict.
+  std::vector<int> conflicts(rois.size(), 0);
+  for (int i : order) {
+    std::vector<int> counted;
+    for (int j : order) {
+      if (i == j || centre_distance(i, j) < config_.duplicate_radius ||
+          !share_leg(legs[static_cast<std::size_t>(i)], legs[static_cast<std::size_t>(j)])) {
+        continue;
+      }
+      bool same_rack = false;
+      for (int c : counted) same_rack = same_rack || centre_distance(c, j) < config_.duplicate_radius;
+      if (!same_rack) counted.push_back(j);
+    }
+    conflicts[static_cast<std::size_t>(i)] = static_cast<int>(counted.size());
+  }
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    const Detection& da = refined[static_cast<std::size_t>(a)];
-    const Detection& db = refined[static_cast<std::size_t>(b)];
-    if (da.score != db.score) return da.score > db.score;
-    return da.fit_error < db.fit_error;
+    const std::size_t ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b);
+    if (conflicts[ua] != conflicts[ub]) return conflicts[ua] < conflicts[ub];
+    if (evidence[ua].flush != evidence[ub].flush) return evidence[ua].flush < evidence[ub].flush;
+    if (evidence[ua].present != evidence[ub].present) return evidence[ua].present > evidence[ub].present;
+    if (refined[ua].score != refined[ub].score) return refined[ua].score > refined[ub].score;
+    return refined[ua].fit_error < refined[ub].fit_error;
   });
+  std::vector<int> kept_rois;
   for (int i : order) {
     Detection d = refined[static_cast<std::size_t>(i)];
     bool duplicate = false;
@@ -392,6 +544,19 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       }
     }
     if (duplicate) continue;
+    // A detection gives way to one it shares a leg with only if that one is better
+    // explained: fewer conflicts or fewer legs flush with a wall. Two equally good ones
+    // stay (two racks standing side by side with touching legs).
+    bool explained_away = false;
+    for (int k : kept_rois) {
+      const std::size_t ui = static_cast<std::size_t>(i), uk = static_cast<std::size_t>(k);
+      if ((conflicts[uk] < conflicts[ui] || evidence[uk].flush < evidence[ui].flush) &&
+          share_leg(legs[ui], legs[uk])) {
+        explained_away = true;
+      }
+    }
+    if (explained_away) continue;
+    kept_rois.push_back(i);
     const double period = periods[static_cast<std::size_t>(result.rois[static_cast<std::size_t>(i)].rack_index)];
     std::optional<double> prior;
     if (hint.T_sensor_rack) prior = hint.T_sensor_rack->yaw;

@@ -97,6 +97,51 @@ TEST_F(DetectorTest, FindsRacksAtFiftySeededPoses) {
   std::cout << "found " << found << " of " << total << misses.str() << "\n";
 }
 
+// A phantom pieced together from a real rack's far legs and a wall the rack's length
+// behind them: the real legs stand free; of the "legs" on the wall at least one is seen
+// flush with it (the other may have the real rack's legs beside it), and the phantom is
+// never reported.
+TEST_F(DetectorTest, LegsOnAWallAreFlushRealLegsStandFree) {
+  const RackModel& rack = Model("rack-a");  // legs at x +-0.55, y +-0.45, 50 mm square
+  std::mt19937_64 noise_rng(21);
+  for (int i = 0; i < 50; ++i) {
+    const double x = 1.2 + 0.03 * i, y = -0.2 + 0.008 * i;
+    const Pose2 real(x, y, 0.0), phantom(x + 1.1, y, 0.0);
+    RaycastScene scene;
+    scene.AddRack(rack, real, 0);
+    scene.AddSegment({x + 1.65 + 0.025, -4.0}, {x + 1.65 + 0.025, 4.0});  // the phantom's far legs' faces
+    const Scan scan = SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0);
+    const LegEvidence on_real = CheckLegs(scan, rack, real);
+    const LegEvidence on_phantom = CheckLegs(scan, rack, phantom);
+    EXPECT_EQ(on_real.flush, 0) << "real rack at (" << x << ", " << y << "): present " << on_real.present;
+    EXPECT_EQ(on_real.absent, 0) << "real rack at (" << x << ", " << y << ")";
+    EXPECT_GE(on_phantom.flush, 1) << "phantom at (" << phantom.x << ", " << y << "): present " << on_phantom.present
+                                   << ", unknown " << on_phantom.unknown;
+    ThreadPool pool(1);
+    const DetectionResult r = detector_->Detect(scan, pool);
+    for (const Detection& d : r.detections) {
+      EXPECT_GT(std::hypot(d.T_sensor_rack.x - phantom.x, d.T_sensor_rack.y - phantom.y), 0.3)
+          << "phantom detected as " << d.rack << " at (" << d.T_sensor_rack.x << ", " << d.T_sensor_rack.y << ")";
+    }
+  }
+}
+
+TEST_F(DetectorTest, ReturnsInsideTheFootprintAreCounted) {
+  const RackModel& rack = Model("rack-a");
+  std::mt19937_64 noise_rng(5);
+  const Pose2 pose(2.0, 0.1, 0.2);
+  RaycastScene empty, crate;
+  empty.AddRack(rack, pose, 0);
+  crate.AddRack(rack, pose, 0);
+  const Point2 c = pose * Point2(0.0, 0.0);
+  crate.AddSegment({c.x() - 0.1, c.y() - 0.2}, {c.x() - 0.1, c.y() + 0.2});  // a box face inside it
+  const Scan without = SimulateScan(*SensorPreset("tim571"), empty, Pose2(), NoiseModel{}, noise_rng, 0.0);
+  const Scan with = SimulateScan(*SensorPreset("tim571"), crate, Pose2(), NoiseModel{}, noise_rng, 0.0);
+  EXPECT_EQ(CountInteriorReturns(without, rack, pose, 0.05), 0);
+  // 0.4 m at 1.9 m is about 12 degrees: 36 TiM571 beams, minus the legs' shadows.
+  EXPECT_GE(CountInteriorReturns(with, rack, pose, 0.05), 20);
+}
+
 TEST_F(DetectorTest, ReportsSymmetricYawInHalfRange) {
   ThreadPool pool(1);
   std::mt19937_64 noise_rng(7);
@@ -176,7 +221,7 @@ TEST_F(DetectorTest, TwoRacksTouchingAreTwoDetections) {
            std::to_string(d.T_sensor_rack.yaw) + ")";
   }
   EXPECT_EQ(near_left, 1) << got << DescribeRois(r, left);
-  EXPECT_EQ(near_right, 1);
+  EXPECT_EQ(near_right, 1) << got << DescribeRois(r, right);
 }
 
 TEST_F(DetectorTest, SearchHintRestrictsRackTypeAndWindow) {

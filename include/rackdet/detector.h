@@ -58,18 +58,37 @@ struct LegCheckConfig {
   double support_distance = 0.06; ///< [m] a return this close to the leg's near face supports it
   double through_margin = 0.10;   ///< [m] a return this far beyond the leg went through it
   int min_present = 2;            ///< legs with support a detection needs
+  /// [m] clearance from the legs' faces and the panels within which a return does not count
+  /// as inside the footprint (mixed pixels, noise).
+  double interior_margin = 0.05;
+  /// A rack the robot docks under is empty at the LiDAR's height: more returns than this
+  /// inside its footprint (clear of legs and panels) refute it. < 0: not checked.
+  int max_interior = -1;
+  /// [m] a leg is a post standing free: beyond its edges, on at least one side, the beams
+  /// return farther than its near face by this much (or not at all). A "leg" whose
+  /// surroundings continue at its depth on both sides is a wall or a panel, not a leg.
+  double silhouette_margin = 0.03;
+  double silhouette_span = 0.12;  ///< [m] examined on each side of a leg, beyond its edge
 };
 
-/// Per leg of a rack at T_sensor_rack: supported by a return (present), passed through by
-/// beams that return from beyond it or not at all (absent), or neither (hidden by another
-/// leg or something closer, outside the field of view or range: unknown).
+/// Per leg of a rack at T_sensor_rack: supported by a return and standing free (present),
+/// supported but flush with a surface around it (flush), passed through by beams that
+/// return from beyond it or not at all (absent), or neither (hidden by another leg or
+/// something closer, outside the field of view or range: unknown).
 struct LegEvidence {
   int present = 0, absent = 0, unknown = 0;
   int occluded = 0;  ///< of the unknown: hidden by something closer than the leg
   int in_view = 0;   ///< legs in the field of view and range, not hidden by another leg
+  int interior = 0;  ///< valid returns inside the footprint, clear of legs and panels
+  int flush = 0;     ///< legs with support but no silhouette: part of a larger surface
 };
 LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
                       const LegCheckConfig& config = {});
+
+/// Valid returns of `scan` inside the footprint of a rack at T_sensor_rack: the box of its
+/// legs' centres, shrunk by the largest leg's half size and `margin` [m], less returns within
+/// `margin` of a panel.
+int CountInteriorReturns(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack, double margin);
 
 /// Every stage's parameters, defaults in the structs; parsed and validated in one place
 /// (config.h) at start-up.
@@ -90,6 +109,9 @@ struct DetectorConfig {
   double max_fit_error_per_m = 0.002;  ///< [m/m]
   double max_icp_shift = 0.20;      ///< [m] ICP moving a ROI further than this is rejected
   double duplicate_radius = 0.30;   ///< [m] detections closer than this are one rack
+  /// [m] legs of two detections closer than their half sizes plus this are one leg: two
+  /// racks cannot share it, the one with fewer free-standing legs is dropped.
+  double leg_clearance = 0.0;
   bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
   LegCheckConfig legs;
 };
