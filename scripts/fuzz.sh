@@ -99,7 +99,10 @@ rm -rf "$seeds"
 mkdir -p "$seeds"
 for t in "${targets[@]}"; do
   mkdir -p "$seeds/$t"
-  if [[ -d "$root/test/fuzz/seeds/$t" ]]; then find "$root/test/fuzz/seeds/$t" -type f -exec cp {} "$seeds/$t/" \;; fi
+  # Hand-made seeds, and the inputs of earlier findings (each has its regression test).
+  for d in "$root/test/fuzz/seeds/$t" "$root/test/fuzz/regressions/$t"; do
+    if [[ -d "$d" ]]; then find "$d" -type f -exec cp {} "$seeds/$t/" \;; fi
+  done
 done
 "$build_dir/rackdet_fuzz_seeds" "$seeds"
 

@@ -81,6 +81,37 @@ bool IsFlush(const Scan& scan, double bearing, double edge_angle, const Point2& 
   return rms < config.silhouette_margin && std::abs((support - mean).dot(normal)) < config.silhouette_margin;
 }
 
+// The width [m] of the object a leg's support returns lie on: the run of consecutive valid
+// beams around the leg's bearing whose ranges stay within support_distance of each other
+// (a depth jump ends it), from its first to its last return.
+double ObservedWidth(const Scan& scan, double bearing, const Point2& support, const LegCheckConfig& config) {
+  const long n = static_cast<long>(scan.ranges.size());
+  const long c = std::lround((bearing - scan.angle_min) / scan.angle_increment);
+  if (c < 0 || c >= n) return 0.0;
+  // Start at the core beam closest in range to the support.
+  long start = -1;
+  double best = std::numeric_limits<double>::infinity();
+  for (long i = std::max(0L, c - 2); i <= std::min(n - 1, c + 2); ++i) {
+    if (!scan.IsValid(static_cast<std::size_t>(i))) continue;
+    const double d = std::abs(scan.ranges[static_cast<std::size_t>(i)] - support.norm());
+    if (d < best) best = d, start = i;
+  }
+  if (start < 0 || best > config.support_distance) return 0.0;
+  long lo = start, hi = start;
+  const auto continues = [&](long from, long to) {
+    return to >= 0 && to < n && scan.IsValid(static_cast<std::size_t>(to)) &&
+           std::abs(scan.ranges[static_cast<std::size_t>(to)] - scan.ranges[static_cast<std::size_t>(from)]) <=
+               config.width_step;
+  };
+  while (continues(lo, lo - 1) && start - lo < 64) --lo;
+  while (continues(hi, hi + 1) && hi - start < 64) ++hi;
+  const auto point = [&](long i) {
+    const double r = scan.ranges[static_cast<std::size_t>(i)], t = scan.Angle(static_cast<std::size_t>(i));
+    return Point2(r * std::cos(t), r * std::sin(t));
+  };
+  return (point(hi) - point(lo)).norm();
+}
+
 }  // namespace
 
 int CountInteriorReturns(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack, double margin) {
@@ -176,6 +207,10 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
     else if (support > 0 &&
              IsFlush(scan, v.bearing, std::asin(std::min(1.0, v.outer / v.range)), support_sum / support, config))
       ++ev.flush;
+    else if (support > 0 && config.max_width_excess >= 0.0 &&
+             ObservedWidth(scan, v.bearing, support_sum / support, config) >
+                 2.0 * v.outer + config.max_width_excess + 2.0 * v.range * std::abs(scan.angle_increment))
+      ++ev.wide;
     else if (support > 0) ++ev.present;
     else if (through > 0) ++ev.absent;
     else if (closer > 0) ++ev.occluded;

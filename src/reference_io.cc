@@ -74,6 +74,9 @@ ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
     const std::size_t first = text.find_first_not_of(" \t");
     if (first == std::string::npos || text[first] == '#') continue;
     Tokens t(source, line, text);
+    // Only other white space ("\r ", "\f": no tokens) is a blank line too, as in the rack
+    // model and cascade readers (found by fuzzing: keyword() of no tokens was undefined).
+    if (t.empty() || t.keyword()[0] == '#') continue;
     if (!header) {
       if (t.keyword() != "rackdet-refs") {
         t.Fail("expected the header 'rackdet-refs 1', got '" + t.keyword() + "'");

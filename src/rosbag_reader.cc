@@ -125,9 +125,18 @@ struct Inflated {
   std::string error;  ///< why not complete
 };
 
+// The output buffer grows with what the stream really produces, up to the chunk's declared
+// size: a header may declare up to kMaxChunkBytes, and zero-filling a gigabyte up front for
+// a few bytes of garbage takes seconds and more memory than the i.MX6Q has (found by
+// fuzzing; test/fuzz/regressions/rosbag_reader/).
+std::size_t GrownSize(std::size_t current, std::size_t expected) {
+  constexpr std::size_t kFirstBytes = 256 * 1024;
+  return std::min(expected, std::max(kFirstBytes, 2 * current));
+}
+
 Inflated InflateBz2(const std::uint8_t* in, std::size_t n, std::size_t expected) {
   Inflated r;
-  r.data.resize(expected);
+  r.data.resize(GrownSize(0, expected));
   bz_stream s;
   std::memset(&s, 0, sizeof s);
   if (BZ2_bzDecompressInit(&s, 0, 0) != BZ_OK) {
@@ -138,7 +147,7 @@ Inflated InflateBz2(const std::uint8_t* in, std::size_t n, std::size_t expected)
   s.next_in = const_cast<char*>(reinterpret_cast<const char*>(in));
   s.avail_in = static_cast<unsigned int>(n);
   s.next_out = reinterpret_cast<char*>(r.data.data());
-  s.avail_out = static_cast<unsigned int>(expected);
+  s.avail_out = static_cast<unsigned int>(r.data.size());
   int ret = BZ_OK;
   while (true) {
     ret = BZ2_bzDecompress(&s);
@@ -146,6 +155,13 @@ Inflated InflateBz2(const std::uint8_t* in, std::size_t n, std::size_t expected)
     if (ret != BZ_OK) {
       r.error = "bz2: corrupt data (code " + std::to_string(ret) + ")";
       break;
+    }
+    if (s.avail_out == 0 && r.data.size() < expected) {
+      const std::size_t full = r.data.size();
+      r.data.resize(GrownSize(full, expected));
+      s.next_out = reinterpret_cast<char*>(r.data.data() + full);
+      s.avail_out = static_cast<unsigned int>(r.data.size() - full);
+      continue;
     }
     if (s.avail_in == 0) {
       r.error = "bz2: data ends before the stream does";
@@ -156,7 +172,7 @@ Inflated InflateBz2(const std::uint8_t* in, std::size_t n, std::size_t expected)
       break;
     }
   }
-  const std::size_t produced = expected - s.avail_out;
+  const std::size_t produced = r.data.size() - s.avail_out;
   BZ2_bzDecompressEnd(&s);
   r.data.resize(produced);
   if (ret == BZ_STREAM_END) {
@@ -169,7 +185,7 @@ Inflated InflateBz2(const std::uint8_t* in, std::size_t n, std::size_t expected)
 // ROS's roslz4 writes the LZ4 frame format.
 Inflated InflateLz4(const std::uint8_t* in, std::size_t n, std::size_t expected) {
   Inflated r;
-  r.data.resize(expected);
+  r.data.resize(GrownSize(0, expected));
   LZ4F_dctx* ctx = nullptr;
   if (LZ4F_isError(LZ4F_createDecompressionContext(&ctx, LZ4F_VERSION))) {
     r.error = "lz4: cannot initialize";
@@ -178,7 +194,10 @@ Inflated InflateLz4(const std::uint8_t* in, std::size_t n, std::size_t expected)
   }
   std::size_t consumed = 0, produced = 0;
   while (true) {
-    std::size_t dst = expected - produced;
+    if (produced == r.data.size() && r.data.size() < expected) {
+      r.data.resize(GrownSize(r.data.size(), expected));
+    }
+    std::size_t dst = r.data.size() - produced;
     std::size_t src = n - consumed;
     const std::size_t ret =
         LZ4F_decompress(ctx, r.data.data() + produced, &dst, in + consumed, &src, nullptr);

@@ -79,9 +79,11 @@ class TempDir {
 /// A daemon child process; killed (SIGKILL) by the destructor if still running.
 class DaemonProcess {
  public:
+  /// `launcher`: a host program put before the (emulator and) binary, e.g. prlimit and its
+  /// options.
   DaemonProcess(const std::string& binary, const std::vector<std::string>& args, const std::string& log_path,
-                const std::vector<std::string>& extra_env = {}) {
-    std::vector<std::string> argv_s;
+                const std::vector<std::string>& extra_env = {}, const std::vector<std::string>& launcher = {}) {
+    std::vector<std::string> argv_s = launcher;
     const std::string emulator = RACKDET_TEST_EMULATOR;
     if (!emulator.empty()) argv_s.push_back(emulator);
     argv_s.push_back(binary);

@@ -7,6 +7,7 @@
 // the healthy clients and never publishes a detection from an invalid scan. Waits are
 // generous (qemu); no assertion is on time.
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -19,8 +20,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "daemon/json.h"
 #include "daemon/log.h"
@@ -47,7 +46,8 @@ namespace fs = std::filesystem;
 class DaemonFaultTest : public testing::DaemonFixture {
  protected:
   /// A stats reply (nullopt on timeout); the messages before it go to `before` if given.
-  static std::optional<JsonValue> Stats(Client& c, const std::string& id, std::vector<JsonValue>* before = nullptr) {
+  static std::optional<JsonValue> Stats(Client& c, const std::string& id,
+                                        std::vector<JsonValue>* before = nullptr) {
     c.Send(R"({"request":"stats","id":")" + id + "\"}");
     return c.ReadUntil(
         [&](const JsonValue& m) {
@@ -63,7 +63,8 @@ class DaemonFaultTest : public testing::DaemonFixture {
 
 double Counter(const JsonValue& stats, const std::string& key);
 
-std::optional<JsonValue> DaemonFaultTest::SettledStats(Client& c, std::vector<JsonValue>* detections) {
+std::optional<JsonValue> DaemonFaultTest::SettledStats(Client& c,
+                                                       std::vector<JsonValue>* detections) {
   const double end = testing::Now() + kWaitS;
   for (int i = 0; testing::Now() < end; ++i) {
     std::vector<JsonValue> before;
@@ -90,14 +91,18 @@ double Counter(const JsonValue& stats, const std::string& key) {
 std::size_t DetectionCount(const JsonValue& m) { return m.Find("detections")->as_array().size(); }
 
 /// Reads `n` detections; their seq must strictly increase (across calls, through `last_seq`).
-::testing::AssertionResult ReadStream(Client& c, int n, double* last_seq, std::vector<JsonValue>* out = nullptr,
+::testing::AssertionResult ReadStream(Client& c, int n, double* last_seq,
+                                      std::vector<JsonValue>* out = nullptr,
                                       double timeout_s = kWaitS) {
   for (int i = 0; i < n; ++i) {
     const auto m = c.ReadUntil(IsDetection, timeout_s);
-    if (!m) return ::testing::AssertionFailure() << "the stream stopped after " << i << " of " << n << " detections";
+    if (!m)
+      return ::testing::AssertionFailure()
+             << "the stream stopped after " << i << " of " << n << " detections";
     const double seq = Num(*m, "seq");
     if (!(seq > *last_seq)) {
-      return ::testing::AssertionFailure() << "seq " << seq << " after " << *last_seq << ": not increasing";
+      return ::testing::AssertionFailure()
+             << "seq " << seq << " after " << *last_seq << ": not increasing";
     }
     *last_seq = seq;
     if (out) out->push_back(*m);
@@ -108,10 +113,16 @@ std::size_t DetectionCount(const JsonValue& m) { return m.Find("detections")->as
 bool IsValidUtf8(const std::string& s) {
   for (std::size_t i = 0; i < s.size();) {
     const auto c = static_cast<unsigned char>(s[i]);
-    const int extra = c < 0x80 ? 0 : (c >> 5) == 0x6 ? 1 : (c >> 4) == 0xE ? 2 : (c >> 3) == 0x1E ? 3 : -1;
-    if (extra < 0 || i + static_cast<std::size_t>(extra) >= s.size() + (extra == 0 ? 1 : 0)) return false;
+    const int extra = c < 0x80           ? 0
+                      : (c >> 5) == 0x6  ? 1
+                      : (c >> 4) == 0xE  ? 2
+                      : (c >> 3) == 0x1E ? 3
+                                         : -1;
+    if (extra < 0 || i + static_cast<std::size_t>(extra) >= s.size() + (extra == 0 ? 1 : 0))
+      return false;
     for (int k = 1; k <= extra; ++k) {
-      if ((static_cast<unsigned char>(s[i + static_cast<std::size_t>(k)]) >> 6) != 0x2) return false;
+      if ((static_cast<unsigned char>(s[i + static_cast<std::size_t>(k)]) >> 6) != 0x2)
+        return false;
     }
     i += static_cast<std::size_t>(extra) + 1;
   }
@@ -146,15 +157,19 @@ SensorSpec TimSpec() {
 }
 
 ScanFeed SyntheticFeed(const SensorSpec& spec) {
-  return [spec, i = std::uint64_t{0}]() mutable -> std::optional<Scan> { return SyntheticScan(spec, i++); };
+  return [spec, i = std::uint64_t{0}]() mutable -> std::optional<Scan> {
+    return SyntheticScan(spec, i++);
+  };
 }
 
 /// The sensor fault tests, for each protocol: an emulator at 40 Hz and the daemon on it.
-class SensorFaultTest : public DaemonFaultTest, public ::testing::WithParamInterface<SensorProtocol> {
+class SensorFaultTest : public DaemonFaultTest,
+                        public ::testing::WithParamInterface<SensorProtocol> {
  protected:
   SensorSpec Spec() const { return GetParam() == SensorProtocol::kScip2 ? UstSpec() : TimSpec(); }
 
-  std::unique_ptr<DaemonProcess> StartWithEmulator(ScanFeed feed, const std::string& input_extra = "") {
+  std::unique_ptr<DaemonProcess> StartWithEmulator(ScanFeed feed,
+                                                   const std::string& input_extra = "") {
     EmulatorOptions eo;
     eo.protocol = GetParam();
     eo.rate_hz = 40.0;
@@ -163,10 +178,11 @@ class SensorFaultTest : public DaemonFaultTest, public ::testing::WithParamInter
     emulator_ = std::make_unique<SensorEmulator>(eo, Spec(), std::move(feed));
     const std::string scheme = GetParam() == SensorProtocol::kScip2 ? "scip2" : "cola-a";
     // A generous stale timeout: a loaded machine (or qemu) must not look like a stall.
-    return Start("[input]\nuri = \"" + scheme + "://127.0.0.1:" + std::to_string(emulator_->port()) +
+    return Start("[input]\nuri = \"" + scheme +
+                 "://127.0.0.1:" + std::to_string(emulator_->port()) +
                  "\"\nreconnect_min_s = 0.05\nreconnect_max_s = 0.5\n" +
-                 (input_extra.empty() ? "stale_timeout_s = 3.0\n" : input_extra) + "[output]\nsocket = \"" + socket_ +
-                 "\"\nstatus_interval_s = 0\n");
+                 (input_extra.empty() ? "stale_timeout_s = 3.0\n" : input_extra) +
+                 "[output]\nsocket = \"" + socket_ + "\"\nstatus_interval_s = 0\n");
   }
 
   std::unique_ptr<SensorEmulator> emulator_;
@@ -217,7 +233,8 @@ TEST_P(SensorFaultTest, GarbageAndBadChecksumsAreCountedNotFatal) {
   ASSERT_TRUE(after);
   // Each corrupt scan is at least one input error; garbage may be more than one.
   EXPECT_GE(Counter(*after, "input_errors") - Counter(*before, "input_errors"), 3.0);
-  EXPECT_EQ(Counter(*after, "sensor_losses"), Counter(*before, "sensor_losses")) << "no reason to reconnect";
+  EXPECT_EQ(Counter(*after, "sensor_losses"), Counter(*before, "sensor_losses"))
+      << "no reason to reconnect";
   EXPECT_EQ(emulator_->stats().connections, 1u);
   EXPECT_NE(ReadFile(log_).find("input error: "), std::string::npos) << "logged";
   d->Signal(SIGTERM);
@@ -226,7 +243,8 @@ TEST_P(SensorFaultTest, GarbageAndBadChecksumsAreCountedNotFatal) {
 
 TEST_P(SensorFaultTest, StallIsDetectedAsStaleReportedAndReconnected) {
   constexpr double kStaleS = 1.0;
-  auto d = StartWithEmulator(SyntheticFeed(Spec()), "stale_timeout_s = 1.0\nconnect_timeout_s = 5.0\n");
+  auto d =
+      StartWithEmulator(SyntheticFeed(Spec()), "stale_timeout_s = 1.0\nconnect_timeout_s = 5.0\n");
   Client c(socket_);
   ASSERT_TRUE(c.connected());
   double seq = 0;
@@ -271,11 +289,13 @@ TEST_P(SensorFaultTest, ReconnectWithAnotherBeamCountKeepsStreaming) {
   const std::string beams = std::to_string(narrow.beam_count) + " beams";
   const auto up = c.ReadUntil(kSensorUp);
   ASSERT_TRUE(up) << "not reconnected";
-  EXPECT_NE(up->Find("input")->as_string().find(beams), std::string::npos) << up->Find("input")->as_string();
+  EXPECT_NE(up->Find("input")->as_string().find(beams), std::string::npos)
+      << up->Find("input")->as_string();
   ASSERT_TRUE(ReadStream(c, 10, &seq)) << "detections did not resume with " << beams;
   const auto s = Stats(c, "s");
   ASSERT_TRUE(s);
-  EXPECT_NE(s->Find("input")->as_string().find(beams), std::string::npos) << s->Find("input")->as_string();
+  EXPECT_NE(s->Find("input")->as_string().find(beams), std::string::npos)
+      << s->Find("input")->as_string();
   d->Signal(SIGTERM);
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
@@ -307,7 +327,8 @@ TEST_P(SensorFaultTest, ScansWithoutAValidBeamNeverYieldADetection) {
     }
     ++full;
     EXPECT_EQ(DetectionCount(m), 2u);
-    EXPECT_GT(Num(m.Find("detections")->as_array()[0], "x"), 0.5) << "a detection from a scan without valid beams";
+    EXPECT_GT(Num(m.Find("detections")->as_array()[0], "x"), 0.5)
+        << "a detection from a scan without valid beams";
   }
   EXPECT_GT(empty, 0) << "the invalid scans are published as empty (no rack seen)";
   EXPECT_GT(full, 0);
@@ -334,14 +355,18 @@ TEST_P(SensorFaultTest, AStampBeforeThePreviousIsNotPublished) {
   EXPECT_GE(Counter(*s, "scans_out_of_order"), 3.0);
   EXPECT_EQ(Counter(*s, "sensor_losses"), 0.0);
   for (std::size_t k = 1; k < got.size(); ++k) {
-    EXPECT_GE(Num(got[k], "stamp"), Num(got[k - 1], "stamp")) << "published stamps go back at seq " << Num(got[k], "seq");
+    EXPECT_GE(Num(got[k], "stamp"), Num(got[k - 1], "stamp"))
+        << "published stamps go back at seq " << Num(got[k], "seq");
   }
   d->Signal(SIGTERM);
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
 
-INSTANTIATE_TEST_SUITE_P(Protocols, SensorFaultTest, ::testing::Values(SensorProtocol::kScip2, SensorProtocol::kColaA),
-                         [](const auto& info) { return info.param == SensorProtocol::kScip2 ? "Scip2" : "ColaA"; });
+INSTANTIATE_TEST_SUITE_P(Protocols, SensorFaultTest,
+                         ::testing::Values(SensorProtocol::kScip2, SensorProtocol::kColaA),
+                         [](const auto& info) {
+                           return info.param == SensorProtocol::kScip2 ? "Scip2" : "ColaA";
+                         });
 
 /// Writes a scan log of FakeScan geometry (181 beams) with `scans`, and reads them back
 /// into it (the log keeps ranges to 0.1 mm: the daemon sees the read-back values).
@@ -367,7 +392,8 @@ std::string WriteLog(const std::string& path, std::vector<Scan>& scans) {
 /// Reads until the input_end status; the detections on the way are returned.
 std::vector<JsonValue> ReadUntilInputEnd(Client& c) {
   std::vector<JsonValue> seen, detections;
-  EXPECT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "input_end"); }, 3 * kWaitS, &seen))
+  EXPECT_TRUE(
+      c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "input_end"); }, 3 * kWaitS, &seen))
       << "the replay did not end";
   for (auto& m : seen) {
     if (IsDetection(m)) detections.push_back(std::move(m));
@@ -384,12 +410,23 @@ TEST_F(DaemonFaultTest, ReplayedNanInfAndOutOfRangeScansYieldNoDetection) {
     const float inf = std::numeric_limits<float>::infinity();
     for (std::size_t i = 0; i < s.ranges.size(); ++i) {
       switch (k % 6) {
-        case 1: s.ranges[i] = std::nanf(""); break;
-        case 2: s.ranges[i] = inf; break;
-        case 3: s.ranges[i] = -inf; break;
-        case 4: s.ranges[i] = 100.0f; break;
-        case 5: if (i % 2) s.ranges[i] = i % 4 == 1 ? std::nanf("") : inf; break;
-        default: break;
+        case 1:
+          s.ranges[i] = std::nanf("");
+          break;
+        case 2:
+          s.ranges[i] = inf;
+          break;
+        case 3:
+          s.ranges[i] = -inf;
+          break;
+        case 4:
+          s.ranges[i] = 100.0f;
+          break;
+        case 5:
+          if (i % 2) s.ranges[i] = i % 4 == 1 ? std::nanf("") : inf;
+          break;
+        default:
+          break;
       }
     }
     scans.push_back(s);
@@ -414,7 +451,9 @@ TEST_F(DaemonFaultTest, ReplayedNanInfAndOutOfRangeScansYieldNoDetection) {
     if (valid && DetectionCount(m) == 2) {
       // The partly invalid scan is detected on its valid beams only.
       const DetectionResult want = reference.Process(scans[k], SearchHint{});
-      EXPECT_NEAR(Num(m.Find("detections")->as_array()[0], "x"), want.detections[0].T_sensor_rack.x, 1e-9) << k;
+      EXPECT_NEAR(Num(m.Find("detections")->as_array()[0], "x"), want.detections[0].T_sensor_rack.x,
+                  1e-9)
+          << k;
     }
   }
   EXPECT_EQ(Counter(*s, "scans_received"), 36.0);
@@ -454,7 +493,9 @@ TEST_F(DaemonFaultTest, ReplayedStampsOutOfOrderAreNotPublishedAndAClockStepIsTa
     EXPECT_NEAR(Num(m, "stamp"), scans[k].stamp, 1e-6);
   }
   EXPECT_EQ(Counter(*s, "scans_out_of_order"), 10.0);
-  EXPECT_EQ(Counter(*s, "scans_processed") + Counter(*s, "scans_dropped") + Counter(*s, "scans_out_of_order"), 40.0);
+  EXPECT_EQ(Counter(*s, "scans_processed") + Counter(*s, "scans_dropped") +
+                Counter(*s, "scans_out_of_order"),
+            40.0);
   EXPECT_NE(ReadFile(log_).find("new time base"), std::string::npos);
   EXPECT_NE(ReadFile(log_).find("its stamp is before the previous scan's"), std::string::npos);
   d->Signal(SIGTERM);
@@ -517,7 +558,8 @@ TEST_F(DaemonFaultTest, SixtyFourClientsAtOnceAllGetTheStream) {
   // Round-robin reads, so that no client's queue overflows while the test reads another.
   std::vector<double> last(64, 0.0);
   for (int round = 0; round < 10; ++round) {
-    for (std::size_t i = 0; i < 64; ++i) ASSERT_TRUE(ReadStream(*clients[i], 1, &last[i])) << "client " << i;
+    for (std::size_t i = 0; i < 64; ++i)
+      ASSERT_TRUE(ReadStream(*clients[i], 1, &last[i])) << "client " << i;
   }
   Client extra(socket_);
   ASSERT_TRUE(extra.connected());
@@ -568,8 +610,13 @@ TEST_F(DaemonFaultTest, GarbageBinaryAndNulBytesGetValidErrorReplies) {
   std::mt19937 rng(42);
   // A request that would be valid but for one byte that is not UTF-8 is refused too: every
   // reply must be UTF-8, and a reply may quote the request.
-  std::vector<std::string> lines = {std::string("\0\0\0", 3), "\xff\xfe\xfd", R"({"request":"\u0000"})",
-                                    "{\"request\":\"st\xc3\x28ts\"}", "{\"request\":\"\xff\"}", "[1,2,3]", "null",
+  std::vector<std::string> lines = {std::string("\0\0\0", 3),
+                                    "\xff\xfe\xfd",
+                                    R"({"request":"\u0000"})",
+                                    "{\"request\":\"st\xc3\x28ts\"}",
+                                    "{\"request\":\"\xff\"}",
+                                    "[1,2,3]",
+                                    "null",
                                     "{\"request\":\"stats\",\"id\":\"\x80\"}",
                                     std::string("{\"request\":\"stats\"}\0", 20)};
   for (int i = 0; i < 40; ++i) {
@@ -655,7 +702,8 @@ TEST_F(DaemonFaultTest, TenThousandPipelinedRequestsAreAnsweredInOrderWithoutSta
   // thread takes the replies meanwhile, as fast as it can.
   std::thread writer([&] {
     std::string all;
-    for (int i = 0; i < kRequests; ++i) all += R"({"request":"stats","id":)" + std::to_string(i) + "}\n";
+    for (int i = 0; i < kRequests; ++i)
+      all += R"({"request":"stats","id":)" + std::to_string(i) + "}\n";
     std::size_t off = 0;
     while (off < all.size()) {
       const ssize_t n = ::send(flood.fd(), all.data() + off, all.size() - off, MSG_NOSIGNAL);
@@ -692,7 +740,8 @@ TEST_F(DaemonFaultTest, TenThousandPipelinedRequestsAreAnsweredInOrderWithoutSta
   // two stats replies it received exactly the detections published in between.
   for (const JsonValue& m : before_second) during.push_back(m);
   const auto between = std::count_if(during.begin(), during.end(), IsDetection);
-  EXPECT_EQ(static_cast<double>(between), Counter(*second, "scans_processed") - Counter(*first, "scans_processed"));
+  EXPECT_EQ(static_cast<double>(between),
+            Counter(*second, "scans_processed") - Counter(*first, "scans_processed"));
   EXPECT_EQ(Num(*second->Find("you"), "dropped"), 0.0) << "the healthy client lost messages";
   const auto s = Stats(healthy, "last");
   ASSERT_TRUE(s);
@@ -710,6 +759,54 @@ TEST_F(DaemonFaultTest, TenThousandPipelinedRequestsAreAnsweredInOrderWithoutSta
 // ---------------------------------------------------------------------------------------
 // The host
 
+TEST_F(DaemonFaultTest, OutOfDescriptorsNewClientsWaitAndTheOthersAreServed) {
+  // 40 descriptors (soft and hard: the daemon cannot raise them) and 64 clients allowed:
+  // accept() fails with EMFILE while the listening socket stays readable. The daemon must
+  // neither spin nor stop serving; the waiting clients are taken once descriptors free up.
+  if (::access("/usr/bin/prlimit", X_OK) != 0) GTEST_SKIP() << "no /usr/bin/prlimit (util-linux)";
+  WriteFile(config_, ConfigText("fake:50"));
+  DaemonProcess d(RACKDET_FAKE_DAEMON_BINARY, {"--config", config_}, log_, {},
+                  {"/usr/bin/prlimit", "--nofile=40:40"});
+  ASSERT_TRUE(d.started());
+  Client healthy(socket_);
+  ASSERT_TRUE(healthy.connected());
+  double seq = 0;
+  ASSERT_TRUE(ReadStream(healthy, 3, &seq));
+  // More clients than descriptors: those beyond the limit wait in the listen backlog.
+  std::vector<std::unique_ptr<Client>> crowd;
+  for (int i = 0; i < 50; ++i) {
+    crowd.push_back(std::make_unique<Client>(socket_));
+    ASSERT_TRUE(crowd.back()->connected()) << "client " << i;
+  }
+  ASSERT_TRUE(ReadStream(healthy, 10, &seq))
+      << "the daemon stopped serving when out of descriptors";
+  // The first is accepted for sure (descriptors were free); later ones get a short look.
+  std::vector<std::unique_ptr<Client>> greeted, waiting;
+  for (auto& c : crowd) {
+    (c->ReadLine(greeted.empty() ? kWaitS : 0.5) ? greeted : waiting).push_back(std::move(c));
+  }
+  EXPECT_FALSE(waiting.empty()) << "40 descriptors cannot hold 51 clients";
+  EXPECT_FALSE(greeted.empty());
+  const std::string log = ReadFile(log_);
+  EXPECT_NE(log.find("Too many open files; pausing new connections"), std::string::npos) << log;
+  // Not a spin on the readable listening socket: a few folded lines, not one per wake-up.
+  std::size_t emfile_lines = 0;
+  for (std::size_t at = 0; (at = log.find("Too many open files", at)) != std::string::npos; ++at)
+    ++emfile_lines;
+  EXPECT_LT(emfile_lines, 10u) << log.substr(0, 2000);
+  // Free the greeted ones: each waiting client gets its hello.
+  greeted.clear();
+  for (std::size_t i = 0; i < waiting.size(); ++i) {
+    const auto hello = waiting[i]->Read();
+    ASSERT_TRUE(hello) << "waiting client " << i << " of " << waiting.size()
+                       << " was never accepted";
+    EXPECT_EQ(Type(*hello), "hello");
+  }
+  ASSERT_TRUE(ReadStream(healthy, 5, &seq));
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
+}
+
 TEST_F(DaemonFaultTest, SigpipeIsIgnoredAClosedStderrAndClosedClientsDoNotKillIt) {
   // stderr is a FIFO whose reader goes away: every later log line is a write to a broken
   // pipe, which kills a process that does not ignore SIGPIPE.
@@ -718,7 +815,8 @@ TEST_F(DaemonFaultTest, SigpipeIsIgnoredAClosedStderrAndClosedClientsDoNotKillIt
   const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
   ASSERT_GE(reader, 0);
   WriteFile(config_, ConfigText("fake:100", "client_queue = 4\n") + "[log]\nlevel = \"debug\"\n");
-  DaemonProcess d(RACKDET_FAKE_DAEMON_BINARY, {"--config", config_}, fifo, {"RACKDET_FAKE_COPIES=50"});
+  DaemonProcess d(RACKDET_FAKE_DAEMON_BINARY, {"--config", config_}, fifo,
+                  {"RACKDET_FAKE_COPIES=50"});
   ASSERT_TRUE(d.started());
   Client healthy(socket_);
   ASSERT_TRUE(healthy.connected());
@@ -750,7 +848,8 @@ TEST_F(DaemonFaultTest, AFileOrDirectoryAtTheSocketPathIsNotTouched) {
   WriteFile(socket_, "precious");
   auto d = Start(ConfigText("fake:20"));
   EXPECT_EQ(d->WaitExit(), std::optional<int>(1));
-  EXPECT_NE(ReadFile(log_).find(socket_ + " exists and is not a socket; not touching it"), std::string::npos)
+  EXPECT_NE(ReadFile(log_).find(socket_ + " exists and is not a socket; not touching it"),
+            std::string::npos)
       << ReadFile(log_);
   EXPECT_EQ(ReadFile(socket_), "precious");
   fs::remove(socket_);
@@ -768,7 +867,9 @@ TEST_F(DaemonFaultTest, ASocketDirectoryThatCannotBeWrittenFailsClearly) {
   auto d = Start(ConfigText("fake:20"), {}, {"--socket", under_file});
   EXPECT_EQ(d->WaitExit(), std::optional<int>(1));
   std::string log = ReadFile(log_);
-  EXPECT_NE(log.find("cannot create the socket " + under_file + ": Not a directory"), std::string::npos) << log;
+  EXPECT_NE(log.find("cannot create the socket " + under_file + ": Not a directory"),
+            std::string::npos)
+      << log;
   EXPECT_NE(log.find("must exist and be writable"), std::string::npos) << log;
 
   const std::string missing = dir_ / "missing/d.sock";
@@ -776,7 +877,8 @@ TEST_F(DaemonFaultTest, ASocketDirectoryThatCannotBeWrittenFailsClearly) {
   auto e = Start(ConfigText("fake:20"), {}, {"--socket", missing});
   EXPECT_EQ(e->WaitExit(), std::optional<int>(1));
   log = ReadFile(log_);
-  EXPECT_NE(log.find("cannot create the socket " + missing + ": No such file or directory"), std::string::npos)
+  EXPECT_NE(log.find("cannot create the socket " + missing + ": No such file or directory"),
+            std::string::npos)
       << log;
 }
 
@@ -788,7 +890,8 @@ TEST_F(DaemonFaultTest, WorldWritableSocketModeIsMaskedAlsoOnReload) {
   struct stat st {};
   ASSERT_EQ(::stat(socket_.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777, 0660u) << "others may not write (connect)";
-  EXPECT_NE(ReadFile(log_).find("output.mode 0666 gives others access to the socket; using 0660"), std::string::npos)
+  EXPECT_NE(ReadFile(log_).find("output.mode 0666 gives others access to the socket; using 0660"),
+            std::string::npos)
       << ReadFile(log_);
   WriteFile(config_, ConfigText("fake:20", "mode = \"0777\"\n"));
   d->Signal(SIGHUP);
@@ -807,11 +910,13 @@ TEST_F(DaemonFaultTest, InvalidConfigurationsOnSighupKeepTheRunningOneAndAreCoun
   ASSERT_TRUE(ReadStream(c, 3, &seq));
   const std::string good = ReadFile(config_);
   const std::vector<std::pair<std::string, std::string>> bad = {
-      {"[output\nsocket = 1\n", ""},                                             // TOML syntax
+      {"[output\nsocket = 1\n", ""},                                                // TOML syntax
       {ConfigText("fake:50", "client_queue = \"many\"\n"), "output.client_queue"},  // a wrong type
-      {ConfigText("scip2://127.0.0.1:99999"), "port 99999 out of range"},        // an input that cannot be
-      {ConfigText("replay:" + dir_ / "none.scanlog"), "none.scanlog"},              // a replay file that is not there
-      {"", ""},                                                                  // the file removed
+      {ConfigText("scip2://127.0.0.1:99999"),
+       "port 99999 out of range"},  // an input that cannot be
+      {ConfigText("replay:" + dir_ / "none.scanlog"),
+       "none.scanlog"},  // a replay file that is not there
+      {"", ""},          // the file removed
   };
   for (std::size_t i = 0; i < bad.size(); ++i) {
     if (i + 1 == bad.size()) {
@@ -831,7 +936,8 @@ TEST_F(DaemonFaultTest, InvalidConfigurationsOnSighupKeepTheRunningOneAndAreCoun
   ASSERT_TRUE(s);
   EXPECT_EQ(Counter(*s, "reloads_failed"), static_cast<double>(bad.size()));
   EXPECT_EQ(Counter(*s, "reloads"), 0.0);
-  EXPECT_NE(s->Find("input")->as_string().find("fake input"), std::string::npos) << s->Find("input")->as_string();
+  EXPECT_NE(s->Find("input")->as_string().find("fake input"), std::string::npos)
+      << s->Find("input")->as_string();
   WriteFile(config_, good);
   d->Signal(SIGHUP);
   const auto reload = c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "reload"); });

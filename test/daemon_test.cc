@@ -257,6 +257,53 @@ TEST_F(DaemonTest, ColaASensorInDetectionsOutAndReconnectAfterADrop) {
   RunSensorEmulatorTest(SensorProtocol::kColaA, "cola-a", socket_, config_, log_);
 }
 
+TEST_F(DaemonTest, RealDetectorKeepsDetectingAfterTheSensorReturnsWithAnotherBeamCount) {
+  // The same scene seen by a UST-10LX (1081 beams), then, after a reconnect, by a sensor of
+  // 271 beams (TiM571 geometry) on the same port: the real detector must take both.
+  const std::string models = std::string(RACKDET_SOURCE_DIR) + "/models";
+  if (AvailableRacks(models).empty()) GTEST_SKIP() << "no trained models in " << models;
+  const auto simulate = [&](const char* sensor) {
+    ScenarioConfig scenario;
+    scenario.sensor = *SensorPreset(sensor);
+    scenario.racks = LoadRackModelsDir(models);
+    scenario.scenario = "under-rack";
+    scenario.seed = 3;
+    scenario.scans = 20;
+    std::vector<Scan> scans;
+    for (SimFrame& f : SimulateScenario(scenario)) scans.push_back(std::move(f.scan));
+    return std::make_pair(scenario.sensor, scans);
+  };
+  const auto [ust, ust_scans] = simulate("ust10lx");
+  const auto [tim, tim_scans] = simulate("tim571");
+  EmulatorOptions options;
+  options.rate_hz = 20;
+  SensorEmulator emulator(options, ust, CyclingFeed(ust_scans));
+  WriteFile(config_, "[input]\nuri = \"scip2://127.0.0.1:" + std::to_string(emulator.port()) +
+                         "\"\nreconnect_min_s = 0.05\nstale_timeout_s = 5.0\n[output]\nsocket = \"" + socket_ +
+                         "\"\nstatus_interval_s = 0\n[detector]\nmodels_dir = \"" + models + "\"\n");
+  DaemonProcess d(RACKDET_DAEMON_BINARY, {"--config", config_}, log_);
+  Client c(socket_, 60.0);
+  ASSERT_TRUE(c.connected());
+  const auto with_rack = [](const JsonValue& m) {
+    return IsDetection(m) && !m.Find("detections")->as_array().empty() &&
+           m.Find("detections")->as_array()[0].Find("rack")->as_string() == "rack-a";
+  };
+  ASSERT_TRUE(c.ReadUntil(with_rack, 60.0)) << "no rack-a detection at " << ust.beam_count << " beams";
+  emulator.ReplaceOnReconnect(tim, CyclingFeed(tim_scans));
+  emulator.InjectFault(EmulatorFault::kDisconnect);
+  const std::string beams = std::to_string(tim.beam_count) + " beams";
+  ASSERT_TRUE(c.ReadUntil(
+      [&](const JsonValue& m) {
+        return IsStatus(m, "sensor") && m.Find("connected")->as_bool() &&
+               m.Find("input")->as_string().find(beams) != std::string::npos;
+      },
+      60.0))
+      << "the sensor did not come back with " << beams;
+  EXPECT_TRUE(c.ReadUntil(with_rack, 60.0)) << "no rack-a detection at " << beams;
+  d.Signal(SIGTERM);
+  EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
+}
+
 TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
   // Slow detection, so the client is connected before the last scans are published.
   auto d = Start("[input]\nuri = \"fake:50:50\"\nexit_on_end = true\n[output]\nsocket = \"" + socket_ +

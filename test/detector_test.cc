@@ -115,6 +115,7 @@ TEST_F(DetectorTest, LegsOnAWallAreFlushRealLegsStandFree) {
     const LegEvidence on_phantom = CheckLegs(scan, rack, phantom);
     EXPECT_EQ(on_real.flush, 0) << "real rack at (" << x << ", " << y << "): present " << on_real.present;
     EXPECT_EQ(on_real.absent, 0) << "real rack at (" << x << ", " << y << ")";
+    EXPECT_EQ(on_real.wide, 0) << "real rack at (" << x << ", " << y << ")";
     EXPECT_GE(on_phantom.flush, 1) << "phantom at (" << phantom.x << ", " << y << "): present " << on_phantom.present
                                    << ", unknown " << on_phantom.unknown;
     ThreadPool pool(1);
@@ -123,6 +124,27 @@ TEST_F(DetectorTest, LegsOnAWallAreFlushRealLegsStandFree) {
       EXPECT_GT(std::hypot(d.T_sensor_rack.x - phantom.x, d.T_sensor_rack.y - phantom.y), 0.3)
           << "phantom detected as " << d.rack << " at (" << d.T_sensor_rack.x << ", " << d.T_sensor_rack.y << ")";
     }
+  }
+}
+
+// A board where a leg should stand is not that leg: its returns span far more than the
+// leg's width. A real rack's legs are never wide, seen from anywhere within 3 m.
+TEST_F(DetectorTest, AnObjectWiderThanTheLegIsNotTheLeg) {
+  const RackModel& rack = Model("rack-b");  // round 40 mm legs at (+-0.4, +-0.3)
+  std::mt19937_64 noise_rng(3);
+  RaycastScene board;
+  board.AddSegment({1.58, 0.18}, {1.58, 0.42});  // 24 cm wide, at the near left leg's face
+  const Scan with_board = SimulateScan(*SensorPreset("ust10lx"), board, Pose2(), NoiseModel{}, noise_rng, 0.0);
+  const LegEvidence ev = CheckLegs(with_board, rack, Pose2(2.0, 0.0, 0.0));
+  EXPECT_EQ(ev.wide, 1) << "present " << ev.present << ", absent " << ev.absent << ", occluded " << ev.occluded;
+  EXPECT_EQ(ev.present, 0);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> dist(0.8, 3.0), bearing(-0.6, 0.6), yaw(-kPi, kPi);
+  for (int i = 0; i < 50; ++i) {
+    const double d = dist(rng), b = bearing(rng);
+    const Pose2 pose(d * std::cos(b), d * std::sin(b), yaw(rng));
+    const LegEvidence real = CheckLegs(ScanOfRack(rack, pose, noise_rng), rack, pose);
+    EXPECT_EQ(real.wide, 0) << "rack-b at (" << pose.x << ", " << pose.y << ", " << pose.yaw << ")";
   }
 }
 

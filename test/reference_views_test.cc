@@ -228,6 +228,20 @@ TEST(ReferenceFile, CorruptFilesGiveFileLineAndReason) {
   EXPECT_EQ(line, 4u);
 }
 
+// Found by fuzzing (scripts/fuzz.sh, reference_io): a line of white space other than blanks
+// and tabs ("\r " with its '\r' not last) has no tokens, and the reader took its keyword.
+TEST(ReferenceFile, LinesOfOnlyWhiteSpaceAreBlank) {
+  std::uint64_t line = 0;
+  EXPECT_NE(ErrorOf("\r \n", &line).find("empty file"), std::string::npos);  // the fuzzer's input
+  const std::string text = "\r \nrackdet-refs 1\n\f\nrack rack-a\n\v# a comment\n\r\t\r\n"
+                           "view a 0 0 0 2\n \r\np 0.5 0.25\np -0.5 0.25\n\r \n";
+  std::istringstream in(text);
+  const ReferenceSet set = ParseReferences(in, "blank-lines.refs");
+  EXPECT_EQ(set.rack, "rack-a");
+  ASSERT_EQ(set.views.size(), 1u);
+  EXPECT_EQ(set.views[0].points_rack.size(), 2u);
+}
+
 TEST(ReferenceFile, MissingFileIsARuntimeError) {
   EXPECT_THROW(LoadReferences("/nonexistent/rack.refs"), std::runtime_error);
 }

@@ -1,5 +1,7 @@
 #include "rackdet/rosbag_reader.h"
 
+#include <sys/resource.h>
+
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -438,6 +440,91 @@ TEST(RosbagReaderTest, NotABagIsAFormatError) {
   WriteFile(path, "FLASER 3 1 2 3\n");
   EXPECT_THROW(RosbagReader reader(path), FormatError);
   EXPECT_THROW(RosbagReader reader(Temp("does_not_exist.bag")), std::runtime_error);
+}
+
+// [MB] the process's peak resident set so far.
+double PeakRssMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in kB on Linux
+}
+
+// Patches the "size" field of the first chunk record of a bag (its declared uncompressed size).
+std::string WithChunkSize(const std::string& bag, std::uint32_t size) {
+  std::string b = bag;
+  const auto at = b.find("size=", b.find("compression="));
+  if (at == std::string::npos) throw std::logic_error("no chunk size field");
+  std::memcpy(&b[at + 5], &size, 4);
+  return b;
+}
+
+// Found by fuzzing (scripts/fuzz.sh, rosbag_reader): a compressed chunk declaring ~1 GB made
+// the reader allocate and zero-fill all of it before decompressing a few bytes: seconds, and
+// more memory than the i.MX6Q has. The buffer now grows with the real output.
+TEST(RosbagReaderTest, ChunkDeclaringAGigabyteIsReportedWithoutAllocatingIt) {
+  const double before_mb = PeakRssMb();
+  for (const char* compression : {"bz2", "lz4"}) {
+    for (bool index : {true, false}) {
+      SCOPED_TRACE(std::string(compression) + (index ? " indexed" : " sequential"));
+      TestBagOptions opt;
+      opt.compression = compression;
+      opt.messages_per_chunk = 3;
+      const std::string path = Temp("chunk_1gb.bag");
+      WriteFile(path, WithChunkSize(BuildBag({TestConnection{}}, ScanMessages(6), opt), 0x3fffffffu));
+      RosbagReaderConfig config;
+      config.use_index = index;
+      RosbagReader reader(path, config);
+      const Counted got = ReadAll(reader);
+      // The short chunk is reported, and its messages salvaged as for any short chunk.
+      EXPECT_EQ(got.records.size(), 6u);
+      ASSERT_FALSE(reader.warnings().empty());
+      EXPECT_NE(reader.warnings().front().find("fewer bytes than the chunk's declared size"), std::string::npos)
+          << reader.warnings().front();
+    }
+  }
+  {
+    // The fuzzer's own input (a mutated bz2 seed bag).
+    const std::string path =
+        std::string(RACKDET_SOURCE_DIR) + "/test/fuzz/regressions/rosbag_reader/bz2-chunk-declares-1gb.bag";
+    ASSERT_TRUE(fs::exists(path)) << path;
+    for (bool index : {true, false}) {
+      RosbagReaderConfig config;
+      config.use_index = index;
+      try {
+        RosbagReader reader(path, config);
+        ReadAll(reader);
+        EXPECT_FALSE(reader.warnings().empty());
+      } catch (const FormatError& e) {
+        ADD_FAILURE() << "the bag header is intact, expected skipped records: " << e.what();
+      }
+    }
+  }
+  const double after_mb = PeakRssMb();
+  EXPECT_LT(after_mb - before_mb, 256.0) << "peak RSS " << before_mb << " MB -> " << after_mb << " MB";
+}
+
+// Chunks larger than the first output buffer (256 kB) still decompress whole.
+TEST(RosbagReaderTest, LargeCompressedChunksDecompressWhole) {
+  std::vector<TestMessage> msgs;
+  for (int i = 0; i < 80; ++i) {
+    TestScan s;
+    s.seq = static_cast<std::uint32_t>(i);
+    s.sec = 1000 + static_cast<std::uint32_t>(i);
+    s.ranges.assign(1081, 1.0f + 0.001f * static_cast<float>(i));  // 4.3 kB a message
+    msgs.push_back({0, s.sec, 0, s.Serialize()});
+  }
+  for (const char* compression : {"bz2", "lz4"}) {
+    SCOPED_TRACE(compression);
+    TestBagOptions opt;
+    opt.compression = compression;
+    const std::string path = Temp("large_chunk.bag");
+    WriteFile(path, BuildBag({TestConnection{}}, msgs, opt));  // one chunk of ~350 kB
+    RosbagReader reader(path);
+    const Counted got = ReadAll(reader);
+    ASSERT_EQ(got.records.size(), 80u);
+    EXPECT_EQ(reader.skipped(), 0u);
+    EXPECT_FLOAT_EQ(got.records.back().scan.ranges.back(), 1.079f);
+  }
 }
 
 }  // namespace

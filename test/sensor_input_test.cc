@@ -34,6 +34,8 @@ struct Recorder {
   std::vector<std::pair<bool, std::string>> connections;
   std::vector<std::string> errors;
   int ends = 0;
+  int restarts = 0;
+  std::vector<double> stale;  ///< [s] silences reported by on_stale
 
   SensorEvents Events() {
     SensorEvents e;
@@ -43,6 +45,8 @@ struct Recorder {
     };
     e.on_input_error = [this](const std::string& what) { errors.push_back(what); };
     e.on_end = [this] { ++ends; };
+    e.on_restart = [this] { ++restarts; };
+    e.on_stale = [this](double silent_s) { stale.push_back(silent_s); };
     return e;
   }
   int losses() const {
@@ -256,6 +260,8 @@ TEST_P(LiveInputTest, StallIsDetectedAsStaleAndReconnected) {
   emulator_->InjectFault(EmulatorFault::kStall);
   ASSERT_TRUE(Drive(*input_, [&] { return rec_.losses() >= 1; })) << rec_.Log();
   EXPECT_NE(rec_.connections.back().second.find("stale"), std::string::npos) << rec_.Log();
+  ASSERT_EQ(rec_.stale.size(), 1u) << "on_stale before the loss";
+  EXPECT_GT(rec_.stale[0], options.stale_timeout_s);
   const std::size_t at_loss = rec_.scans.size();
   ASSERT_TRUE(DriveUntilScans(at_loss + 5)) << rec_.Log();
   EXPECT_EQ(emulator_->stats().connections, 2u);
@@ -393,6 +399,33 @@ TEST_F(ReplayInputTest, LoopsForeverWithTheSameStamps) {
   }
   EXPECT_EQ(rec_.ends, 0);
   EXPECT_GE(input->fd(), 0);
+}
+
+TEST_F(ReplayInputTest, RateMaxIgnoresTheStampsAndReportsEachNewPass) {
+  auto once = MakeSensorInput("replay:" + path_ + "?rate=max", {}, rec_.Events());
+  EXPECT_NE(once->Describe().find("at maximum speed"), std::string::npos) << once->Describe();
+  once->Start(100.0);  // no time passes: every scan is due at once
+  EXPECT_EQ(rec_.scans.size(), 5u);
+  EXPECT_EQ(rec_.ends, 1);
+  EXPECT_EQ(rec_.restarts, 0);
+
+  Recorder looped;
+  auto loop = MakeSensorInput("replay:" + path_ + "?rate=max&loop=1", {}, looped.Events());
+  loop->Start(100.0);
+  const std::size_t first_call = looped.scans.size();
+  EXPECT_GT(first_call, 5u) << "several passes at once";
+  EXPECT_LE(first_call, 64u) << "bounded work per call";
+  loop->OnTick(100.0);
+  const std::size_t n = looped.scans.size();
+  ASSERT_GT(n, first_call);
+  // A new pass (on_restart) before scan 6, 11, 16, ...
+  EXPECT_GE(looped.restarts, static_cast<int>((n - 1) / 5));
+  EXPECT_LE(looped.restarts, static_cast<int>(n / 5));
+  for (std::size_t k = 0; k < looped.scans.size(); ++k) {
+    EXPECT_NEAR(looped.scans[k].stamp, 10.0 + 0.1 * static_cast<double>(k % 5), 1e-9) << k;
+  }
+  EXPECT_EQ(looped.ends, 0);
+  EXPECT_THROW(MakeSensorInput("replay:" + path_ + "?rate=maximum", {}, {}), std::invalid_argument);
 }
 
 TEST_F(ReplayInputTest, TimerDescriptorDrivesAPollLoop) {

@@ -69,6 +69,10 @@ struct LegCheckConfig {
   /// surroundings continue at its depth on both sides is a wall or a panel, not a leg.
   double silhouette_margin = 0.03;
   double silhouette_span = 0.12;  ///< [m] examined on each side of a leg, beyond its edge
+  /// [m] a leg's returns may span its widest silhouette plus two beam spacings plus this;
+  /// a wider object there is not the leg (a table's panel, a box). < 0: not checked.
+  double max_width_excess = 0.03;
+  double width_step = 0.03;  ///< [m] range change between neighbouring beams that ends an object
 };
 
 /// Per leg of a rack at T_sensor_rack: supported by a return and standing free (present),
@@ -81,6 +85,7 @@ struct LegEvidence {
   int in_view = 0;   ///< legs in the field of view and range, not hidden by another leg
   int interior = 0;  ///< valid returns inside the footprint, clear of legs and panels
   int flush = 0;     ///< legs with support but no silhouette: part of a larger surface
+  int wide = 0;      ///< legs with support on an object wider than the leg
 };
 LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
                       const LegCheckConfig& config = {});

@@ -16,7 +16,7 @@ void Usage(std::FILE* out) {
                "       rackdetd --check-config FILE\n"
                "       rackdetd --version\n\n"
                "  --config FILE        TOML configuration (see config/rackdetd.toml); SIGHUP reloads it\n"
-               "  --input URI          replay:PATH[?rate=R][&loop=1] | scip2://HOST:PORT | cola-a://HOST:PORT\n"
+               "  --input URI          replay:PATH[?rate=R|max][&loop=1] | scip2://HOST:PORT | cola-a://HOST:PORT\n"
                "  --socket PATH        UNIX socket the poses are published on\n"
                "  --log-level LEVEL    error | warning | info | debug\n"
                "  --check-config FILE  validate FILE and exit (0 valid, %d invalid)\n",

@@ -53,23 +53,27 @@ bool ClientConnection::ReadLines(std::vector<Line>* lines, std::size_t max_lines
   }
 }
 
-void ClientConnection::Enqueue(SharedMessage message) {
+void ClientConnection::Enqueue(SharedMessage message, bool droppable) {
   while (queue_.size() >= queue_limit_) {
-    // Never drop a half-written message: that would corrupt the stream.
-    if (front_offset_ > 0) {
-      if (queue_.size() == 1) break;
-      queue_.erase(queue_.begin() + 1);
-    } else {
-      queue_.pop_front();
+    // Never drop a half-written message (that would corrupt the stream), nor a reply.
+    auto victim = queue_.begin() + (front_offset_ > 0 ? 1 : 0);
+    while (victim != queue_.end() && !victim->droppable) ++victim;
+    if (victim == queue_.end()) {
+      if (droppable) {
+        ++dropped_;
+        return;
+      }
+      break;
     }
+    queue_.erase(victim);
     ++dropped_;
   }
-  queue_.push_back(std::move(message));
+  queue_.push_back({std::move(message), droppable});
 }
 
 bool ClientConnection::Flush() {
   while (!queue_.empty()) {
-    const std::string& m = *queue_.front();
+    const std::string& m = *queue_.front().message;
     const ssize_t n = ::send(fd_, m.data() + front_offset_, m.size() - front_offset_, MSG_NOSIGNAL | MSG_DONTWAIT);
     if (n < 0) {
       if (errno == EINTR) continue;

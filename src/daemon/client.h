@@ -46,8 +46,11 @@ class ClientConnection {
   /// Messages the queue takes before it drops one.
   std::size_t queue_room() const { return queue_.size() < queue_limit_ ? queue_limit_ - queue_.size() : 0; }
 
-  /// Queues a message. A full queue drops its oldest message that is not half written.
-  void Enqueue(SharedMessage message);
+  /// Queues a message. A full queue drops its oldest droppable message (a broadcast) that is
+  /// not half written, or else a droppable newcomer. Replies and the hello are never dropped:
+  /// they may exceed the limit, which flow control bounds (requests are read only while
+  /// there is room, see queue_room).
+  void Enqueue(SharedMessage message, bool droppable);
   /// Writes as much as the socket takes (MSG_NOSIGNAL). False on a fatal error.
   bool Flush();
   bool want_write() const { return !queue_.empty(); }
@@ -68,7 +71,11 @@ class ClientConnection {
   std::uint64_t id_;
   std::size_t queue_limit_;
   std::size_t max_line_bytes_;
-  std::deque<SharedMessage> queue_;
+  struct Queued {
+    SharedMessage message;
+    bool droppable;
+  };
+  std::deque<Queued> queue_;
   std::size_t front_offset_ = 0;  ///< bytes of queue_.front() already written
   std::string raw_;               ///< bytes received, scanned up to raw_pos_
   std::size_t raw_pos_ = 0;

@@ -87,12 +87,19 @@ bool IsUtf8(std::string_view s) {
       ++i;
       continue;
     }
+    // The lead byte: how many continuation bytes follow, its payload, the least code point
+    // that needs this many bytes (anything smaller is an overlong form).
     std::size_t n = 0;
     std::uint32_t cp = 0, min = 0;
-    if ((b0 & 0xE0) == 0xC0) n = 1, cp = b0 & 0x1Fu, min = 0x80;
-    else if ((b0 & 0xF0) == 0xE0) n = 2, cp = b0 & 0x0Fu, min = 0x800;
-    else if ((b0 & 0xF8) == 0xF0) n = 3, cp = b0 & 0x07u, min = 0x10000;
-    else return false;
+    if ((b0 & 0xE0) == 0xC0) {
+      n = 1, cp = b0 & 0x1Fu, min = 0x80;
+    } else if ((b0 & 0xF0) == 0xE0) {
+      n = 2, cp = b0 & 0x0Fu, min = 0x800;
+    } else if ((b0 & 0xF8) == 0xF0) {
+      n = 3, cp = b0 & 0x07u, min = 0x10000;
+    } else {
+      return false;
+    }
     if (i + n >= s.size()) return false;  // cut short
     for (std::size_t k = 1; k <= n; ++k) {
       const auto b = static_cast<unsigned char>(s[i + k]);
@@ -253,7 +260,8 @@ class Daemon {
 
   // --- clients
   void HandleRequest(ClientConnection& client, const ClientConnection::Line& line);
-  void Send(ClientConnection& client, SharedMessage message);
+  /// `droppable`: a broadcast, which a full queue may drop; replies and the hello are not.
+  void Send(ClientConnection& client, SharedMessage message, bool droppable = false);
   void Broadcast(const std::string& message, unsigned type);
   void UpdateInterest(ClientConnection& client);
   void RemoveClient(std::uint64_t id, const std::string& why);
@@ -777,8 +785,8 @@ void Daemon::PauseAccepting(double now) {
   accept_resume_at_ = now + kAcceptPauseS;
 }
 
-void Daemon::Send(ClientConnection& client, SharedMessage message) {
-  client.Enqueue(std::move(message));
+void Daemon::Send(ClientConnection& client, SharedMessage message, bool droppable) {
+  client.Enqueue(std::move(message), droppable);
   if (!client.Flush()) {
     failed_clients_.push_back(client.id());
     return;
@@ -803,7 +811,7 @@ void Daemon::UpdateInterest(ClientConnection& c) {
 void Daemon::Broadcast(const std::string& message, unsigned type) {
   const auto shared = std::make_shared<const std::string>(message);
   for (auto& [id, c] : clients_) {
-    if (c->subscription & type) Send(*c, shared);
+    if (c->subscription & type) Send(*c, shared, /*droppable=*/true);
   }
 }
 
@@ -963,6 +971,9 @@ void Daemon::HandleRequest(ClientConnection& client, const ClientConnection::Lin
       target_set_ = !hint.rack.empty() || hint.T_sensor_rack.has_value();
       if (!target_set_) target_ = SearchHint{};
       if (worker_->CancelPending()) ++scans_dropped_;  // the waiting scan had the old hint
+      // Results already finished with the old hint go out before the reply, so that after it
+      // at most one detection (the scan in hand) still has the old hint.
+      OnWorker();
       reply = EncodeReply(r.name, r.id, [&](JsonWriter& w) {
         w.Key("target");
         WriteTarget(w);
