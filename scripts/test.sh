@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The test command README.md gives: installs the dependencies (unless --no-deps), builds and
 # runs the whole suite for the host, then cross-builds for the i.MX6Q (armhf) and runs the
-# same suite under qemu-arm-static. Exits non-zero if anything fails.
+# same suite under qemu-arm-static; compares the two builds' replays of data/scans; builds
+# and checks the Debian packages and the installed CMake package; runs the suite under the
+# sanitizers and every fuzz target for a bounded time. Exits non-zero if anything fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -33,3 +35,12 @@ file build/armhf/rackdet
 # root) dpkg -i / --check-config / dpkg --purge leaving nothing behind.
 echo "=== packages"
 bash scripts/package.sh
+
+# The whole suite under AddressSanitizer + UndefinedBehaviorSanitizer, the threaded tests
+# under ThreadSanitizer.
+echo "=== sanitizers"
+bash scripts/sanitize.sh all
+
+# Every input surface's libFuzzer target over its seed corpus, then 20 s of fuzzing each.
+echo "=== fuzzing"
+bash scripts/fuzz.sh --time 20

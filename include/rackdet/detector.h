@@ -103,7 +103,10 @@ struct DetectorConfig {
   RoiMergeConfig merge;
   IcpConfig icp;
   DetectionMethod method = DetectionMethod::kProposed;
-  double cascade_slack = 0.0;       ///< [stages] a ROI may fail this many of the cascade's last stages
+  /// [stages] a ROI may fail this many of the cascade's last stages (of 12). The leg
+  /// evidence checks after ICP reject what the last stages would have: measured on
+  /// data/scans, 3 raises recall within 3 m from 97.9 % (0) to 98.7 % at 99.7 % precision.
+  double cascade_slack = 3.0;
   int roi_attempts = 6;             ///< candidates of a ROI tried by the cascade, best first
   int min_inliers = 5;              ///< an ICP fit with fewer inlier pairs is rejected
   /// An ICP fit whose RMS error exceeds max_fit_error + max_fit_error_per_m * range is
