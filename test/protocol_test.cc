@@ -235,7 +235,7 @@ class ClientQueueTest : public ::testing::Test {
 
 TEST_F(ClientQueueTest, FullQueueDropsOldestAndCounts) {
   ClientConnection c(fds_[0], 1, 3, 1024);
-  for (int i = 0; i < 5; ++i) c.Enqueue(std::make_shared<const std::string>("m" + std::to_string(i) + "\n"));
+  for (int i = 0; i < 5; ++i) c.Enqueue(std::make_shared<const std::string>("m" + std::to_string(i) + "\n"), true);
   EXPECT_EQ(c.queued(), 3u);
   EXPECT_EQ(c.dropped(), 2u);
   ASSERT_TRUE(c.Flush());
@@ -243,15 +243,29 @@ TEST_F(ClientQueueTest, FullQueueDropsOldestAndCounts) {
   EXPECT_EQ(c.sent(), 3u);
 }
 
+TEST_F(ClientQueueTest, RepliesAreNeverDroppedBroadcastsMakeRoomForThem) {
+  ClientConnection c(fds_[0], 1, 2, 1024);
+  c.Enqueue(std::make_shared<const std::string>("b0\n"), true);
+  c.Enqueue(std::make_shared<const std::string>("r0\n"), false);
+  c.Enqueue(std::make_shared<const std::string>("r1\n"), false);  // drops b0
+  c.Enqueue(std::make_shared<const std::string>("r2\n"), false);  // nothing droppable: over the limit
+  c.Enqueue(std::make_shared<const std::string>("b1\n"), true);   // a full queue of replies drops the newcomer
+  EXPECT_EQ(c.queued(), 3u);
+  EXPECT_EQ(c.dropped(), 2u);
+  EXPECT_EQ(c.queue_room(), 0u);
+  ASSERT_TRUE(c.Flush());
+  EXPECT_EQ(Drain(), "r0\nr1\nr2\n");
+}
+
 TEST_F(ClientQueueTest, HalfWrittenMessageIsNeverDropped) {
   int small = 4096;
   ASSERT_EQ(::setsockopt(fds_[0], SOL_SOCKET, SO_SNDBUF, &small, sizeof small), 0);
   ClientConnection c(fds_[0], 1, 2, 1024);
   const std::string big(1 << 20, 'x');
-  c.Enqueue(std::make_shared<const std::string>(big + "\n"));
+  c.Enqueue(std::make_shared<const std::string>(big + "\n"), true);
   ASSERT_TRUE(c.Flush());  // partially written: the socket is full
   ASSERT_TRUE(c.want_write());
-  for (int i = 0; i < 4; ++i) c.Enqueue(std::make_shared<const std::string>("m" + std::to_string(i) + "\n"));
+  for (int i = 0; i < 4; ++i) c.Enqueue(std::make_shared<const std::string>("m" + std::to_string(i) + "\n"), true);
   std::string got;
   for (int round = 0; round < 10000 && c.want_write(); ++round) {
     got += Drain();
@@ -267,19 +281,41 @@ TEST_F(ClientQueueTest, SplitsLinesAndBoundsLongOnes) {
   const std::string input = "{\"a\":1}\r\n" + std::string(40, 'z') + "\n{\"b\":" ;
   ASSERT_EQ(::send(fds_[1], input.data(), input.size(), 0), static_cast<ssize_t>(input.size()));
   std::vector<ClientConnection::Line> lines;
-  ASSERT_TRUE(c.ReadLines(&lines));
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
   ASSERT_EQ(lines.size(), 2u);
   EXPECT_EQ(lines[0].text, "{\"a\":1}");
   EXPECT_TRUE(lines[1].too_long);
   lines.clear();
   ASSERT_EQ(::send(fds_[1], "2}\n", 3, 0), 3);
-  ASSERT_TRUE(c.ReadLines(&lines));
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].text, "{\"b\":2}");
   ::close(fds_[1]);
   fds_[1] = -1;
   lines.clear();
-  EXPECT_FALSE(c.ReadLines(&lines)) << "peer closed";
+  EXPECT_FALSE(c.ReadLines(&lines, 100)) << "peer closed";
+}
+
+TEST_F(ClientQueueTest, TakesAtMostTheLinesAskedForAndKeepsTheRest) {
+  ClientConnection c(fds_[0], 1, 8, 64);
+  const std::string input = "l1\nl2\nl3\nl4\nl5";
+  ASSERT_EQ(::send(fds_[1], input.data(), input.size(), 0), static_cast<ssize_t>(input.size()));
+  std::vector<ClientConnection::Line> lines;
+  ASSERT_TRUE(c.ReadLines(&lines, 2));
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[0].text, "l1");
+  EXPECT_EQ(lines[1].text, "l2");
+  EXPECT_TRUE(c.has_buffered_input()) << "l3, l4 and the partial l5 must stay buffered";
+  lines.clear();
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
+  ASSERT_EQ(lines.size(), 2u) << "l3 and l4; l5 has no newline yet";
+  EXPECT_EQ(lines[0].text, "l3");
+  EXPECT_EQ(lines[1].text, "l4");
+  lines.clear();
+  ASSERT_EQ(::send(fds_[1], "\n", 1, 0), 1);
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].text, "l5");
 }
 
 }  // namespace
