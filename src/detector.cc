@@ -499,10 +499,10 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       const LegEvidence ev =
           CheckLegs(*scan, rack.pipeline.model, refined[static_cast<std::size_t>(i)].T_sensor_rack, config_.legs);
       evidence[static_cast<std::size_t>(i)] = ev;
-      // Every leg in view that nothing closer hides must show: a rack seen whole shows at
-      // least three legs. Legs flush with a wall do not count.
+      // Every leg in view that nothing closer hides must show, standing free: legs flush
+      // with a wall, on a wider object or without a return do not count.
       good = ev.absent == 0 && ev.present >= config_.legs.min_present &&
-             ev.present + ev.occluded >= std::min(ev.in_view, 3);
+             ev.in_view - ev.present - ev.occluded <= config_.legs.max_unexplained;
       if (config_.legs.max_interior >= 0 && ev.interior > config_.legs.max_interior) good = false;
     }
     ok[static_cast<std::size_t>(i)] = good;

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -146,6 +147,59 @@ TEST_F(DetectorTest, AnObjectWiderThanTheLegIsNotTheLeg) {
     const LegEvidence real = CheckLegs(ScanOfRack(rack, pose, noise_rng), rack, pose);
     EXPECT_EQ(real.wide, 0) << "rack-b at (" << pose.x << ", " << pose.y << ", " << pose.yaw << ")";
   }
+}
+
+// Four legs in view, three of them standing free where a rack's would: the fourth must
+// show too. A board where it should stand (a table against a cupboard), or no return from
+// it at all, and there is no rack; the untouched scene is found.
+TEST_F(DetectorTest, EveryLegInViewMustShow) {
+  const RackModel& rack = Model("rack-b");
+  std::mt19937 rng(17);
+  std::mt19937_64 noise_rng(17);
+  std::uniform_real_distribution<double> dist(1.2, 2.5), bearing(-0.5, 0.5), yaw(-kPi, kPi);
+  ThreadPool pool(1);
+  const auto found_at = [&](const Scan& scan, const Pose2& pose) {
+    for (const Detection& d : detector_->Detect(scan, pool).detections) {
+      if (std::hypot(d.T_sensor_rack.x - pose.x, d.T_sensor_rack.y - pose.y) < 0.1) return true;
+    }
+    return false;
+  };
+  int checked = 0;
+  for (int i = 0; i < 50 && checked < 10; ++i) {
+    const double d = dist(rng), b = bearing(rng);
+    const Pose2 pose(d * std::cos(b), d * std::sin(b), yaw(rng));
+    RaycastScene scene;
+    scene.AddRack(rack, pose, 0);
+    scene.AddSegment({6.0, -6.0}, {6.0, 6.0});
+    const Scan whole = SimulateScan(*SensorPreset("ust10lx"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0);
+    if (CheckLegs(whole, rack, pose).in_view != 4 || !found_at(whole, pose)) continue;
+    ++checked;
+    // The leg nearest the sensor: nothing of the rack hides it.
+    Point2 leg = pose * rack.legs[0].center;
+    for (const RackLeg& l : rack.legs) {
+      if ((pose * l.center).norm() < leg.norm()) leg = pose * l.center;
+    }
+    const Point2 along = leg.normalized(), across(-along.y(), along.x());
+    const Point2 face = leg - along * (rack.legs[0].size / 2);
+    RaycastScene board = scene;
+    board.AddSegment(face - across * 0.12, face + across * 0.12);
+    const Scan with_board = SimulateScan(*SensorPreset("ust10lx"), board, Pose2(), NoiseModel{}, noise_rng, 0.0);
+    Scan dropped = whole;
+    const double half = std::asin(rack.legs[0].size / leg.norm());
+    for (std::size_t k = 0; k < dropped.ranges.size(); ++k) {
+      if (std::abs(AngleDiff(dropped.Angle(k), std::atan2(leg.y(), leg.x()))) < half) {
+        dropped.ranges[k] = std::numeric_limits<float>::quiet_NaN();
+      }
+    }
+    const LegEvidence ev_board = CheckLegs(with_board, rack, pose), ev_dropped = CheckLegs(dropped, rack, pose);
+    EXPECT_FALSE(found_at(with_board, pose))
+        << "rack-b at (" << pose.x << ", " << pose.y << ", " << pose.yaw << ") with a board at its nearest leg: present "
+        << ev_board.present << ", wide " << ev_board.wide << ", flush " << ev_board.flush;
+    EXPECT_FALSE(found_at(dropped, pose))
+        << "rack-b at (" << pose.x << ", " << pose.y << ", " << pose.yaw << ") without returns from its nearest leg: present "
+        << ev_dropped.present << ", unknown " << ev_dropped.unknown;
+  }
+  EXPECT_GE(checked, 5) << "too few poses with four legs in view and the rack found";
 }
 
 TEST_F(DetectorTest, ReturnsInsideTheFootprintAreCounted) {

@@ -58,6 +58,13 @@ struct LegCheckConfig {
   double support_distance = 0.06; ///< [m] a return this close to the leg's near face supports it
   double through_margin = 0.10;   ///< [m] a return this far beyond the leg went through it
   int min_present = 2;            ///< legs with support a detection needs
+  /// Legs in view (in the field of view and range, not hidden by another leg of the rack)
+  /// that neither stand free where the rack puts them nor are hidden by something closer
+  /// (flush with a surface, on an object wider than a leg, or with no return at all) that a
+  /// detection may have. A rack seen whole shows every leg: 0 took the last false
+  /// detections off the real recordings (a table whose fourth leg is a wall) and cost no
+  /// recall on data/scans.
+  int max_unexplained = 0;
   /// [m] clearance from the legs' faces and the panels within which a return does not count
   /// as inside the footprint (mixed pixels, noise).
   double interior_margin = 0.05;
