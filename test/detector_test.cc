@@ -185,9 +185,10 @@ TEST_F(DetectorTest, EveryLegInViewMustShow) {
     board.AddSegment(face - across * 0.12, face + across * 0.12);
     const Scan with_board = SimulateScan(*SensorPreset("ust10lx"), board, Pose2(), NoiseModel{}, noise_rng, 0.0);
     Scan dropped = whole;
-    const double half = std::asin(rack.legs[0].size / leg.norm());
+    // Beams within one leg width of its bearing, on each side: the leg and a margin.
+    const double blanked = std::asin(rack.legs[0].size / leg.norm());
     for (std::size_t k = 0; k < dropped.ranges.size(); ++k) {
-      if (std::abs(AngleDiff(dropped.Angle(k), std::atan2(leg.y(), leg.x()))) < half) {
+      if (std::abs(AngleDiff(dropped.Angle(k), std::atan2(leg.y(), leg.x()))) < blanked) {
         dropped.ranges[k] = std::numeric_limits<float>::quiet_NaN();
       }
     }
