@@ -220,6 +220,24 @@ LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_se
   return ev;
 }
 
+const char* VerdictName(RoiVerdict v) {
+  switch (v) {
+    case RoiVerdict::kCascade: return "cascade";
+    case RoiVerdict::kIcpDiverged: return "icp-diverged";
+    case RoiVerdict::kFewInliers: return "few-inliers";
+    case RoiVerdict::kFitError: return "fit-error";
+    case RoiVerdict::kIcpShift: return "icp-shift";
+    case RoiVerdict::kLegAbsent: return "leg-absent";
+    case RoiVerdict::kFewLegs: return "few-legs";
+    case RoiVerdict::kUnexplained: return "leg-unexplained";
+    case RoiVerdict::kInterior: return "interior";
+    case RoiVerdict::kDuplicate: return "duplicate";
+    case RoiVerdict::kExplainedAway: return "explained-away";
+    case RoiVerdict::kDetected: return "detected";
+  }
+  return "?";
+}
+
 const char* MethodName(DetectionMethod m) {
   switch (m) {
     case DetectionMethod::kTraditionalHaar: return "haar";
@@ -364,13 +382,14 @@ std::vector<Candidate> Detector::SlideCascade(int rack_index, const Points2& poi
   return all;
 }
 
-Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points, bool* ok) const {
+Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points,
+                           RoiVerdict* verdict) const {
   Detection d;
   d.rack = rack.pipeline.model.name;
   d.T_sensor_rack = roi.T_sensor_rack;
   d.score = roi.cascade_score;
   d.match_score = roi.match_score;
-  *ok = true;
+  *verdict = RoiVerdict::kDetected;
   if (!IcpMethod(config_.method)) return d;
   const MultiReferenceIcp& icp =
       config_.method == DetectionMethod::kProposed ? rack.multi_icp : rack.single_icp;
@@ -385,11 +404,126 @@ Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points
   const double shift = std::hypot(r.T_sensor_rack.x - roi.T_sensor_rack.x,
                                   r.T_sensor_rack.y - roi.T_sensor_rack.y);
   const double range = std::hypot(r.T_sensor_rack.x, r.T_sensor_rack.y);
-  *ok = r.converged && r.inliers >= config_.min_inliers &&
-        r.fit_error <= config_.max_fit_error + config_.max_fit_error_per_m * range &&
-        shift <= config_.max_icp_shift;
+  if (!r.converged) *verdict = RoiVerdict::kIcpDiverged;
+  else if (r.inliers < config_.min_inliers) *verdict = RoiVerdict::kFewInliers;
+  else if (r.fit_error > config_.max_fit_error + config_.max_fit_error_per_m * range) *verdict = RoiVerdict::kFitError;
+  else if (shift > config_.max_icp_shift) *verdict = RoiVerdict::kIcpShift;
   return d;
 }
+
+namespace {
+
+using LegDiscs = std::vector<std::pair<Point2, double>>;  // leg centre [m], half size [m]
+
+// See the comment at the call in Detector::Run. `order` holds the ROIs that passed every
+// check; those excluded are removed from it and marked explained away.
+void ExcludeCoincidentRacks(std::vector<int>& order, const std::vector<Detection>& refined,
+                            const std::vector<LegEvidence>& evidence, const std::vector<LegDiscs>& legs,
+                            std::vector<RoiOutcome>& rois, const DetectorConfig& config) {
+  const auto at = [](const auto& v, int i) -> const auto& { return v[static_cast<std::size_t>(i)]; };
+  const auto centre_distance = [&](int a, int b) {
+    const Pose2& ta = at(refined, a).T_sensor_rack;
+    const Pose2& tb = at(refined, b).T_sensor_rack;
+    return std::hypot(ta.x - tb.x, ta.y - tb.y);
+  };
+  const auto coincide = [&](int a, int b) {
+    for (const auto& [ca, ha] : at(legs, a)) {
+      for (const auto& [cb, hb] : at(legs, b)) {
+        if ((ca - cb).norm() < config.coincident_leg * (ha + hb)) return true;
+      }
+    }
+    return false;
+  };
+  const auto relative_fit = [&](int i) {
+    const Pose2& t = at(refined, i).T_sensor_rack;
+    return at(refined, i).fit_error / (config.max_fit_error + config.max_fit_error_per_m * std::hypot(t.x, t.y));
+  };
+  // One hypothesis per rack: the first ROI (in ROI order) of each duplicate group.
+  std::vector<int> reps, rep_of;
+  for (const int i : order) {
+    int r = -1;
+    for (std::size_t k = 0; k < reps.size() && r < 0; ++k) {
+      if (centre_distance(reps[k], i) < config.duplicate_radius) r = static_cast<int>(k);
+    }
+    if (r < 0) {
+      r = static_cast<int>(reps.size());
+      reps.push_back(i);
+    }
+    rep_of.push_back(r);
+  }
+  const std::size_t n = reps.size();
+  std::vector<std::vector<char>> excludes(n, std::vector<char>(n, 0));
+  for (std::size_t a = 0; a < n; ++a) {
+    for (std::size_t b = a + 1; b < n; ++b) excludes[a][b] = excludes[b][a] = coincide(reps[a], reps[b]);
+  }
+  // The groups of mutually exclusive hypotheses (connected components), each solved alone.
+  std::vector<char> kept(n, 1), seen(n, 0);
+  for (std::size_t start = 0; start < n; ++start) {
+    if (seen[start]) continue;
+    std::vector<std::size_t> group{start};
+    seen[start] = 1;
+    for (std::size_t g = 0; g < group.size(); ++g) {
+      for (std::size_t o = 0; o < n; ++o) {
+        if (!seen[o] && excludes[group[g]][o]) seen[o] = 1, group.push_back(o);
+      }
+    }
+    if (group.size() == 1) continue;
+    std::sort(group.begin(), group.end());
+    struct Key {
+      int present = -1, flush = 0;
+      double fit = 0.0;
+      bool operator>(const Key& o) const {
+        if (present != o.present) return present > o.present;
+        if (flush != o.flush) return flush < o.flush;
+        return fit < o.fit;
+      }
+    };
+    std::vector<char> choice(group.size(), 0);
+    constexpr std::size_t kExhaustive = 16;  // groups are 2-4 hypotheses in practice
+    if (group.size() <= kExhaustive) {
+      Key best;
+      std::uint32_t best_mask = 0;
+      for (std::uint32_t mask = 1; mask < (1u << group.size()); ++mask) {
+        Key key{0, 0, 0.0};
+        bool consistent = true;
+        for (std::size_t a = 0; a < group.size() && consistent; ++a) {
+          if (!(mask >> a & 1u)) continue;
+          for (std::size_t b = a + 1; b < group.size(); ++b) {
+            if ((mask >> b & 1u) && excludes[group[a]][group[b]]) consistent = false;
+          }
+          const int i = reps[group[a]];
+          key.present += at(evidence, i).present;
+          key.flush += at(evidence, i).flush;
+          key.fit += relative_fit(i);
+        }
+        if (consistent && key > best) best = key, best_mask = mask;
+      }
+      for (std::size_t a = 0; a < group.size(); ++a) choice[a] = (best_mask >> a & 1u) ? 1 : 0;
+    } else {  // greedy: most legs standing free first
+      std::vector<std::size_t> by_evidence(group.size());
+      for (std::size_t a = 0; a < group.size(); ++a) by_evidence[a] = a;
+      std::stable_sort(by_evidence.begin(), by_evidence.end(), [&](std::size_t a, std::size_t b) {
+        const int ia = reps[group[a]], ib = reps[group[b]];
+        return Key{at(evidence, ia).present, at(evidence, ia).flush, relative_fit(ia)} >
+               Key{at(evidence, ib).present, at(evidence, ib).flush, relative_fit(ib)};
+      });
+      for (const std::size_t a : by_evidence) {
+        bool free = true;
+        for (std::size_t b = 0; b < group.size(); ++b) free = free && !(choice[b] && excludes[group[a]][group[b]]);
+        choice[a] = free;
+      }
+    }
+    for (std::size_t a = 0; a < group.size(); ++a) kept[group[a]] = choice[a];
+  }
+  std::vector<int> remaining;
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    if (kept[static_cast<std::size_t>(rep_of[k])]) remaining.push_back(order[k]);
+    else rois[static_cast<std::size_t>(order[k])].verdict = RoiVerdict::kExplainedAway;
+  }
+  order.swap(remaining);
+}
+
+}  // namespace
 
 DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPool& pool,
                               const SearchHint& hint) const {
@@ -474,6 +608,26 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       }
       if (accepted) break;
     }
+    // The matcher's poses lie on its grid (a raster cell, a heading step), the cascade was
+    // trained on windows within half a cell of the truth: a ROI rejected at its best pose
+    // is tried at the eight poses roi_jitter cells around it, in the rack's frame.
+    if (!first && !o.accepted && config_.roi_jitter > 0.0) {
+      const Pose2 base = o.T_sensor_rack;
+      const double step = config_.roi_jitter * cascade.resolution();
+      const double c = std::cos(base.yaw), s = std::sin(base.yaw);
+      for (int a = -1; a <= 1 && !o.accepted; ++a) {
+        for (int b = -1; b <= 1 && !o.accepted; ++b) {
+          if (a == 0 && b == 0) continue;
+          const Pose2 p(base.x + step * (c * a - s * b), base.y + step * (s * a + c * b), base.yaw);
+          const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, p, cascade.resolution()));
+          if (cr.score >= accept_score) {
+            o.T_sensor_rack = p;
+            o.cascade_score = cr.score;
+            o.accepted = true;
+          }
+        }
+      }
+    }
     if (first) {  // the ROI's own pose is not among the candidates (should not happen)
       const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, roi.T_sensor_rack, cascade.resolution()));
       o.cascade_score = cr.score;
@@ -488,12 +642,15 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
   std::vector<char> ok(rois.size(), 0);
   std::vector<LegEvidence> evidence(rois.size());
   pool.ParallelFor(static_cast<int>(rois.size()), [&](int i) {
-    const RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
+    RoiOutcome& o = result.rois[static_cast<std::size_t>(i)];
+    o.T_refined = o.T_sensor_rack;
     if (!o.accepted) return;
-    bool good = false;
+    RoiVerdict verdict = RoiVerdict::kDetected;
     const Rack& rack = racks_[static_cast<std::size_t>(o.rack_index)];
-    refined[static_cast<std::size_t>(i)] = Refine(rack, o, points, &good);
-    if (good && scan && config_.check_legs) {
+    refined[static_cast<std::size_t>(i)] = Refine(rack, o, points, &verdict);
+    o.T_refined = refined[static_cast<std::size_t>(i)].T_sensor_rack;
+    o.fit_error = refined[static_cast<std::size_t>(i)].fit_error;
+    if (verdict == RoiVerdict::kDetected && scan && config_.check_legs) {
       // Negative evidence: a beam that passes through where a leg should stand refutes
       // the rack, whatever the cascade said; and a rack shows at least two of its legs.
       const LegEvidence ev =
@@ -501,11 +658,13 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
       evidence[static_cast<std::size_t>(i)] = ev;
       // Every leg in view that nothing closer hides must show, standing free: legs flush
       // with a wall, on a wider object or without a return do not count.
-      good = ev.absent == 0 && ev.present >= config_.legs.min_present &&
-             ev.in_view - ev.present - ev.occluded <= config_.legs.max_unexplained;
-      if (config_.legs.max_interior >= 0 && ev.interior > config_.legs.max_interior) good = false;
+      if (ev.absent > 0) verdict = RoiVerdict::kLegAbsent;
+      else if (ev.present < config_.legs.min_present) verdict = RoiVerdict::kFewLegs;
+      else if (ev.in_view - ev.present - ev.occluded > config_.legs.max_unexplained) verdict = RoiVerdict::kUnexplained;
+      else if (config_.legs.max_interior >= 0 && ev.interior > config_.legs.max_interior) verdict = RoiVerdict::kInterior;
     }
-    ok[static_cast<std::size_t>(i)] = good;
+    o.verdict = verdict;
+    ok[static_cast<std::size_t>(i)] = verdict == RoiVerdict::kDetected;
   });
   result.icp_ms = MsSince(t0);
   for (const RoiOutcome& o : result.rois) result.accepted += o.accepted ? 1 : 0;
@@ -544,6 +703,15 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
   };
   std::vector<std::vector<std::pair<Point2, double>>> legs(rois.size());
   for (int i : order) legs[static_cast<std::size_t>(i)] = legs_of(i);
+  // Two legs cannot stand in one place. Detections with a leg in the same spot (not merely
+  // touching: centres closer than coincident_leg of their summed half sizes) exclude each
+  // other: one of them is a phantom pieced together from its neighbours' legs. Of each
+  // group of such detections the consistent subset that explains the most legs standing
+  // free is kept (ties: fewer legs flush with a wall, then the smaller sum of fit errors,
+  // each relative to its range's limit, then the lower ROI indices). Detections of one rack
+  // (closer than duplicate_radius) are one hypothesis here, represented by the first in ROI
+  // order; the duplicate step below chooses among them.
+  ExcludeCoincidentRacks(order, refined, evidence, legs, result.rois, config_);
   // Conflicts are counted per rack, not per ROI: several ROIs on one rack are one conflict.
   std::vector<int> conflicts(rois.size(), 0);
   for (int i : order) {
@@ -578,7 +746,10 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
         break;
       }
     }
-    if (duplicate) continue;
+    if (duplicate) {
+      result.rois[static_cast<std::size_t>(i)].verdict = RoiVerdict::kDuplicate;
+      continue;
+    }
     // A detection gives way to one it shares a leg with only if that one is better
     // explained: fewer conflicts or fewer legs flush with a wall. Two equally good ones
     // stay (two racks standing side by side with touching legs).
@@ -589,8 +760,12 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
           share_leg(legs[ui], legs[uk])) {
         explained_away = true;
       }
+
     }
-    if (explained_away) continue;
+    if (explained_away) {
+      result.rois[static_cast<std::size_t>(i)].verdict = RoiVerdict::kExplainedAway;
+      continue;
+    }
     kept_rois.push_back(i);
     const double period = periods[static_cast<std::size_t>(result.rois[static_cast<std::size_t>(i)].rack_index)];
     std::optional<double> prior;

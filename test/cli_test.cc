@@ -14,13 +14,17 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "rackdet/model_io.h"
+#include "rackdet/raycast.h"
 #include "rackdet/scan_log.h"
+#include "rackdet/simulator.h"
 
 extern char** environ;
 
@@ -422,6 +426,46 @@ TEST(CliEvalTest, ReportsRecallAndWritesJsonAndPlots) {
   EXPECT_TRUE(Contains(j, "\"roc_curve\":")) << j;
   EXPECT_TRUE(Contains(Slurp((dir / "plots" / "roc.svg").string()), "<svg"));
   EXPECT_TRUE(Contains(Slurp((dir / "plots" / "pr.svg").string()), "<svg"));
+}
+
+// --misses: one JSON line per missed rack with the stage that lost it, one per false
+// detection. Scan 0 is a rack with its truth; scan 1 the same rack with a box inside its
+// footprint (a dockable rack is empty at the LiDAR's height: the leg check refutes it);
+// scan 2 the rack of scan 0 without a truth line (a false detection).
+TEST(CliEvalTest, MissesFileSaysWhichStageLostEachRack) {
+  const fs::path dir = TestDir();
+  const rackdet::SensorSpec sensor = *rackdet::SensorPreset("tim571");
+  const auto rack = rackdet::LoadRackModel(kModels + "/rack-a.rack");
+  const rackdet::Pose2 T_sensor_rack(2.0, 0.3, 0.2);
+  rackdet::RaycastScene scene;
+  scene.AddRack(rack, T_sensor_rack, 0);
+  scene.AddSegment({5.0, -5.0}, {5.0, 5.0});
+  rackdet::RaycastScene boxed = scene;
+  boxed.AddSegment(T_sensor_rack * rackdet::Point2(-0.1, -0.06), T_sensor_rack * rackdet::Point2(-0.1, 0.06));
+  std::mt19937_64 rng(5);
+  const std::string log = (dir / "misses.scanlog").string();
+  rackdet::ScanLogWriter w(log, sensor);
+  const std::vector<rackdet::TruthRack> truth = {{"rack-a", T_sensor_rack}};
+  rackdet::Scan scan = rackdet::SimulateScan(sensor, scene, rackdet::Pose2(), rackdet::NoiseModel{}, rng, 0.0);
+  w.Write(scan, truth);
+  rackdet::Scan box = rackdet::SimulateScan(sensor, boxed, rackdet::Pose2(), rackdet::NoiseModel{}, rng, 0.1);
+  w.Write(box, truth);
+  scan.stamp = 0.2;
+  w.Write(scan, {});
+  w.Close();
+  const std::string misses = (dir / "misses.jsonl").string();
+  const CliResult r = RunCli({"eval", log, "--models", kModels, "--racks", "rack-a", "--misses", misses});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "Missed racks by the stage that lost them (1): interior 1")) << r;
+  std::ifstream in(misses);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 2u) << Slurp(misses);
+  EXPECT_TRUE(Contains(lines[0], "{\"kind\":\"missed\",\"scene\":\"misses\",\"scan\":1,")) << lines[0];
+  EXPECT_TRUE(Contains(lines[0], "\"rack\":\"rack-a\",\"truth\":{\"x\":2,\"y\":0.3")) << lines[0];
+  EXPECT_TRUE(Contains(lines[0], "\"stage\":\"interior\"")) << lines[0];
+  EXPECT_TRUE(Contains(lines[1], "{\"kind\":\"false\",\"scene\":\"misses\",\"scan\":2,")) << lines[1];
+  EXPECT_TRUE(Contains(lines[1], "\"detected\":\"rack-a\"")) << lines[1];
 }
 
 TEST(CliConvertTest, ConvertsARealBagTopicToTheNativeFormat) {

@@ -42,10 +42,13 @@ Detector* DetectorTest::detector_ = nullptr;
 std::string DescribeRois(const DetectionResult& r, const Pose2& truth) {
   std::string out = "\n  candidates " + std::to_string(r.candidates) + ", ROIs:";
   for (const RoiOutcome& o : r.rois) {
-    char line[200];
-    std::snprintf(line, sizeof line, "\n    rack %d (%.3f, %.3f, %.3f) match %.2f cascade %.3f %s  [%.3f m from truth]",
+    char line[300];
+    std::snprintf(line, sizeof line,
+                  "\n    rack %d (%.3f, %.3f, %.3f) match %.2f cascade %.3f %s, refined (%.3f, %.3f, %.3f) "
+                  "fit %.4f: %s  [%.3f m from truth]",
                   o.rack_index, o.T_sensor_rack.x, o.T_sensor_rack.y, o.T_sensor_rack.yaw, o.match_score,
-                  o.cascade_score, o.accepted ? "accepted" : "rejected",
+                  o.cascade_score, o.accepted ? "accepted" : "rejected", o.T_refined.x, o.T_refined.y,
+                  o.T_refined.yaw, o.fit_error, VerdictName(o.verdict),
                   std::hypot(o.T_sensor_rack.x - truth.x, o.T_sensor_rack.y - truth.y));
     out += line;
   }
@@ -299,6 +302,55 @@ TEST_F(DetectorTest, TwoRacksTouchingAreTwoDetections) {
   }
   EXPECT_EQ(near_left, 1) << got << DescribeRois(r, left);
   EXPECT_EQ(near_right, 1) << got << DescribeRois(r, right);
+}
+
+// Two racks side by side with a rack's depth between them (the dock-approach scene of
+// data/scans): the inner legs of one and the legs of the other, hidden behind them, make a
+// third "rack" in between whose every check passes. It borrows legs that stand where the
+// real racks' legs stand, and those two explain more free-standing legs than it does.
+TEST_F(DetectorTest, PhantomBorrowingTheLegsOfItsNeighboursIsExplainedAway) {
+  ThreadPool pool(1);
+  const RackModel& rack = Model("rack-a");
+  const Pose2 left(1.08, 0.0, 0.0), right(1.04, -1.65, -3.126);
+  RaycastScene scene;
+  scene.AddRack(rack, left, 0);
+  scene.AddRack(rack, right, 1);
+  scene.AddSegment({3.0, -6.0}, {3.0, 6.0});
+  DetectorConfig no_rule;
+  no_rule.coincident_leg = 0.0;
+  const auto without = LoadDetector(kModels, {"rack-a", "rack-b"}, no_rule);
+  int phantoms_without = 0, scans = 0;
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    std::mt19937_64 rng(seed);
+    const Scan scan = SimulateScan(*SensorPreset("ust10lx"), scene, Pose2(), NoiseModel{}, rng, 0.0);
+    const auto describe = [&](const DetectionResult& r) {
+      std::string got;
+      for (const Detection& d : r.detections) {
+        got += " " + d.rack + "(" + std::to_string(d.T_sensor_rack.x) + ", " + std::to_string(d.T_sensor_rack.y) +
+               ", " + std::to_string(d.T_sensor_rack.yaw) + ")";
+      }
+      return got + DescribeRois(r, left);
+    };
+    const auto count = [&](const DetectionResult& r, int* real, int* other) {
+      for (const Detection& d : r.detections) {
+        const bool on_left = std::hypot(d.T_sensor_rack.x - left.x, d.T_sensor_rack.y - left.y) < 0.05;
+        const bool on_right = std::hypot(d.T_sensor_rack.x - right.x, d.T_sensor_rack.y - right.y) < 0.05;
+        (on_left || on_right ? *real : *other) += 1;
+      }
+    };
+    const DetectionResult r = detector_->Detect(scan, pool);
+    int real = 0, other = 0;
+    count(r, &real, &other);
+    EXPECT_EQ(real, 2) << "seed " << seed << ":" << describe(r);
+    EXPECT_EQ(other, 0) << "seed " << seed << ":" << describe(r);
+    int real_without = 0, other_without = 0;
+    count(without->Detect(scan, pool), &real_without, &other_without);
+    phantoms_without += other_without;
+    ++scans;
+  }
+  // The scene does make the phantom: without the rule it is detected.
+  EXPECT_GT(phantoms_without, 0) << "of " << scans << " scans";
+  std::cout << "phantoms without the rule: " << phantoms_without << " in " << scans << " scans\n";
 }
 
 TEST_F(DetectorTest, SearchHintRestrictsRackTypeAndWindow) {

@@ -32,6 +32,24 @@ const char* MethodName(DetectionMethod m);
 /// Parses "haar", "f-haar", "f-haar-icp", "proposed"; false if unknown.
 bool ParseMethod(const std::string& name, DetectionMethod* m);
 
+/// Where a ROI's path through the pipeline ended: for `rackdet eval`'s account of missed
+/// racks and for pictures. In pipeline order; kDetected is the only success.
+enum class RoiVerdict {
+  kCascade,        ///< rejected by the cascade
+  kIcpDiverged,    ///< ICP did not converge
+  kFewInliers,     ///< fewer inlier pairs than min_inliers
+  kFitError,       ///< the fit's RMS error above the limit for its range
+  kIcpShift,       ///< ICP moved the ROI further than max_icp_shift
+  kLegAbsent,      ///< a beam passes through where a leg should stand
+  kFewLegs,        ///< fewer free-standing legs than min_present
+  kUnexplained,    ///< a leg in view neither stands free nor is hidden by something closer
+  kInterior,       ///< returns inside the footprint of a rack that must be empty
+  kDuplicate,      ///< a better detection of the same rack was kept
+  kExplainedAway,  ///< shares a leg with a better explained detection
+  kDetected,
+};
+const char* VerdictName(RoiVerdict v);
+
 /// What one ROI went through: for the cascade's PR and ROC curves and for pictures.
 struct RoiOutcome {
   int rack_index = 0;
@@ -39,6 +57,9 @@ struct RoiOutcome {
   double match_score = 0.0;   ///< eq. (5)
   double cascade_score = 0.0; ///< HaarCascade's score (accepted iff >= accept_score)
   bool accepted = false;      ///< passed the cascade
+  RoiVerdict verdict = RoiVerdict::kCascade;
+  Pose2 T_refined;            ///< after ICP (the coarse pose if ICP did not run)
+  double fit_error = 0.0;     ///< [m] ICP's RMS error, if it ran
 };
 
 /// What one Detect() call found, with the cost of each stage.
@@ -70,7 +91,8 @@ struct LegCheckConfig {
   double interior_margin = 0.05;
   /// A rack the robot docks under is empty at the LiDAR's height: more returns than this
   /// inside its footprint (clear of legs and panels) refute it. < 0: not checked.
-  int max_interior = -1;
+  /// data/scans' true detections show at most 3 (mixed pixels and stray returns).
+  int max_interior = 4;
   /// [m] a leg is a post standing free: beyond its edges, on at least one side, the beams
   /// return farther than its near face by this much (or not at all). A "leg" whose
   /// surroundings continue at its depth on both sides is a wall or a panel, not a leg.
@@ -115,6 +137,11 @@ struct DetectorConfig {
   /// data/scans, 3 raises recall within 3 m from 97.9 % (0) to 98.7 % at 99.7 % precision.
   double cascade_slack = 3.0;
   int roi_attempts = 6;             ///< candidates of a ROI tried by the cascade, best first
+  /// [raster cells] a ROI whose candidates the cascade all rejects is tried at its best pose
+  /// moved by this in x and y (8 poses, first accepted wins); 0: not tried. The matcher's
+  /// grid puts poses up to a cell off, the cascade was trained within half a cell: measured
+  /// on data/scans, 0.5 raises recall within 3 m from 98.70 % to 99.41 %.
+  double roi_jitter = 0.5;
   int min_inliers = 5;              ///< an ICP fit with fewer inlier pairs is rejected
   /// An ICP fit whose RMS error exceeds max_fit_error + max_fit_error_per_m * range is
   /// rejected: a rack's fit is as good as the sensor's noise at that range allows, a
@@ -127,6 +154,14 @@ struct DetectorConfig {
   /// [m] legs of two detections closer than their half sizes plus this are one leg: two
   /// racks cannot share it, the one with fewer free-standing legs is dropped.
   double leg_clearance = 0.0;
+  /// [-] legs of two detections whose centres are closer than this fraction of their half
+  /// sizes summed stand in one place: of such detections only the subset explaining the
+  /// most free-standing legs is kept (the others are phantoms borrowing the legs). Touching
+  /// legs (distance = the sum) are not. The phantoms of data/scans mostly lie below 0.1, a
+  /// few up to 0.53 (ICP fits a borrowed leg a little off); two racks whose legs stand 1 cm
+  /// apart come as close as 0.6 (DetectorTest.TwoRacksTouchingAreTwoDetections: each fit is
+  /// pulled towards the other rack's leg), so the margin is kept on their side.
+  double coincident_leg = 0.5;
   bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
   LegCheckConfig legs;
 };
@@ -169,7 +204,7 @@ class Detector {
                       const SearchHint& hint) const;
   bool Wanted(int rack_index, const SearchHint& hint) const;
   std::vector<Candidate> SlideCascade(int rack_index, const Points2& points) const;
-  Detection Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points, bool* ok) const;
+  Detection Refine(const Rack& rack, const RoiOutcome& roi, const Points2& points, RoiVerdict* verdict) const;
 
   DetectorConfig config_;
   std::vector<Rack> racks_;

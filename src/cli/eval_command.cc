@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <ostream>
 
 #include "cli/args.h"
@@ -22,9 +23,12 @@ namespace rackdet::cli {
 namespace {
 
 constexpr const char* kUsage =
-    "usage: rackdet eval LOG... [--json FILE] [--plots DIR] [--no-oracle] [--max-scans N]\n"
+    "usage: rackdet eval LOG... [--json FILE] [--plots DIR] [--misses FILE] [--no-oracle] [--max-scans N]\n"
     "                    [--config FILE] [--models DIR] [--racks a,b] [--threads N] [--method M]\n"
-    "Compares the detector's output with the logs' truth lines.\n";
+    "Compares the detector's output with the logs' truth lines.\n"
+    "--misses FILE writes one JSON line per missed rack (\"kind\": \"missed\": scene, scan index,\n"
+    "truth pose, the pipeline stage that lost it) and per false detection (\"kind\": \"false\");\n"
+    "draw one with `rackdet render LOG --scan I --detect`.\n";
 
 std::string Fmt(const char* fmt, double v) {
   if (!std::isfinite(v)) return "-";
@@ -107,7 +111,7 @@ void WriteCurveJson(daemon::JsonWriter& w, const std::vector<std::pair<double, d
 
 int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
   std::set<std::string> options = DetectorOptionNames();
-  for (const char* o : {"json", "plots", "max-scans", "topic"}) options.insert(o);
+  for (const char* o : {"json", "plots", "misses", "max-scans", "topic"}) options.insert(o);
   ArgParser args(options, {"help", "no-oracle"});
   if (!ParseLogCommand(args, argv, kUsage, out)) return 0;
   const DetectorSetup setup = ReadDetectorSetup(args);
@@ -161,6 +165,16 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
   for (const auto& [name, s] : eval.scenes()) PrintBandTable(out, name, s, oracle);
   PrintBandTable(out, "TOTAL", total, oracle);
 
+  // Where the missed racks were lost.
+  std::map<std::string, long> by_stage;
+  long missed = 0;
+  for (const MissedRack& miss : eval.missed()) {
+    if (!miss.false_detection) ++by_stage[miss.stage], ++missed;
+  }
+  out << "\nMissed racks by the stage that lost them (" << missed << "):";
+  for (const auto& [stage, n] : by_stage) out << ' ' << stage << ' ' << n;
+  out << '\n';
+
   // The cascade alone.
   const std::vector<ScoredLabel>& labels = eval.roi_labels();
   const ConfusionMatrix cm = Confusion(labels);
@@ -187,6 +201,9 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
     w.EndObject();
     w.Key("total");
     WriteStatsJson(w, total);
+    w.Key("missed_by_stage").BeginObject();
+    for (const auto& [stage, n] : by_stage) w.Key(stage).Int(n);
+    w.EndObject();
     w.Key("cascade").BeginObject();
     w.Key("rois").Uint(labels.size());
     w.Key("confusion").BeginObject().Key("tp").Int(cm.tp).Key("fp").Int(cm.fp).Key("tn").Int(cm.tn).Key("fn").Int(cm.fn).EndObject();
@@ -203,6 +220,45 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
     std::ofstream f(*json_path);
     f << w.str() << '\n';
     if (!f) throw std::runtime_error(*json_path + ": cannot write");
+  }
+  if (const auto misses_path = args.Get("misses")) {
+    std::ofstream f(*misses_path);
+    const auto pose = [](daemon::JsonWriter& w, const char* key, const Pose2& p) {
+      w.Key(key).BeginObject().Key("x").Number(p.x).Key("y").Number(p.y).Key("yaw").Number(p.yaw).EndObject();
+    };
+    for (const MissedRack& miss : eval.missed()) {
+      daemon::JsonWriter w;
+      w.BeginObject();
+      w.Key("kind").String(miss.false_detection ? "false" : "missed");
+      w.Key("scene").String(miss.scene);
+      w.Key("scan").Int(miss.scan);
+      w.Key("stamp").Number(miss.stamp);
+      if (miss.false_detection) {
+        w.Key("detected").String(miss.detected_rack);
+        pose(w, "pose", miss.detected_pose);
+        w.Key("score").Number(miss.cascade_score);
+        w.Key("fit_error").Number(miss.fit_error);
+        if (!miss.rack.empty()) {
+          w.Key("nearest_truth").String(miss.rack);
+          pose(w, "truth", miss.T_sensor_rack);
+        }
+        w.EndObject();
+        f << w.str() << '\n';
+        continue;
+      }
+      w.Key("rack").String(miss.rack);
+      pose(w, "truth", miss.T_sensor_rack);
+      w.Key("stage").String(miss.stage);
+      if (miss.has_roi) {
+        pose(w, "roi", miss.roi_pose);
+        pose(w, "refined", miss.refined_pose);
+        w.Key("cascade_score").Number(miss.cascade_score);
+        w.Key("fit_error").Number(miss.fit_error);
+      }
+      w.EndObject();
+      f << w.str() << '\n';
+    }
+    if (!f) throw std::runtime_error(*misses_path + ": cannot write");
   }
   if (const auto dir = args.Get("plots")) {
     std::filesystem::create_directories(*dir);

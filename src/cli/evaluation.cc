@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include "rackdet/oracle_fit.h"
 
@@ -36,7 +37,7 @@ Evaluation::Evaluation(std::vector<RackModel> models, const MatchConfig& match, 
 void Evaluation::Add(const std::string& scene, const LogRecord& record, const Points2& points,
                      const DetectionResult& result) {
   SceneStats& s = scenes_[scene];
-  ++s.scans;
+  const long scan_index = s.scans++;
   s.detections += static_cast<long>(result.detections.size());
   s.truth += static_cast<long>(record.truth.size());
 
@@ -67,6 +68,57 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
     const Pose2 fit = OracleFit(*rack, on_legs, truth.T_sensor_rack);
     b.oracle.Add(fit.x - truth.T_sensor_rack.x, fit.y - truth.T_sensor_rack.y,
                  AngleDiff(fit.yaw, truth.T_sensor_rack.yaw, rack->YawPeriod()));
+  }
+
+  // Why each missed rack was missed: the ROI near it that got furthest (verdicts are in
+  // pipeline order).
+  for (const int t : m.missed_truth) {
+    const TruthRack& truth = record.truth[static_cast<std::size_t>(t)];
+    const RackModel* rack = FindRack(models_, truth.rack);
+    MissedRack miss;
+    miss.scene = scene;
+    miss.scan = scan_index;
+    miss.stamp = record.scan.stamp;
+    miss.rack = truth.rack;
+    miss.T_sensor_rack = truth.T_sensor_rack;
+    miss.stage = "no-roi";
+    const RoiOutcome* best = nullptr;
+    for (const RoiOutcome& roi : result.rois) {
+      if (models_[static_cast<std::size_t>(roi.rack_index)].name != truth.rack) continue;
+      const double d = std::hypot(truth.T_sensor_rack.x - roi.T_sensor_rack.x,
+                                  truth.T_sensor_rack.y - roi.T_sensor_rack.y);
+      const double dyaw = std::abs(AngleDiff(truth.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, rack->YawPeriod()));
+      if (d > match_.max_position_error || dyaw > match_.max_yaw_error) continue;
+      if (!best || roi.verdict > best->verdict) best = &roi;
+    }
+    if (best) {
+      miss.stage = best->verdict == RoiVerdict::kDetected ? "pose-off" : VerdictName(best->verdict);
+      miss.has_roi = true;
+      miss.roi_pose = best->T_sensor_rack;
+      miss.refined_pose = best->T_refined;
+      miss.cascade_score = best->cascade_score;
+      miss.fit_error = best->fit_error;
+    }
+    missed_.push_back(std::move(miss));
+  }
+
+  for (const int d : m.false_detections) {
+    const Detection& det = result.detections[static_cast<std::size_t>(d)];
+    MissedRack f;
+    f.false_detection = true;
+    f.scene = scene;
+    f.scan = scan_index;
+    f.stamp = record.scan.stamp;
+    f.detected_rack = det.rack;
+    f.detected_pose = det.T_sensor_rack;
+    f.fit_error = det.fit_error;
+    f.cascade_score = det.score;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const TruthRack& truth : record.truth) {
+      const double dist = std::hypot(truth.T_sensor_rack.x - det.T_sensor_rack.x, truth.T_sensor_rack.y - det.T_sensor_rack.y);
+      if (dist < nearest) nearest = dist, f.rack = truth.rack, f.T_sensor_rack = truth.T_sensor_rack;
+    }
+    missed_.push_back(std::move(f));
   }
 
   // The cascade alone: each ROI it judged, labelled by whether a truth rack is there.

@@ -35,6 +35,28 @@ struct SceneStats {
   long matched() const;
 };
 
+/// A failure of the detector on one scan: a truth rack that counted for recall and was not
+/// found ("missed"), with the stage that lost it (the furthest any ROI near it, within the
+/// match tolerance, got; "no-roi" if the 1st classifier proposed none there, "pose-off" if
+/// one was detected but too far from it), or a detection that matches no truth rack
+/// ("false", with the nearest truth rack of any type as `rack` and `T_sensor_rack`).
+struct MissedRack {
+  bool false_detection = false;
+  std::string scene;
+  long scan = 0;             ///< index of the scan in its file, from 0
+  double stamp = 0.0;
+  std::string rack;
+  Pose2 T_sensor_rack;       ///< the truth pose
+  std::string stage;        ///< missed: the stage that lost it
+  Pose2 detected_pose;       ///< false: the detection
+  std::string detected_rack; ///< false: its rack type
+  bool has_roi = false;      ///< a ROI near it: the next fields are that ROI's
+  Pose2 roi_pose;            ///< coarse pose
+  Pose2 refined_pose;        ///< after ICP
+  double cascade_score = 0.0;
+  double fit_error = 0.0;    ///< [m]
+};
+
 class Evaluation {
  public:
   Evaluation(std::vector<RackModel> models, const MatchConfig& match, bool oracle);
@@ -47,6 +69,7 @@ class Evaluation {
   /// One label per ROI the cascade judged: positive if it lies on a truth rack of its type.
   const std::vector<ScoredLabel>& roi_labels() const { return roi_labels_; }
   const std::vector<RackModel>& models() const { return models_; }
+  const std::vector<MissedRack>& missed() const { return missed_; }
 
  private:
   std::vector<RackModel> models_;
@@ -54,6 +77,7 @@ class Evaluation {
   bool oracle_;
   std::map<std::string, SceneStats> scenes_;
   std::vector<ScoredLabel> roi_labels_;
+  std::vector<MissedRack> missed_;
 };
 
 /// Scene name of a log: its file name without directories and recording extensions.
