@@ -197,7 +197,7 @@ IcpResult MultiReferenceIcp::Fit(int reference, const Points2& points_init,
       if (!step.allFinite()) break;
       const Pose2 D(step.x(), step.y(), step.z());
       if (std::hypot(D.x, D.y) > config_.refinement_max_step ||
-          std::abs(D.yaw) > config_.refinement_max_step) {
+          std::abs(D.yaw) > config_.refinement_max_rotation) {
         T_rack_init = T_point_to_point;
         break;
       }

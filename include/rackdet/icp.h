@@ -63,11 +63,15 @@ struct IcpConfig {
   bool point_to_plane = true;          ///< the refinement above (needs reference normals)
   int point_to_plane_iterations = 10;
   double max_rotation_step = 0.1;      ///< [rad] trust region of one point-to-point step
-  /// [m and rad] a larger point-to-plane step abandons the refinement (keeps point-to-point).
-  /// On small round legs point-to-point settles up to ~2 cm off along the face (its pairs
-  /// are the nearest of sparse samples): 0.01 abandoned those corrections, 0.02 keeps them
-  /// (data/scans: scene/band cells above 1.25x the oracle floor 9 -> 4 of 29).
+  /// [m] a larger point-to-plane step abandons the refinement (keeps point-to-point). On
+  /// small round legs point-to-point settles up to ~2 cm off along the face (its pairs are
+  /// the nearest of sparse samples): 0.01 abandoned those corrections, 0.02 keeps them
+  /// (data/scans: scene/band cells above 1.25x the oracle floor 9 -> 6 of 29).
   double refinement_max_step = 0.02;
+  /// [rad] the same for the step's rotation. 0.02 would take 2 more cells under 1.25x, but
+  /// lets a few round-leg fits among mixed pixels and spurious returns swing by 2-3 deg
+  /// (icp_test's WallMixedPixelsAndSpuriousPointsDoNotBiasRoundLegs on armhf's realization).
+  double refinement_max_rotation = 0.01;
   double selection_distance = 0.05;    ///< [m] truncation of the eq. (8) selection score
 };
 
