@@ -168,8 +168,8 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
   // Where the missed racks were lost.
   std::map<std::string, long> by_stage;
   long missed = 0;
-  for (const MissedRack& miss : eval.missed()) {
-    if (!miss.false_detection) ++by_stage[miss.stage], ++missed;
+  for (const Failure& failure : eval.failures()) {
+    if (!failure.false_detection) ++by_stage[failure.stage], ++missed;
   }
   out << "\nMissed racks by the stage that lost them (" << missed << "):";
   for (const auto& [stage, n] : by_stage) out << ' ' << stage << ' ' << n;
@@ -226,34 +226,34 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
     const auto pose = [](daemon::JsonWriter& w, const char* key, const Pose2& p) {
       w.Key(key).BeginObject().Key("x").Number(p.x).Key("y").Number(p.y).Key("yaw").Number(p.yaw).EndObject();
     };
-    for (const MissedRack& miss : eval.missed()) {
+    for (const Failure& failure : eval.failures()) {
       daemon::JsonWriter w;
       w.BeginObject();
-      w.Key("kind").String(miss.false_detection ? "false" : "missed");
-      w.Key("scene").String(miss.scene);
-      w.Key("scan").Int(miss.scan);
-      w.Key("stamp").Number(miss.stamp);
-      if (miss.false_detection) {
-        w.Key("detected").String(miss.detected_rack);
-        pose(w, "pose", miss.detected_pose);
-        w.Key("score").Number(miss.cascade_score);
-        w.Key("fit_error").Number(miss.fit_error);
-        if (!miss.rack.empty()) {
-          w.Key("nearest_truth").String(miss.rack);
-          pose(w, "truth", miss.T_sensor_rack);
+      w.Key("kind").String(failure.false_detection ? "false" : "missed");
+      w.Key("scene").String(failure.scene);
+      w.Key("scan").Int(failure.scan);
+      w.Key("stamp").Number(failure.stamp);
+      if (failure.false_detection) {
+        w.Key("detected").String(failure.detected_rack);
+        pose(w, "pose", failure.detected_pose);
+        w.Key("score").Number(failure.cascade_score);
+        w.Key("fit_error").Number(failure.fit_error);
+        if (!failure.rack.empty()) {
+          w.Key("nearest_truth").String(failure.rack);
+          pose(w, "truth", failure.T_sensor_rack);
         }
         w.EndObject();
         f << w.str() << '\n';
         continue;
       }
-      w.Key("rack").String(miss.rack);
-      pose(w, "truth", miss.T_sensor_rack);
-      w.Key("stage").String(miss.stage);
-      if (miss.has_roi) {
-        pose(w, "roi", miss.roi_pose);
-        pose(w, "refined", miss.refined_pose);
-        w.Key("cascade_score").Number(miss.cascade_score);
-        w.Key("fit_error").Number(miss.fit_error);
+      w.Key("rack").String(failure.rack);
+      pose(w, "truth", failure.T_sensor_rack);
+      w.Key("stage").String(failure.stage);
+      if (failure.has_roi) {
+        pose(w, "roi", failure.roi_pose);
+        pose(w, "refined", failure.refined_pose);
+        w.Key("cascade_score").Number(failure.cascade_score);
+        w.Key("fit_error").Number(failure.fit_error);
       }
       w.EndObject();
       f << w.str() << '\n';

@@ -75,7 +75,7 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
   for (const int t : m.missed_truth) {
     const TruthRack& truth = record.truth[static_cast<std::size_t>(t)];
     const RackModel* rack = FindRack(models_, truth.rack);
-    MissedRack miss;
+    Failure miss;
     miss.scene = scene;
     miss.scan = scan_index;
     miss.stamp = record.scan.stamp;
@@ -99,12 +99,12 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
       miss.cascade_score = best->cascade_score;
       miss.fit_error = best->fit_error;
     }
-    missed_.push_back(std::move(miss));
+    failures_.push_back(std::move(miss));
   }
 
   for (const int d : m.false_detections) {
     const Detection& det = result.detections[static_cast<std::size_t>(d)];
-    MissedRack f;
+    Failure f;
     f.false_detection = true;
     f.scene = scene;
     f.scan = scan_index;
@@ -118,7 +118,7 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
       const double dist = std::hypot(truth.T_sensor_rack.x - det.T_sensor_rack.x, truth.T_sensor_rack.y - det.T_sensor_rack.y);
       if (dist < nearest) nearest = dist, f.rack = truth.rack, f.T_sensor_rack = truth.T_sensor_rack;
     }
-    missed_.push_back(std::move(f));
+    failures_.push_back(std::move(f));
   }
 
   // The cascade alone: each ROI it judged, labelled by whether a truth rack is there.

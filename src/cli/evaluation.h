@@ -40,14 +40,14 @@ struct SceneStats {
 /// match tolerance, got; "no-roi" if the 1st classifier proposed none there, "pose-off" if
 /// one was detected but too far from it), or a detection that matches no truth rack
 /// ("false", with the nearest truth rack of any type as `rack` and `T_sensor_rack`).
-struct MissedRack {
+struct Failure {
   bool false_detection = false;
   std::string scene;
   long scan = 0;             ///< index of the scan in its file, from 0
   double stamp = 0.0;
-  std::string rack;
-  Pose2 T_sensor_rack;       ///< the truth pose
-  std::string stage;        ///< missed: the stage that lost it
+  std::string rack;          ///< the truth rack (false: the nearest one, empty if none)
+  Pose2 T_sensor_rack;       ///< its truth pose
+  std::string stage;         ///< missed: the stage that lost it
   Pose2 detected_pose;       ///< false: the detection
   std::string detected_rack; ///< false: its rack type
   bool has_roi = false;      ///< a ROI near it: the next fields are that ROI's
@@ -69,7 +69,7 @@ class Evaluation {
   /// One label per ROI the cascade judged: positive if it lies on a truth rack of its type.
   const std::vector<ScoredLabel>& roi_labels() const { return roi_labels_; }
   const std::vector<RackModel>& models() const { return models_; }
-  const std::vector<MissedRack>& missed() const { return missed_; }
+  const std::vector<Failure>& failures() const { return failures_; }
 
  private:
   std::vector<RackModel> models_;
@@ -77,7 +77,7 @@ class Evaluation {
   bool oracle_;
   std::map<std::string, SceneStats> scenes_;
   std::vector<ScoredLabel> roi_labels_;
-  std::vector<MissedRack> missed_;
+  std::vector<Failure> failures_;
 };
 
 /// Scene name of a log: its file name without directories and recording extensions.
