@@ -469,6 +469,8 @@ void ExcludeCoincidentRacks(std::vector<int>& order, const std::vector<Detection
     }
     if (group.size() == 1) continue;
     std::sort(group.begin(), group.end());
+    // How well a hypothesis (or, summed, a set of them) explains the scan: more legs
+    // standing free, then fewer flush with a wall, then the smaller relative fit error.
     struct Key {
       int present = -1, flush = 0;
       double fit = 0.0;
@@ -477,6 +479,10 @@ void ExcludeCoincidentRacks(std::vector<int>& order, const std::vector<Detection
         if (flush != o.flush) return flush < o.flush;
         return fit < o.fit;
       }
+    };
+    const auto key_of = [&](std::size_t member) {
+      const int i = reps[group[member]];
+      return Key{at(evidence, i).present, at(evidence, i).flush, relative_fit(i)};
     };
     std::vector<char> choice(group.size(), 0);
     constexpr std::size_t kExhaustive = 16;  // groups are 2-4 hypotheses in practice
@@ -491,10 +497,10 @@ void ExcludeCoincidentRacks(std::vector<int>& order, const std::vector<Detection
           for (std::size_t b = a + 1; b < group.size(); ++b) {
             if ((mask >> b & 1u) && excludes[group[a]][group[b]]) consistent = false;
           }
-          const int i = reps[group[a]];
-          key.present += at(evidence, i).present;
-          key.flush += at(evidence, i).flush;
-          key.fit += relative_fit(i);
+          const Key member = key_of(a);
+          key.present += member.present;
+          key.flush += member.flush;
+          key.fit += member.fit;
         }
         if (consistent && key > best) best = key, best_mask = mask;
       }
@@ -502,11 +508,8 @@ void ExcludeCoincidentRacks(std::vector<int>& order, const std::vector<Detection
     } else {  // greedy: most legs standing free first
       std::vector<std::size_t> by_evidence(group.size());
       for (std::size_t a = 0; a < group.size(); ++a) by_evidence[a] = a;
-      std::stable_sort(by_evidence.begin(), by_evidence.end(), [&](std::size_t a, std::size_t b) {
-        const int ia = reps[group[a]], ib = reps[group[b]];
-        return Key{at(evidence, ia).present, at(evidence, ia).flush, relative_fit(ia)} >
-               Key{at(evidence, ib).present, at(evidence, ib).flush, relative_fit(ib)};
-      });
+      std::stable_sort(by_evidence.begin(), by_evidence.end(),
+                       [&](std::size_t a, std::size_t b) { return key_of(a) > key_of(b); });
       for (const std::size_t a : by_evidence) {
         bool free = true;
         for (std::size_t b = 0; b < group.size(); ++b) free = free && !(choice[b] && excludes[group[a]][group[b]]);
@@ -679,7 +682,7 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
   // detections with the fewest conflicts go first, then those with more legs standing free
   // (a phantom that borrows a wall for legs shows fewer), then the cascade's score.
   const auto legs_of = [&](int i) {
-    std::vector<std::pair<Point2, double>> legs;  // centre [m], half size [m]
+    LegDiscs legs;
     const RackModel& model =
         racks_[static_cast<std::size_t>(result.rois[static_cast<std::size_t>(i)].rack_index)].pipeline.model;
     for (const RackLeg& leg : model.legs) {
@@ -687,8 +690,7 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
     }
     return legs;
   };
-  const auto share_leg = [&](const std::vector<std::pair<Point2, double>>& a,
-                             const std::vector<std::pair<Point2, double>>& b) {
+  const auto share_leg = [&](const LegDiscs& a, const LegDiscs& b) {
     for (const auto& [ca, ha] : a) {
       for (const auto& [cb, hb] : b) {
         if ((ca - cb).norm() < ha + hb + config_.leg_clearance) return true;
@@ -701,7 +703,7 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
     const Pose2& tb = refined[static_cast<std::size_t>(b)].T_sensor_rack;
     return std::hypot(ta.x - tb.x, ta.y - tb.y);
   };
-  std::vector<std::vector<std::pair<Point2, double>>> legs(rois.size());
+  std::vector<LegDiscs> legs(rois.size());
   for (int i : order) legs[static_cast<std::size_t>(i)] = legs_of(i);
   // Two legs cannot stand in one place. Detections with a leg in the same spot (not merely
   // touching: centres closer than coincident_leg of their summed half sizes) exclude each
@@ -760,7 +762,6 @@ DetectionResult Detector::Run(const Points2& points, const Scan* scan, ThreadPoo
           share_leg(legs[ui], legs[uk])) {
         explained_away = true;
       }
-
     }
     if (explained_away) {
       result.rois[static_cast<std::size_t>(i)].verdict = RoiVerdict::kExplainedAway;

@@ -8,6 +8,17 @@
 
 namespace rackdet::cli {
 
+namespace {
+
+// A ROI of `rack` at `roi` stands on the truth rack at `truth`: within the match tolerance in
+// position and in yaw modulo the rack's symmetry.
+bool OnTruth(const RackModel& rack, const Pose2& truth, const Pose2& roi, const MatchConfig& match) {
+  return std::hypot(truth.x - roi.x, truth.y - roi.y) <= match.max_position_error &&
+         std::abs(AngleDiff(truth.yaw, roi.yaw, rack.YawPeriod())) <= match.max_yaw_error;
+}
+
+}  // namespace
+
 long SceneStats::found() const {
   long n = 0;
   for (const BandStats& b : bands) n += b.found;
@@ -84,11 +95,10 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
     miss.stage = "no-roi";
     const RoiOutcome* best = nullptr;
     for (const RoiOutcome& roi : result.rois) {
-      if (models_[static_cast<std::size_t>(roi.rack_index)].name != truth.rack) continue;
-      const double d = std::hypot(truth.T_sensor_rack.x - roi.T_sensor_rack.x,
-                                  truth.T_sensor_rack.y - roi.T_sensor_rack.y);
-      const double dyaw = std::abs(AngleDiff(truth.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, rack->YawPeriod()));
-      if (d > match_.max_position_error || dyaw > match_.max_yaw_error) continue;
+      if (models_[static_cast<std::size_t>(roi.rack_index)].name != truth.rack ||
+          !OnTruth(*rack, truth.T_sensor_rack, roi.T_sensor_rack, match_)) {
+        continue;
+      }
       if (!best || roi.verdict > best->verdict) best = &roi;
     }
     if (best) {
@@ -126,11 +136,7 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
     const RackModel& rack = models_[static_cast<std::size_t>(roi.rack_index)];
     bool positive = false;
     for (const TruthRack& truth : record.truth) {
-      if (truth.rack != rack.name) continue;
-      const double d = std::hypot(truth.T_sensor_rack.x - roi.T_sensor_rack.x,
-                                  truth.T_sensor_rack.y - roi.T_sensor_rack.y);
-      const double dyaw = std::abs(AngleDiff(truth.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, rack.YawPeriod()));
-      if (d <= match_.max_position_error && dyaw <= match_.max_yaw_error) positive = true;
+      if (truth.rack == rack.name && OnTruth(rack, truth.T_sensor_rack, roi.T_sensor_rack, match_)) positive = true;
     }
     roi_labels_.push_back({roi.cascade_score, positive, roi.accepted});
   }
