@@ -57,6 +57,7 @@ add_library(rackdet_core
   src/kdtree.cc
   src/icp.cc
   src/reference_views.cc
+  src/leg_fit.cc
   src/oracle_fit.cc
   src/detector.cc
   src/metrics.cc

@@ -408,6 +408,11 @@ Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points
   else if (r.inliers < config_.min_inliers) *verdict = RoiVerdict::kFewInliers;
   else if (r.fit_error > config_.max_fit_error + config_.max_fit_error_per_m * range) *verdict = RoiVerdict::kFitError;
   else if (shift > config_.max_icp_shift) *verdict = RoiVerdict::kIcpShift;
+  if (*verdict == RoiVerdict::kDetected && config_.method == DetectionMethod::kProposed &&
+      config_.leg_fit.enabled) {
+    const LegFitResult fit = FitLegs(rack.pipeline.model, points, d.T_sensor_rack, config_.leg_fit);
+    d.T_sensor_rack = fit.T_sensor_rack;
+  }
   return d;
 }
 

@@ -10,6 +10,7 @@
 
 #include "rackdet/haar_cascade.h"
 #include "rackdet/icp.h"
+#include "rackdet/leg_fit.h"
 #include "rackdet/raster.h"
 #include "rackdet/reference_views.h"
 #include "rackdet/roi_merge.h"
@@ -162,6 +163,9 @@ struct DetectorConfig {
   /// apart come as close as 0.6 (DetectorTest.TwoRacksTouchingAreTwoDetections: each fit is
   /// pulled towards the other rack's leg), so the margin is kept on their side.
   double coincident_leg = 0.5;
+  /// The last stage of the proposed method: the ICP pose fitted to the rack model's leg
+  /// surfaces (leg_fit.h). The baselines (single ICP) do not have it.
+  LegFitConfig leg_fit;
   bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
   LegCheckConfig legs;
 };
