@@ -291,6 +291,7 @@ struct World {
   std::vector<PlacedRack> racks;
   std::vector<Person> people;
   std::vector<Rect> occupied;
+  std::vector<Rect> rack_footprints;  ///< racks' leg extents, which people walk around
   std::vector<Pose2> tables;  ///< clutter-negative: the tables' frames, to drive under
   std::vector<double> table_half_x;
 };
@@ -325,6 +326,7 @@ void PlaceRack(World& w, const std::vector<RackModel>& models, int model, const 
   w.statics.AddRackParts(models[static_cast<std::size_t>(model)], T, index);
   const RackExtent e = ExtentOf(models[static_cast<std::size_t>(model)]);
   Occupy(w, T, e.half_x + 0.25, e.half_y + 0.25);  // keep clutter a little away
+  w.rack_footprints.push_back({T, e.half_x, e.half_y});
 }
 
 // Four legs at (+-sx/2, +-sy/2) of T: tables and chairs.
@@ -389,13 +391,34 @@ void AddRandomClutter(World& w, std::mt19937_64& rng, double x0, double x1, doub
   }
 }
 
+// A person's walk (or standing place) keeps their legs out of every rack's footprint: the
+// space between a rack's legs at scan height is under its lowest shelf, where nobody stands.
+bool WalkClearOfRacks(const World& w, const Person& p) {
+  constexpr double kClearance = 0.25;  // [m] legs 0.1 m beside the path, 0.15 m stride, 0.06 m radius
+  const double len = p.speed > 0.0 ? (p.b - p.a).norm() : 0.0;
+  const int steps = std::max(1, static_cast<int>(std::ceil(len / 0.05)));
+  for (int i = 0; i <= steps; ++i) {
+    const double s = p.speed > 0.0 ? static_cast<double>(i) / steps : 0.0;
+    const Point2 c = p.a + s * (p.b - p.a);
+    for (const Rect& r : w.rack_footprints) {
+      if (Overlaps(r, c, kClearance)) return false;
+    }
+  }
+  return true;
+}
+
+// A person walking in [x0, x1] x [y0, y1], clear of the racks; skipped if none is found.
 void AddRandomPerson(World& w, std::mt19937_64& rng, double x0, double x1, double y0, double y1) {
-  Person p;
-  p.a = Point2(Uniform(rng, x0, x1), Uniform(rng, y0, y1));
-  p.b = Point2(Uniform(rng, x0, x1), Uniform(rng, y0, y1));
-  p.speed = Chance(rng, 0.25) ? 0.0 : Uniform(rng, 0.6, 1.3);
-  p.phase = Uniform(rng, 0.0, 10.0);
-  w.people.push_back(p);
+  for (int attempt = 0; attempt < 40; ++attempt) {
+    Person p;
+    p.a = Point2(Uniform(rng, x0, x1), Uniform(rng, y0, y1));
+    p.b = Point2(Uniform(rng, x0, x1), Uniform(rng, y0, y1));
+    p.speed = Chance(rng, 0.25) ? 0.0 : Uniform(rng, 0.6, 1.3);
+    p.phase = Uniform(rng, 0.0, 10.0);
+    if (!WalkClearOfRacks(w, p)) continue;
+    w.people.push_back(p);
+    return;
+  }
 }
 
 // The static scene plus the people's legs at time t.

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <stdexcept>
@@ -382,6 +383,42 @@ TEST(SimulateScenario, UnderRackStaysUnder) {
     EXPECT_GE(f.legs_visible[0], 2);
     ExpectLegPointsOnLegs(f, Config("under-rack", 0).racks, "under-rack");
   }
+}
+
+// Between a rack's legs, under its lowest shelf, nothing stands at scan height: clutter is
+// placed clear of the racks and people walk around them (they once walked through them, and
+// a true rack with a person's legs inside looked occupied).
+TEST(SimulateScenario, NothingStandsBetweenARacksLegs) {
+  int clutter_points = 0;
+  for (const std::string scenario : {"dock-approach", "under-rack", "aisle"}) {
+    for (std::uint64_t seed = 1; seed <= 12; ++seed) {
+      const ScenarioConfig c = Config(scenario, 150, seed);
+      for (const SimFrame& f : SimulateScenario(c)) {
+        const Points2 points = ScanToPoints(f.scan);
+        const std::vector<int> objects = PointObjects(f.scan, f.beam_objects);
+        for (const TruthRack& t : f.truth) {
+          const RackModel* model = nullptr;
+          for (const auto& r : c.racks) model = r.name == t.rack ? &r : model;
+          ASSERT_NE(model, nullptr);
+          double hx = 0.0, hy = 0.0;  // the legs' extent, less 5 cm for the range noise
+          for (const RackLeg& leg : model->legs) {
+            hx = std::max(hx, std::abs(leg.center.x()) + leg.size / 2.0 - 0.05);
+            hy = std::max(hy, std::abs(leg.center.y()) + leg.size / 2.0 - 0.05);
+          }
+          const Pose2 T_rack_sensor = t.T_sensor_rack.Inverse();
+          for (std::size_t k = 0; k < points.size(); ++k) {
+            if (objects[k] != kBeamClutter) continue;
+            ++clutter_points;
+            const Point2 q = T_rack_sensor * points[k];
+            EXPECT_FALSE(std::abs(q.x()) < hx && std::abs(q.y()) < hy)
+                << scenario << " seed " << seed << " t " << f.scan.stamp << ": a return of clutter at ("
+                << q.x() << ", " << q.y() << ") inside " << t.rack;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(clutter_points, 100000);
 }
 
 TEST(SimulateScenario, AisleShowsBothRackTypes) {

@@ -96,7 +96,8 @@ std::vector<int> PointObjects(const Scan& scan, const std::vector<int>& beam_obj
 std::vector<std::string> ScenarioNames();
 
 /// A whole run. The world (racks, walls, clutter, people) is drawn once from the seed; the
-/// robot then moves scan after scan at the sensor's rate.
+/// robot then moves scan after scan at the sensor's rate. People walk (or stand) anywhere
+/// but between a rack's legs (25 cm clear of its footprint): nobody stands under a shelf.
 ///   dock-approach: the target rack with neighbours, walls and clutter; the robot starts
 ///     3-4 m before the rack with a lateral (+-0.5 m) and heading (+-20 deg) offset, drives a
 ///     smooth path at 0.3-0.5 m/s, slowing down, enters along the rack's x axis between its
