@@ -134,7 +134,7 @@ if(RACKDET_BUILD_TESTS)
   include(GoogleTest)
   # One test binary per stage (test/<stage>_test.cc), so each builds and runs on its own.
   set(RACKDET_CORE_TESTS scan raycast simulator raster thread_pool template_matcher roi_merge
-    haar_cascade cascade_trainer kdtree icp reference_views detector metrics)
+    haar_cascade cascade_trainer kdtree icp leg_fit reference_views detector metrics)
   set(RACKDET_IO_TESTS scan_log model_io svg rosbag_reader carmen_reader scan_source
     scip2 cola_a sensor_input)
   foreach(stage IN LISTS RACKDET_CORE_TESTS)

@@ -102,21 +102,20 @@ std::pair<int, double> NearestLeg(const RackModel& rack, const Point2& q) {
   return {leg, best};
 }
 
-// Whether the beam from `sensor` through `q` (rack frame) passes within `tolerance` of the
-// leg's outline: a point whose beam misses the leg came from something beside it (a leg of a
-// rack standing next to this one, a wall behind), however close to the leg it lies. Range
-// noise moves a point along its beam, not across it.
-bool BeamMeetsLeg(const RackLeg& leg, const Point2& sensor, const Point2& q, double tolerance) {
+// Whether the beam from `sensor` through `q` (rack frame) passes within `tolerance` of a
+// square leg's outline. A point whose beam misses the square has no face it could have come
+// from (tied to the nearest facing face, a point 2 cm beside the leg and 3 cm behind its front
+// would pull that face back): it came from something beside the leg (the leg of a rack
+// standing next to this one, a post), however close to the leg it lies. Range noise moves a
+// point along its beam, not across it; the tolerance is for the pose's error across the beam.
+bool BeamMeetsSquare(const RackLeg& leg, const Point2& sensor, const Point2& q, double tolerance) {
   const Point2 d = q - sensor;
   const double len = d.norm();
   if (len <= 0.0) return false;
   const Point2 across(-d.y() / len, d.x() / len);
-  const double c = across.dot(leg.center - sensor);
-  // Half the leg's width across the beam: its radius, or the square's projected half-diagonal.
-  const double half = leg.shape == RackLeg::Shape::kRound
-                          ? 0.5 * leg.size
-                          : 0.5 * leg.size * (std::abs(across.x()) + std::abs(across.y()));
-  return std::abs(c) <= half + tolerance;
+  // The square's half width across the beam: its half side times |cos| + |sin|.
+  const double half = 0.5 * leg.size * (std::abs(across.x()) + std::abs(across.y()));
+  return std::abs(across.dot(leg.center - sensor)) <= half + tolerance;
 }
 
 // The targets of sensor-frame points under T_rack_sensor: nearest leg, and on a square one the
@@ -287,8 +286,9 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
       const Point2 q = T_rack_sensor * p;
       const auto [leg, d] = NearestLeg(rack, q);
       if (d > config.max_distance) continue;
-      if (config.beam_tolerance >= 0.0 &&
-          !BeamMeetsLeg(rack.legs[static_cast<std::size_t>(leg)], sensor, q, config.beam_tolerance)) {
+      const RackLeg& nearest = rack.legs[static_cast<std::size_t>(leg)];
+      if (nearest.shape == RackLeg::Shape::kSquare && config.beam_tolerance >= 0.0 &&
+          !BeamMeetsSquare(nearest, sensor, q, config.beam_tolerance)) {
         continue;
       }
       points.push_back(p);

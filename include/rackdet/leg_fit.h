@@ -57,11 +57,12 @@ struct LegFitConfig {
   /// [m] a point within this of a leg's surface at the current pose is fitted (3 sigma of a
   /// ~10 mm sensor; the oracle floor selects with the same distance at the truth).
   double max_distance = 0.03;
-  /// [m] ... and whose beam passes within this of the leg's outline: a point beside the leg
-  /// (the leg of a rack standing 1 cm away) is not fitted to it. It must allow for the ICP's
-  /// error across the beam: 1 cm dropped edge points unevenly and biased round legs at 2-3 m
-  /// (data/scans, up to 1.29x the oracle floor). < 0: not checked.
-  double beam_tolerance = 0.02;
+  /// [m] ... and, on a square leg, whose beam passes within this of the leg's outline: a point
+  /// beside the leg (a post, the leg of a rack 1 cm away) has no face of it to be tied to.
+  /// (Round legs need no such check: a point's distance to the circle is its true distance.
+  /// Measured on data/scans, the check on round legs at 1 cm dropped edge points unevenly and
+  /// biased x at 2-3 m to 1.29x the oracle floor.) < 0: not checked.
+  double beam_tolerance = 0.01;
   int rounds = 4;            ///< associations at the new pose, at most
   int min_points = 6;        ///< fewer points near the legs: the ICP pose stands
   int min_legs = 2;          ///< legs with a point: one leg leaves the yaw unconstrained
