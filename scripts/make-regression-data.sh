@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Regenerates the regression scan logs (data/scans/) with `rackdet simulate`.
 #
-#   scripts/make-regression-data.sh [RACKDET_BINARY] [OUT_DIR]
+#   scripts/make-regression-data.sh [RACKDET_BINARY] [OUT_DIR] [SEED_OFFSET]
 #
 # RACKDET_BINARY defaults to $RACKDET, else build/rackdet; OUT_DIR to data/scans. Every
-# file is deterministic (fixed seeds): rerunning gives the same bytes. It prints each
+# file is deterministic (fixed seeds): rerunning gives the same bytes. SEED_OFFSET (default
+# 0) is added to every seed: a fresh set of the same scenes for a held-out check of choices
+# made on data/scans (100 gives the set README.md reports as "held out"). It prints each
 # command it runs, then the files and their total size, and fails above 10 MB.
 #
 # The set: dock-approach and under-rack for rack-a and rack-b, aisle and clutter-negative,
@@ -16,6 +18,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rackdet="${1:-${RACKDET:-$here/build/rackdet}}"
 out="${2:-$here/data/scans}"
+offset="${3:-0}"
 
 if [[ ! -x "$rackdet" ]]; then
   echo "make-regression-data: no rackdet binary at $rackdet (build it, or pass its path)" >&2
@@ -35,7 +38,7 @@ run() {
 
 # scenario rack sensor scans seed file
 sim() {
-  run "$rackdet" simulate --scenario "$1" --rack "$2" --sensor "$3" --scans "$4" --seed "$5" \
+  run "$rackdet" simulate --scenario "$1" --rack "$2" --sensor "$3" --scans "$4" --seed "$(($5 + offset))" \
     --models models --out "$out/$6"
 }
 
