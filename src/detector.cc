@@ -412,6 +412,7 @@ Detection Detector::Refine(const Rack& rack, const RoiOutcome& roi, const Points
       config_.leg_fit.enabled) {
     const LegFitResult fit = FitLegs(rack.pipeline.model, points, d.T_sensor_rack, config_.leg_fit);
     d.T_sensor_rack = fit.T_sensor_rack;
+    d.leg_fit = fit.applied;
   }
   return d;
 }

@@ -68,7 +68,7 @@ TEST_F(DetectorTest, FindsRacksAtFiftySeededPoses) {
   std::mt19937 rng(42);
   std::mt19937_64 noise_rng(42);
   std::uniform_real_distribution<double> dist(0.8, 3.0), bearing(-0.6, 0.6), yaw(-kPi, kPi);
-  int found = 0, total = 0;
+  int found = 0, total = 0, polished = 0;
   std::ostringstream misses;
   for (const char* name : {"rack-a", "rack-b"}) {
     const RackModel& rack = Model(name);
@@ -83,7 +83,10 @@ TEST_F(DetectorTest, FindsRacksAtFiftySeededPoses) {
         const double ex = det.T_sensor_rack.x - truth.x, ey = det.T_sensor_rack.y - truth.y;
         const double eyaw = AngleDiff(det.T_sensor_rack.yaw, truth.yaw, rack.YawPeriod());
         // Single noisy scans (sigma 10 mm + 0.2 % of range): a few points per leg at 3 m.
-        if (std::hypot(ex, ey) < 0.03 && std::abs(eyaw) < DegToRad(2.0)) hit = true;
+        if (std::hypot(ex, ey) < 0.03 && std::abs(eyaw) < DegToRad(2.0)) {
+          hit = true;
+          polished += det.leg_fit ? 1 : 0;
+        }
       }
       found += hit ? 1 : 0;
       if (!hit) misses << "\nmissed " << name << " at (" << truth.x << ", " << truth.y << ", " << truth.yaw << "): "
@@ -98,7 +101,10 @@ TEST_F(DetectorTest, FindsRacksAtFiftySeededPoses) {
   }
   // At most one miss in fifty (98 %): single noisy scans, some at close range.
   EXPECT_GE(found, total - 1) << misses.str();
-  std::cout << "found " << found << " of " << total << misses.str() << "\n";
+  // The last stage polishes almost every pose (not: fewer than 6 points on 2 legs, far off).
+  EXPECT_GE(polished, found - 3);
+  std::cout << "found " << found << " of " << total << ", " << polished << " polished by the leg fit"
+            << misses.str() << "\n";
 }
 
 // A phantom pieced together from a real rack's far legs and a wall the rack's length

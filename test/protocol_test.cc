@@ -94,6 +94,7 @@ TEST(ProtocolTest, DetectionCarriesSensorBaseAndRobotInRackPoses) {
   d.score = 1.25;
   d.fit_error = 0.004;
   d.reference_name = "view-3";
+  d.leg_fit = true;
   DetectionResult result;
   result.detections = {d};
   DetectionMessage m;
@@ -117,6 +118,7 @@ TEST(ProtocolTest, DetectionCarriesSensorBaseAndRobotInRackPoses) {
   EXPECT_EQ(e.Find("yaw")->as_number(), 0.3);
   EXPECT_EQ(e.Find("score")->as_number(), 1.25);
   EXPECT_EQ(e.Find("fit_error")->as_number(), 0.004);
+  EXPECT_TRUE(e.Find("leg_fit")->as_bool());
   // T_base_rack = T_base_sensor * T_sensor_rack: sensor rotated +90 deg at (0.3, -0.1).
   const JsonValue& base = *e.Find("base");
   EXPECT_NEAR(base.Find("x")->as_number(), 0.3 - 0.5, 1e-12);

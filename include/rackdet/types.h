@@ -166,6 +166,7 @@ struct Detection {
   int icp_iterations = 0;
   int inliers = 0;
   bool converged = false;
+  bool leg_fit = false;      ///< the pose is the leg fit's (leg_fit.h); false: the ICP's
 
   Pose2 T_rack_sensor() const { return T_sensor_rack.Inverse(); }
 };

@@ -50,6 +50,7 @@ void WriteSensorFrameFields(JsonWriter& w, const Detection& d) {
   w.Key("reference").String(d.reference_name);
   w.Key("icp_iterations").Int(d.icp_iterations);
   w.Key("inliers").Int(d.inliers);
+  w.Key("leg_fit").Bool(d.leg_fit);
 }
 
 void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_sensor) {
