@@ -3,8 +3,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <iostream>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -49,8 +47,9 @@ double DistanceToLegs(const RackModel& rack, const Point2& p_rack) {
 
 namespace {
 
-// What a point is fitted to, chosen once at the truth: a square leg's face as a line (normal n
-// through `on`), or a round leg's circle.
+// What a point is fitted to, chosen at one pose (the truth for the oracle, the current estimate
+// in FitLegs' rounds): a square leg's face as a line (normal n through `on`), or a round leg's
+// circle.
 struct Target {
   bool circle = false;
   Point2 center = Point2::Zero();  // circle
@@ -62,7 +61,8 @@ struct Target {
 double Cross(const Point2& a, const Point2& b) { return a.x() * b.y() - a.y() * b.x(); }
 
 // The face of a square leg the beam from `sensor` through `q` came from (rack frame, at the
-// truth): the first facing face the ray crosses, else the facing face nearest to q.
+// pose the targets are chosen at): the first facing face the ray crosses, else the facing face
+// nearest to q.
 Target FaceOf(const RackLeg& leg, const Point2& sensor, const Point2& q) {
   const double h = 0.5 * leg.size;
   const Point2 normals[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
@@ -313,6 +313,7 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
     T_rack_sensor = next;
     if (std::hypot(step.x, step.y) < 1e-7 && std::abs(step.yaw) < 1e-7) break;
   }
+  if (points.empty()) return result;  // no round ran
   double sum = 0.0;
   for (std::size_t i = 0; i < points.size(); ++i) {
     const double r = Residual(targets[i], T_rack_sensor * points[i], nullptr);

@@ -1,6 +1,7 @@
 // The whole pipeline of the paper's Fig. 1 for one scan: raster (eq. 4), 1st classifier
 // (rotation template matching, eq. 5), ROI merge, 2nd classifier (Haar cascade, eq. 6),
-// multi-reference ICP (eqs. 7-9).
+// multi-reference ICP (eqs. 7-9), then (ours, the proposed method only) the ICP pose fitted
+// to the rack model's leg surfaces (leg_fit.h), then the leg evidence checks.
 #pragma once
 
 #include <memory>
@@ -27,7 +28,7 @@ enum class DetectionMethod {
   kTraditionalHaar,  ///< the cascade slid over the whole raster at every heading
   kFHaar,            ///< the cascade only in the 1st classifier's merged ROIs
   kFHaarSingleIcp,   ///< F-Haar + ICP against one reference (the rack's whole outline)
-  kProposed,         ///< F-Haar + multi-reference ICP, eqs. (7)-(9)
+  kProposed,         ///< F-Haar + multi-reference ICP, eqs. (7)-(9), + the leg fit
 };
 const char* MethodName(DetectionMethod m);
 /// Parses "haar", "f-haar", "f-haar-icp", "proposed"; false if unknown.
@@ -59,7 +60,7 @@ struct RoiOutcome {
   double cascade_score = 0.0; ///< HaarCascade's score (accepted iff >= accept_score)
   bool accepted = false;      ///< passed the cascade
   RoiVerdict verdict = RoiVerdict::kCascade;
-  Pose2 T_refined;            ///< after ICP (the coarse pose if ICP did not run)
+  Pose2 T_refined;            ///< after ICP and the leg fit (the coarse pose if ICP did not run)
   double fit_error = 0.0;     ///< [m] ICP's RMS error, if it ran
 };
 
