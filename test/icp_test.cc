@@ -123,11 +123,12 @@ TEST(MultiReferenceIcp, NoiseFreeSquareLegsConvergeToTruth) { ExpectNoiseFreeExa
 TEST(MultiReferenceIcp, NoiseFreeRoundLegsConvergeToTruth) { ExpectNoiseFreeExact(RoundRack()); }
 
 // Accuracy against the oracle floor (plus 0.3 mm / 0.02 deg of slack for the floor's own
-// sampling) with a 10 mm range-noise sensor. The goal is 1.25x; it is met on this seed on
-// amd64 but not on every seed (other seeds and armhf's realization give 1.1-1.5x, worst on y
-// with square legs), so the test asserts 1.5x. Known cause: nearest-point association near a
-// leg's visible corner pairs a point that noise pushed inside with the neighbouring face,
-// which the oracle avoids by tying each point to the face its beam hit.
+// sampling) with a 10 mm range-noise sensor. ICP alone does not reach 1.25x on every seed
+// (other seeds and armhf's realization give 1.1-1.5x, worst on y with square legs), so the
+// test asserts 1.5x. Known cause: nearest-point association near a leg's visible corner pairs
+// a point that noise pushed inside with the neighbouring face, which the oracle avoids by
+// tying each point to the face its beam hit. The detector's last stage, the leg fit, does the
+// same from the ICP's pose (leg_fit_test.cc asserts 1.25x).
 void ExpectWithinOracleFloor(const RackModel& rack, const SceneOptions& options, double factor) {
   const MultiReferenceIcp icp = MultiFor(rack);
   Rmse icp_rmse, oracle_rmse;
