@@ -118,8 +118,18 @@ bool BeamMeetsSquare(const RackLeg& leg, const Point2& sensor, const Point2& q, 
   return std::abs(across.dot(leg.center - sensor)) <= half + tolerance;
 }
 
-// The targets of sensor-frame points under T_rack_sensor: nearest leg, and on a square one the
-// face the beam from the sensor (the origin) hit.
+// The target of rack-frame point q on its leg: the circle, or the face of a square leg that
+// the beam from `sensor_rack` hit.
+Target TargetOf(const RackLeg& leg, const Point2& sensor_rack, const Point2& q) {
+  if (leg.shape == RackLeg::Shape::kSquare) return FaceOf(leg, sensor_rack, q);
+  Target t;
+  t.circle = true;
+  t.center = leg.center;
+  t.radius = 0.5 * leg.size;
+  return t;
+}
+
+// The targets of sensor-frame points under T_rack_sensor, each on its nearest leg.
 std::vector<Target> TargetsAt(const RackModel& rack, const Points2& points_sensor,
                               const Pose2& T_rack_sensor) {
   const Point2 sensor_rack = T_rack_sensor * Point2(0.0, 0.0);
@@ -127,16 +137,7 @@ std::vector<Target> TargetsAt(const RackModel& rack, const Points2& points_senso
   targets.reserve(points_sensor.size());
   for (const Point2& p : points_sensor) {
     const Point2 q = T_rack_sensor * p;
-    const RackLeg& leg = rack.legs[static_cast<std::size_t>(NearestLeg(rack, q).first)];
-    Target t;
-    if (leg.shape == RackLeg::Shape::kRound) {
-      t.circle = true;
-      t.center = leg.center;
-      t.radius = 0.5 * leg.size;
-    } else {
-      t = FaceOf(leg, sensor_rack, q);
-    }
-    targets.push_back(t);
+    targets.push_back(TargetOf(rack.legs[static_cast<std::size_t>(NearestLeg(rack, q).first)], sensor_rack, q));
   }
   return targets;
 }
@@ -276,10 +277,13 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
   Pose2 T_rack_sensor = T_rack_sensor_init;
   Points2 points;
   std::vector<Target> targets;
+  std::vector<double> residuals;
   for (int round = 0; round < config.rounds; ++round) {
     // The points near a leg at the current pose whose beams meet it, tied to their legs'
     // faces there.
     points.clear();
+    targets.clear();
+    residuals.clear();
     std::vector<int> on_leg(rack.legs.size(), 0);
     const Point2 sensor = T_rack_sensor * Point2(0.0, 0.0);
     for (const Point2& p : near_rack) {
@@ -292,18 +296,17 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
         continue;
       }
       points.push_back(p);
+      targets.push_back(TargetOf(nearest, sensor, q));
+      residuals.push_back(Residual(targets.back(), q, nullptr));
       ++on_leg[static_cast<std::size_t>(leg)];
     }
     result.rounds = round + 1;
     result.points = static_cast<int>(points.size());
     result.legs = static_cast<int>(std::count_if(on_leg.begin(), on_leg.end(), [](int n) { return n > 0; }));
     if (result.points < config.min_points || result.legs < config.min_legs) return result;
-    targets = TargetsAt(rack, points, T_rack_sensor);
-    std::vector<double> residuals(points.size());
     std::vector<LinearTerm> priors(config.round_leg_prior > 0.0 ? points.size() : 0);
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      residuals[i] = Residual(targets[i], T_rack_sensor * points[i], nullptr);
-      if (!priors.empty() && targets[i].circle) {
+    for (std::size_t i = 0; i < priors.size(); ++i) {
+      if (targets[i].circle) {
         priors[i] = AlongCirclePrior(targets[i], T_rack_sensor_init * points[i], config.round_leg_prior);
       }
     }
