@@ -37,12 +37,24 @@ double SignedDistanceToLeg(const RackLeg& leg, const Point2& p_rack, Point2* gra
   return std::max(ax, ay);
 }
 
-double DistanceToLegs(const RackModel& rack, const Point2& p_rack) {
+namespace {
+
+// The nearest leg of a rack-frame point (index; 0 without legs) and its unsigned distance
+// (inf without legs).
+std::pair<int, double> NearestLeg(const RackModel& rack, const Point2& q) {
+  int leg = 0;
   double best = std::numeric_limits<double>::infinity();
-  for (const RackLeg& leg : rack.legs) {
-    best = std::min(best, std::abs(SignedDistanceToLeg(leg, p_rack)));
+  for (std::size_t i = 0; i < rack.legs.size(); ++i) {
+    const double d = std::abs(SignedDistanceToLeg(rack.legs[i], q));
+    if (d < best) best = d, leg = static_cast<int>(i);
   }
-  return best;
+  return {leg, best};
+}
+
+}  // namespace
+
+double DistanceToLegs(const RackModel& rack, const Point2& p_rack) {
+  return NearestLeg(rack, p_rack).second;
 }
 
 namespace {
@@ -89,17 +101,6 @@ Target FaceOf(const RackLeg& leg, const Point2& sensor, const Point2& q) {
     if (d < nearest_d) nearest_d = d, nearest = face;
   }
   return best_t < std::numeric_limits<double>::infinity() ? best : nearest;
-}
-
-// The nearest leg of a rack-frame point (index) and its unsigned distance.
-std::pair<int, double> NearestLeg(const RackModel& rack, const Point2& q) {
-  int leg = 0;
-  double best = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < rack.legs.size(); ++i) {
-    const double d = std::abs(SignedDistanceToLeg(rack.legs[i], q));
-    if (d < best) best = d, leg = static_cast<int>(i);
-  }
-  return {leg, best};
 }
 
 // Whether the beam from `sensor` through `q` (rack frame) passes within `tolerance` of a
