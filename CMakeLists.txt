@@ -37,93 +37,89 @@ include(RackdetSanitize)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCVModules REQUIRED)
 find_package(FLANNHeaders REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(BZip2 REQUIRED)
 find_package(LZ4 REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_library(RACKDET_SYSTEMD_LIBRARY systemd)
+find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
 
-# --- rackdet::core: pure computation, no files, no sockets, no threads it was not given.
-add_library(rackdet_core
-  src/scan.cc
-  src/raycast.cc
-  src/simulator.cc
-  src/raster.cc
-  src/thread_pool.cc
-  src/template_matcher.cc
-  src/roi_merge.cc
-  src/haar_cascade.cc
-  src/cascade_trainer.cc
-  src/kdtree.cc
-  src/icp.cc
-  src/reference_views.cc
-  src/leg_fit.cc
-  src/oracle_fit.cc
-  src/detector.cc
-  src/metrics.cc
-)
-add_library(rackdet::core ALIAS rackdet_core)
-target_include_directories(rackdet_core PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(rackdet_core
+# --- The layers (README, "Layout"): one library each, dependencies pointing one way:
+#
+#   core <- detect <- formats, sensors <- config <- daemon, cli
+#                  <- sim, train, eval (offline tooling: never linked into rackdetd)
+#                  <- protocol (the socket's messages)
+#
+# Public headers are include/rackdet/<layer>/, sources src/<layer>/, tests test/<layer>/.
+rackdet_add_layer(core
+  SOURCES src/core/scan.cc src/core/thread_pool.cc src/core/kdtree.cc
   PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE OpenCV::imgproc FLANN::headers)
-rackdet_set_warnings(rackdet_core)
+  PRIVATE FLANN::headers)
+rackdet_add_layer(detect
+  SOURCES src/detect/raster.cc src/detect/template_matcher.cc src/detect/roi_merge.cc
+    src/detect/haar_cascade.cc src/detect/reference_view.cc src/detect/icp.cc
+    src/detect/leg_fit.cc src/detect/detector.cc
+  PUBLIC rackdet_core)
+rackdet_add_layer(formats
+  SOURCES src/formats/scan_log.cc src/formats/rosbag_reader.cc src/formats/carmen_reader.cc
+    src/formats/scan_source.cc src/formats/model_io.cc src/formats/reference_io.cc
+    src/formats/cascade_io.cc src/formats/detector_io.cc src/formats/internal/gzip_stream.cc
+  PUBLIC rackdet_detect
+  PRIVATE ZLIB::ZLIB BZip2::BZip2 LZ4::LZ4)
+rackdet_add_layer(sensors
+  SOURCES src/sensors/scip2.cc src/sensors/cola_a.cc src/sensors/sensor_input.cc
+  PUBLIC rackdet_core
+  PRIVATE rackdet_formats)  # replay: reads recorded logs as if live
+rackdet_add_layer(sim
+  SOURCES src/sim/raycast.cc src/sim/simulator.cc src/sim/sensor_emulators.cc
+  PUBLIC rackdet_core
+  PRIVATE rackdet_sensors)  # the emulators speak the sensors' protocols
+rackdet_add_layer(train
+  SOURCES src/train/cascade_trainer.cc src/train/reference_views.cc
+  PUBLIC rackdet_detect
+  PRIVATE rackdet_sim)
+rackdet_add_layer(eval
+  SOURCES src/eval/metrics.cc src/eval/oracle_fit.cc src/eval/svg.cc
+  PUBLIC rackdet_detect)
+rackdet_add_layer(protocol
+  SOURCES src/protocol/json.cc src/protocol/protocol.cc
+  PUBLIC rackdet_detect)
+rackdet_add_layer(config
+  SOURCES src/config/config.cc
+  PUBLIC rackdet_sensors rackdet_detect
+  PRIVATE tomlplusplus::tomlplusplus)
 
-# --- rackdet::io: file formats, pictures (later drivers, sockets, config).
-add_library(rackdet_io
-  src/scan_log.cc
-  src/detector_io.cc
-  src/internal/gzip_stream.cc
-  src/model_io.cc
-  src/reference_io.cc
-  src/cascade_io.cc
-  src/svg.cc
-  src/rosbag_reader.cc
-  src/carmen_reader.cc
-  src/scan_source.cc
-  src/scip2.cc
-  src/cola_a.cc
-  src/sensor_input.cc
-  src/sensor_emulators.cc
-)
-add_library(rackdet::io ALIAS rackdet_io)
-target_include_directories(rackdet_io PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(rackdet_io PUBLIC rackdet_core PRIVATE ZLIB::ZLIB BZip2::BZip2 LZ4::LZ4)
-rackdet_set_warnings(rackdet_io)
+# --- rackdetd: the loop, the clients, systemd notify; headers private (src/daemon).
+rackdet_add_layer(daemon NOT_INSTALLED
+  SOURCES src/daemon/log.cc src/daemon/client.cc src/daemon/worker.cc src/daemon/notify.cc
+    src/daemon/daemon.cc src/daemon/cli.cc src/daemon/detector_processor.cc
+  PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors)
+if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
+  target_link_libraries(rackdet_daemon PRIVATE ${RACKDET_SYSTEMD_LIBRARY})
+  target_include_directories(rackdet_daemon SYSTEM PRIVATE ${RACKDET_SYSTEMD_INCLUDE_DIR})
+  target_compile_definitions(rackdet_daemon PRIVATE RACKDET_HAVE_SYSTEMD=1)
+else()
+  message(STATUS "libsystemd not found: rackdetd is built without sd_notify")
+endif()
+add_executable(rackdetd src/tools/rackdetd_main.cc)
+target_link_libraries(rackdetd PRIVATE rackdet_daemon rackdet_revision)
+rackdet_set_warnings(rackdetd)
 
-# --- The command-line tool: subcommands in src/cli, wired together by src/tools.
-add_library(rackdet_cli STATIC
-  src/cli/args.cc
-  src/cli/paths.cc
-  src/cli/detector_options.cc
-  src/cli/evaluation.cc
-  src/cli/simulate_command.cc
-  src/cli/info_command.cc
-  src/cli/render_command.cc
-  src/cli/train_command.cc
-  src/cli/reference_command.cc
-  src/cli/replay_command.cc
-  src/cli/eval_command.cc
-  src/cli/bench_command.cc
-  src/cli/convert_command.cc
-  src/cli/emulate_command.cc
-)
-target_include_directories(rackdet_cli PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(rackdet_cli PUBLIC rackdet_io rackdet_core)
+# --- rackdet: the tool's subcommands (src/cli), headers private.
+rackdet_add_layer(cli NOT_INSTALLED
+  SOURCES src/cli/args.cc src/cli/paths.cc src/cli/detector_options.cc src/cli/evaluation.cc
+    src/cli/simulate_command.cc src/cli/info_command.cc src/cli/render_command.cc
+    src/cli/train_command.cc src/cli/reference_command.cc src/cli/replay_command.cc
+    src/cli/eval_command.cc src/cli/bench_command.cc src/cli/convert_command.cc
+    src/cli/emulate_command.cc src/cli/listen_command.cc
+  PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors rackdet_sim
+    rackdet_train rackdet_eval)
 target_compile_definitions(rackdet_cli PRIVATE
   RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RACKDET_BUILD_BINDIR="${PROJECT_BINARY_DIR}"
   RACKDET_INSTALL_DATADIR="${CMAKE_INSTALL_FULL_DATADIR}/rackdet"
   RACKDET_DATADIR_FROM_BINDIR="${RACKDET_DATADIR_FROM_BINDIR}")
-rackdet_set_warnings(rackdet_cli)
-
 add_executable(rackdet src/tools/rackdet_main.cc)
 target_link_libraries(rackdet PRIVATE rackdet_cli rackdet_revision)
 rackdet_set_warnings(rackdet)
@@ -132,66 +128,42 @@ if(RACKDET_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  # One test binary per stage (test/<stage>_test.cc), so each builds and runs on its own.
-  set(RACKDET_CORE_TESTS scan raycast simulator raster thread_pool template_matcher roi_merge
-    haar_cascade cascade_trainer kdtree icp leg_fit reference_views detector metrics)
-  set(RACKDET_IO_TESTS scan_log model_io svg rosbag_reader carmen_reader scan_source
-    scip2 cola_a sensor_input)
-  foreach(stage IN LISTS RACKDET_CORE_TESTS)
-    rackdet_add_gtest(${stage}_test SOURCES test/${stage}_test.cc LIBS rackdet_core rackdet_io)
+  # One test binary per stage (test/<layer>/<stage>_test.cc), so each builds and runs on
+  # its own. Tests may use any layer to build their scenes (the simulator above all).
+  set(_offline rackdet_sim rackdet_train rackdet_eval rackdet_formats rackdet_sensors)
+  foreach(stage IN ITEMS scan thread_pool kdtree)
+    rackdet_add_gtest(${stage}_test SOURCES test/core/${stage}_test.cc LIBS rackdet_core ${_offline})
   endforeach()
-  foreach(stage IN LISTS RACKDET_IO_TESTS)
-    rackdet_add_gtest(${stage}_test SOURCES test/${stage}_test.cc LIBS rackdet_io)
+  foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit detector)
+    rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
-  rackdet_add_gtest(rackdet_cli_tests SOURCES test/cli_test.cc LIBS rackdet_cli)
+  foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source)
+    rackdet_add_gtest(${stage}_test SOURCES test/formats/${stage}_test.cc LIBS rackdet_formats ${_offline})
+  endforeach()
+  foreach(stage IN ITEMS scip2 cola_a sensor_input)
+    rackdet_add_gtest(${stage}_test SOURCES test/sensors/${stage}_test.cc LIBS rackdet_sensors ${_offline})
+  endforeach()
+  foreach(stage IN ITEMS raycast simulator)
+    rackdet_add_gtest(${stage}_test SOURCES test/sim/${stage}_test.cc LIBS rackdet_sim ${_offline})
+  endforeach()
+  foreach(stage IN ITEMS cascade_trainer reference_views)
+    rackdet_add_gtest(${stage}_test SOURCES test/train/${stage}_test.cc LIBS rackdet_train ${_offline})
+  endforeach()
+  foreach(stage IN ITEMS metrics svg)
+    rackdet_add_gtest(${stage}_test SOURCES test/eval/${stage}_test.cc LIBS rackdet_eval ${_offline})
+  endforeach()
+  rackdet_add_gtest(protocol_test SOURCES test/protocol/protocol_test.cc LIBS rackdet_daemon)
+  rackdet_add_gtest(config_test SOURCES test/config/config_test.cc LIBS rackdet_config)
+  rackdet_add_gtest(rackdet_cli_tests SOURCES test/cli/cli_test.cc LIBS rackdet_cli)
   target_compile_definitions(rackdet_cli_tests PRIVATE
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(rackdet_cli_tests rackdet)
-endif()
-
-# --- rackdetd: the daemon. rackdet_protocol (JSON, socket messages) is shared with
-# `rackdet listen`; rackdet_daemon holds the loop, config (toml++) and systemd notify.
-find_package(tomlplusplus REQUIRED)
-find_library(RACKDET_SYSTEMD_LIBRARY systemd)
-find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
-add_library(rackdet_protocol STATIC src/daemon/json.cc src/daemon/protocol.cc)
-target_include_directories(rackdet_protocol PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(rackdet_protocol PUBLIC rackdet_core)
-rackdet_set_warnings(rackdet_protocol)
-add_library(rackdet_daemon STATIC
-  src/config.cc
-  src/daemon/log.cc
-  src/daemon/client.cc
-  src/daemon/worker.cc
-  src/daemon/notify.cc
-  src/daemon/daemon.cc
-  src/daemon/cli.cc
-  src/daemon/detector_processor.cc
-)
-target_include_directories(rackdet_daemon PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(rackdet_daemon PUBLIC rackdet_protocol rackdet_io rackdet_core
-  PRIVATE tomlplusplus::tomlplusplus)
-if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
-  target_link_libraries(rackdet_daemon PRIVATE ${RACKDET_SYSTEMD_LIBRARY})
-  target_include_directories(rackdet_daemon SYSTEM PRIVATE ${RACKDET_SYSTEMD_INCLUDE_DIR})
-  target_compile_definitions(rackdet_daemon PRIVATE RACKDET_HAVE_SYSTEMD=1)
-else()
-  message(STATUS "libsystemd not found: rackdetd is built without sd_notify")
-endif()
-rackdet_set_warnings(rackdet_daemon)
-add_executable(rackdetd src/tools/rackdetd_main.cc)
-target_link_libraries(rackdetd PRIVATE rackdet_daemon rackdet_revision)
-rackdet_set_warnings(rackdetd)
-target_sources(rackdet_cli PRIVATE src/cli/listen_command.cc)
-target_link_libraries(rackdet_cli PUBLIC rackdet_protocol rackdet_daemon)
-if(RACKDET_BUILD_TESTS)
-  rackdet_add_gtest(protocol_test SOURCES test/protocol_test.cc LIBS rackdet_daemon)
-  rackdet_add_gtest(config_test SOURCES test/config_test.cc LIBS rackdet_daemon)
   # The daemon with a fake detector (and a fake timed input), for the loop's integration tests.
-  add_executable(rackdetd_fake test/daemon_fake_main.cc)
+  add_executable(rackdetd_fake test/daemon/daemon_fake_main.cc)
   target_link_libraries(rackdetd_fake PRIVATE rackdet_daemon)
+  target_include_directories(rackdetd_fake PRIVATE ${PROJECT_SOURCE_DIR}/test)
   rackdet_set_warnings(rackdetd_fake)
-  rackdet_add_gtest(daemon_test SOURCES test/daemon_test.cc LIBS rackdet_daemon)
+  rackdet_add_gtest(daemon_test SOURCES test/daemon/daemon_test.cc LIBS rackdet_daemon rackdet_sim)
   target_compile_definitions(daemon_test PRIVATE
     RACKDET_DAEMON_BINARY="$<TARGET_FILE:rackdetd>"
     RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
@@ -199,7 +171,7 @@ if(RACKDET_BUILD_TESTS)
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(daemon_test rackdetd rackdetd_fake rackdet)
   # Sensors, clients and the host misbehaving, against rackdetd_fake.
-  rackdet_add_gtest(daemon_fault_test SOURCES test/daemon_fault_test.cc LIBS rackdet_daemon)
+  rackdet_add_gtest(daemon_fault_test SOURCES test/daemon/daemon_fault_test.cc LIBS rackdet_daemon rackdet_sim)
   target_compile_definitions(daemon_fault_test PRIVATE
     RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
     RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
@@ -209,8 +181,10 @@ endif()
 if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
   find_package(benchmark QUIET)
   if(benchmark_FOUND)
-    add_executable(rackdet_stage_bench test/stage_bench.cc)
-    target_link_libraries(rackdet_stage_bench PRIVATE rackdet_io benchmark::benchmark)
+    add_executable(rackdet_stage_bench test/bench/stage_bench.cc)
+    target_link_libraries(rackdet_stage_bench PRIVATE rackdet_formats rackdet_sim rackdet_train
+      benchmark::benchmark)
+    target_include_directories(rackdet_stage_bench PRIVATE ${PROJECT_SOURCE_DIR}/test)
     target_compile_definitions(rackdet_stage_bench PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   endif()
 endif()
@@ -220,13 +194,14 @@ if(RACKDET_BUILD_FUZZERS)
   add_custom_target(rackdet_fuzzers)
   foreach(reader IN ITEMS scan_log rosbag_reader carmen_reader scip2 cola_a rack_model
       reference_io cascade_io)
-    rackdet_add_fuzzer(${reader}_fuzz LIBS rackdet_io)
+    rackdet_add_fuzzer(${reader}_fuzz LIBS rackdet_formats rackdet_sensors)
   endforeach()
-  rackdet_add_fuzzer(config_fuzz LIBS rackdet_daemon)
+  rackdet_add_fuzzer(config_fuzz LIBS rackdet_config)
   rackdet_add_fuzzer(protocol_fuzz LIBS rackdet_protocol)
   # Writes the generated seeds (small bags, SCIP 2.0 and CoLa-A sessions) into a directory.
   add_executable(rackdet_fuzz_seeds test/fuzz/make_seeds.cc)
-  target_link_libraries(rackdet_fuzz_seeds PRIVATE rackdet_io BZip2::BZip2 LZ4::LZ4)
+  target_link_libraries(rackdet_fuzz_seeds PRIVATE rackdet_formats rackdet_sensors rackdet_sim
+    BZip2::BZip2 LZ4::LZ4)
   target_include_directories(rackdet_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/test)
   rackdet_set_warnings(rackdet_fuzz_seeds)
   add_dependencies(rackdet_fuzzers rackdet_fuzz_seeds)

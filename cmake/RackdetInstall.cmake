@@ -5,7 +5,7 @@
 #
 # Two components: "runtime" (the rackdet package: programs, configuration, models, unit,
 # documentation) and "dev" (rackdet-dev: headers, static libraries, the CMake package that
-# gives rackdet::core and rackdet::io to integrators).
+# gives rackdet::core, rackdet::detect, rackdet::formats, ... to integrators).
 include(CMakePackageConfigHelpers)
 
 set(RACKDET_DATA_DESTINATION "${CMAKE_INSTALL_DATADIR}/rackdet")
@@ -67,14 +67,15 @@ install(FILES docs/protocol.md README.md DESTINATION "${RACKDET_DOC_DESTINATION}
 install(FILES docs/examples/client.py docs/examples/client.cc
   DESTINATION "${RACKDET_DOC_DESTINATION}/examples" COMPONENT runtime)
 
-# --- dev: the libraries an integrator links, as rackdet::core and rackdet::io.
-set_target_properties(rackdet_core PROPERTIES EXPORT_NAME core)
-set_target_properties(rackdet_io PROPERTIES EXPORT_NAME io)
-install(TARGETS rackdet_core rackdet_io EXPORT rackdetTargets
-  ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT dev
-  LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT dev)
-install(DIRECTORY include/rackdet DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}" COMPONENT dev
-  FILES_MATCHING PATTERN "*.h")
+# --- dev: every library layer (rackdet::core, rackdet::detect, ...) with its headers; the
+# applications' layers (daemon, cli) are not libraries for others and are not installed.
+foreach(_layer IN LISTS RACKDET_INSTALLED_LAYERS)
+  install(TARGETS rackdet_${_layer} EXPORT rackdetTargets
+    ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT dev
+    LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT dev)
+  install(DIRECTORY include/rackdet/${_layer} DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/rackdet"
+    COMPONENT dev FILES_MATCHING PATTERN "*.h")
+endforeach()
 install(FILES "${PROJECT_BINARY_DIR}/generated/include/rackdet/version.h"
   DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/rackdet" COMPONENT dev)
 install(EXPORT rackdetTargets NAMESPACE rackdet:: DESTINATION "${RACKDET_CMAKE_DESTINATION}"
@@ -88,7 +89,7 @@ write_basic_package_version_file("${PROJECT_BINARY_DIR}/install/rackdetConfigVer
 install(FILES
   "${PROJECT_BINARY_DIR}/install/rackdetConfig.cmake"
   "${PROJECT_BINARY_DIR}/install/rackdetConfigVersion.cmake"
-  cmake/FindOpenCVModules.cmake cmake/FindFLANNHeaders.cmake cmake/FindLZ4.cmake
+  cmake/FindFLANNHeaders.cmake cmake/FindLZ4.cmake
   DESTINATION "${RACKDET_CMAKE_DESTINATION}" COMPONENT dev)
 
 include(RackdetPackage)

@@ -50,11 +50,12 @@ set(CPACK_DEBIAN_DEV_PACKAGE_SECTION "libdevel")
 # Headers and static libraries: what their users compile and link against (not computable
 # from ELF files).
 set(CPACK_DEBIAN_DEV_PACKAGE_DEPENDS
-  "libeigen3-dev, libopencv-core-dev, libopencv-imgproc-dev, libopencv-ml-dev, libflann-dev, zlib1g-dev, libbz2-dev, liblz4-dev")
+  "libeigen3-dev, libflann-dev, zlib1g-dev, libbz2-dev, liblz4-dev, libtomlplusplus-dev")
 string(CONCAT CPACK_DEBIAN_DEV_DESCRIPTION
   "Headers, static libraries and the CMake package of rackdet:\n"
-  "find_package(rackdet) gives rackdet::core (the detector) and rackdet::io (scan logs,\n"
-  "ROS bags, CARMEN logs, sensor protocols, model files).")
+  "find_package(rackdet) gives one static library per layer: rackdet::core, ::detect\n"
+  "(the detector's stages), ::formats (scan logs, ROS bags, CARMEN logs, model files),\n"
+  "::sensors (SCIP 2.0, CoLa-A), ::sim, ::train, ::eval, ::protocol and ::config.")
 
 set(CPACK_COMPONENT_RUNTIME_DISPLAY_NAME "rackdet")
 set(CPACK_COMPONENT_DEV_DISPLAY_NAME "rackdet-dev")

@@ -21,8 +21,8 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/thread_pool.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/formats/scan_log.h"
 
 namespace rackdet::cli {
 

@@ -5,7 +5,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "rackdet/scan_log.h"
+#include "rackdet/formats/scan_log.h"
 
 namespace rackdet::cli {
 namespace {

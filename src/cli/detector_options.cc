@@ -3,8 +3,8 @@
 #include <sstream>
 
 #include "cli/paths.h"
-#include "rackdet/config.h"
-#include "rackdet/detector_io.h"
+#include "rackdet/config/config.h"
+#include "rackdet/formats/detector_io.h"
 
 namespace rackdet::cli {
 

@@ -10,7 +10,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "rackdet/detector.h"
+#include "rackdet/detect/detector.h"
 
 namespace rackdet::cli {
 

@@ -10,8 +10,8 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/sensor_emulators.h"
+#include "rackdet/formats/scan_log.h"
+#include "rackdet/sim/sensor_emulators.h"
 
 namespace rackdet::cli {
 namespace {

@@ -13,10 +13,10 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
-#include "daemon/json.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/svg.h"
-#include "rackdet/thread_pool.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/eval/svg.h"
+#include "rackdet/formats/scan_log.h"
+#include "rackdet/protocol/json.h"
 
 namespace rackdet::cli {
 

@@ -4,7 +4,7 @@
 #include <filesystem>
 #include <limits>
 
-#include "rackdet/oracle_fit.h"
+#include "rackdet/eval/oracle_fit.h"
 
 namespace rackdet::cli {
 

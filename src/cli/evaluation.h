@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "rackdet/detector.h"
-#include "rackdet/metrics.h"
-#include "rackdet/scan_log.h"
+#include "rackdet/detect/detector.h"
+#include "rackdet/eval/metrics.h"
+#include "rackdet/formats/scan_log.h"
 
 namespace rackdet::cli {
 

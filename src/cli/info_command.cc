@@ -7,8 +7,8 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/scan_source.h"
+#include "rackdet/formats/scan_log.h"
+#include "rackdet/formats/scan_source.h"
 
 namespace rackdet::cli {
 namespace {

@@ -14,8 +14,8 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "daemon/json.h"
-#include "rackdet/types.h"
+#include "rackdet/core/types.h"
+#include "rackdet/protocol/json.h"
 
 namespace rackdet::cli {
 

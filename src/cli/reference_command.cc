@@ -7,9 +7,9 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "rackdet/model_io.h"
-#include "rackdet/reference_io.h"
-#include "rackdet/reference_views.h"
+#include "rackdet/formats/model_io.h"
+#include "rackdet/formats/reference_io.h"
+#include "rackdet/train/reference_views.h"
 
 namespace rackdet::cli {
 namespace {
@@ -96,7 +96,7 @@ int RunReference(const Args& args, std::ostream& out, std::ostream& err) {
     ReferenceSet set;
     set.rack = rack.name;
     set.views = BuildReferenceViews(rack, config);
-    if (!parser.Has("no-outline")) set.views.push_back(BuildOutlineReference(rack, config));
+    if (!parser.Has("no-outline")) set.views.push_back(BuildOutlineReference(rack, config.point_spacing));
 
     char spacing[32];
     std::snprintf(spacing, sizeof spacing, "%g", config.point_spacing);

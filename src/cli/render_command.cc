@@ -14,10 +14,10 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/paths.h"
-#include "rackdet/thread_pool.h"
-#include "rackdet/model_io.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/svg.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/eval/svg.h"
+#include "rackdet/formats/model_io.h"
+#include "rackdet/formats/scan_log.h"
 
 namespace rackdet::cli {
 namespace {

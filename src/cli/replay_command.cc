@@ -8,10 +8,10 @@
 #include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/detector_options.h"
-#include "daemon/json.h"
-#include "daemon/protocol.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/thread_pool.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/formats/scan_log.h"
+#include "rackdet/protocol/json.h"
+#include "rackdet/protocol/protocol.h"
 
 namespace rackdet::cli {
 

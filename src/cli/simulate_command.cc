@@ -8,9 +8,9 @@
 #include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/paths.h"
-#include "rackdet/model_io.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/simulator.h"
+#include "rackdet/formats/model_io.h"
+#include "rackdet/formats/scan_log.h"
+#include "rackdet/sim/simulator.h"
 
 namespace rackdet::cli {
 

@@ -34,16 +34,16 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "rackdet/cascade_io.h"
-#include "rackdet/cascade_trainer.h"
-#include "rackdet/detector.h"
-#include "rackdet/haar_cascade.h"
-#include "rackdet/model_io.h"
-#include "rackdet/raster.h"
-#include "rackdet/raycast.h"
-#include "rackdet/simulator.h"
-#include "rackdet/template_matcher.h"
-#include "rackdet/thread_pool.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/detect/detector.h"
+#include "rackdet/detect/haar_cascade.h"
+#include "rackdet/detect/raster.h"
+#include "rackdet/detect/template_matcher.h"
+#include "rackdet/formats/cascade_io.h"
+#include "rackdet/formats/model_io.h"
+#include "rackdet/sim/raycast.h"
+#include "rackdet/sim/simulator.h"
+#include "rackdet/train/cascade_trainer.h"
 
 namespace rackdet::cli {
 namespace {

@@ -22,7 +22,7 @@
 
 #include "daemon/client.h"
 #include "daemon/notify.h"
-#include "daemon/protocol.h"
+#include "rackdet/protocol/protocol.h"
 
 namespace rackdet::daemon {
 

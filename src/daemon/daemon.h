@@ -14,8 +14,8 @@
 
 #include "daemon/log.h"
 #include "daemon/worker.h"
-#include "rackdet/config.h"
-#include "rackdet/sensor_input.h"
+#include "rackdet/config/config.h"
+#include "rackdet/sensors/sensor_input.h"
 
 namespace rackdet::daemon {
 

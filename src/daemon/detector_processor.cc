@@ -1,8 +1,8 @@
 #include "daemon/detector_processor.h"
 
-#include "rackdet/detector.h"
-#include "rackdet/detector_io.h"
-#include "rackdet/thread_pool.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/detect/detector.h"
+#include "rackdet/formats/detector_io.h"
 
 namespace rackdet::daemon {
 

@@ -4,7 +4,7 @@
 #include <memory>
 
 #include "daemon/worker.h"
-#include "rackdet/config.h"
+#include "rackdet/config/config.h"
 
 namespace rackdet::daemon {
 

@@ -9,7 +9,7 @@
 #include <cstdio>
 #include <string>
 
-#include "rackdet/config.h"
+#include "rackdet/config/config.h"
 
 namespace rackdet::daemon {
 

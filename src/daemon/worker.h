@@ -16,8 +16,8 @@
 #include <thread>
 #include <vector>
 
-#include "rackdet/detector.h"
-#include "rackdet/types.h"
+#include "rackdet/core/types.h"
+#include "rackdet/detect/detector.h"
 
 namespace rackdet::daemon {
 

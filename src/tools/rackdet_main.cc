@@ -7,8 +7,8 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "internal/git_revision.h"
 #include "rackdet/version.h"
+#include "tools/git_revision.h"
 
 namespace {
 

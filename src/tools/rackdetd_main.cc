@@ -4,9 +4,9 @@
 
 #include "daemon/daemon.h"
 #include "daemon/detector_processor.h"
-#include "rackdet/sensor_input.h"
-#include "internal/git_revision.h"
+#include "rackdet/sensors/sensor_input.h"
 #include "rackdet/version.h"
+#include "tools/git_revision.h"
 
 int main(int argc, char** argv) {
   // The hello message carries the bare version; --version adds the commit it was built from.

@@ -6,7 +6,7 @@
 #include <exception>
 
 #include "fuzz_util.h"
-#include "rackdet/carmen_reader.h"
+#include "rackdet/formats/carmen_reader.h"
 #include "scan_source_drain.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

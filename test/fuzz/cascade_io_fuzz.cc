@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "fuzz_util.h"
-#include "rackdet/cascade_io.h"
-#include "rackdet/haar_cascade.h"
+#include "rackdet/detect/haar_cascade.h"
+#include "rackdet/formats/cascade_io.h"
 
 namespace {
 

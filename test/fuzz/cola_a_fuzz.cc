@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "fuzz_util.h"
-#include "rackdet/cola_a.h"
-#include "rackdet/types.h"
+#include "rackdet/core/types.h"
+#include "rackdet/sensors/cola_a.h"
 
 namespace cola_a = rackdet::cola_a;
 

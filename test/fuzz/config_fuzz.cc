@@ -5,7 +5,7 @@
 #include <exception>
 
 #include "fuzz_util.h"
-#include "rackdet/config.h"
+#include "rackdet/config/config.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {

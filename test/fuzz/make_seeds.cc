@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "rackdet/cola_a.h"
-#include "rackdet/scip2.h"
-#include "rackdet/types.h"
-#include "test_bag_writer.h"
+#include "rackdet/core/types.h"
+#include "rackdet/sensors/cola_a.h"
+#include "rackdet/sensors/scip2.h"
+#include "support/test_bag_writer.h"
 
 namespace t = rackdet::testing;
 

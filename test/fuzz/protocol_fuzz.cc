@@ -9,9 +9,9 @@
 #include <string>
 #include <string_view>
 
-#include "daemon/json.h"
-#include "daemon/protocol.h"
 #include "fuzz_util.h"
+#include "rackdet/protocol/json.h"
+#include "rackdet/protocol/protocol.h"
 
 namespace proto = rackdet::daemon;
 

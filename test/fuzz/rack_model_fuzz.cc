@@ -7,7 +7,7 @@
 #include <string>
 
 #include "fuzz_util.h"
-#include "rackdet/model_io.h"
+#include "rackdet/formats/model_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::istringstream in{std::string(rackdet::fuzz::AsText(data, size))};

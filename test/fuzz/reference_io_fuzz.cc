@@ -9,7 +9,7 @@
 #include <string>
 
 #include "fuzz_util.h"
-#include "rackdet/reference_io.h"
+#include "rackdet/formats/reference_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::istringstream in{std::string(rackdet::fuzz::AsText(data, size))};

@@ -6,7 +6,7 @@
 #include <exception>
 
 #include "fuzz_util.h"
-#include "rackdet/rosbag_reader.h"
+#include "rackdet/formats/rosbag_reader.h"
 #include "scan_source_drain.h"
 
 namespace {

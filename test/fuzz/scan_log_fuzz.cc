@@ -10,7 +10,7 @@
 #include <string>
 
 #include "fuzz_util.h"
-#include "rackdet/scan_log.h"
+#include "rackdet/formats/scan_log.h"
 #include "scan_source_drain.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

@@ -5,7 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "rackdet/scan_log.h"
+#include "rackdet/formats/scan_log.h"
 
 namespace rackdet::fuzz {
 

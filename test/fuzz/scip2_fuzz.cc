@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "fuzz_util.h"
-#include "rackdet/scip2.h"
-#include "rackdet/types.h"
+#include "rackdet/core/types.h"
+#include "rackdet/sensors/scip2.h"
 
 namespace scip2 = rackdet::scip2;
 

@@ -7,9 +7,9 @@
 #include <exception>
 #include <string>
 
-#include "rackdet/detector_io.h"
-#include "rackdet/scan_log.h"
-#include "rackdet/thread_pool.h"
+#include "rackdet/core/thread_pool.h"
+#include "rackdet/formats/detector_io.h"
+#include "rackdet/formats/scan_log.h"
 #include "rackdet/version.h"
 
 int main(int argc, char** argv) {

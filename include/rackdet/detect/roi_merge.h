@@ -1,0 +1,33 @@
+// ROI merge (Fig. 1, after the sync point): the 1st classifier's candidates that describe
+// the same rack become one region of interest carrying the best candidate's pose.
+#pragma once
+
+#include <vector>
+
+#include "rackdet/core/types.h"
+
+namespace rackdet {
+
+struct RoiMergeConfig {
+  double radius = 0.30;                  ///< [m] origins closer than this are the same rack
+  double yaw_tolerance = DegToRad(12.0);  ///< [rad] headings closer than this (mod period)
+  int max_rois = 16;                     ///< ROIs returned, best first
+};
+
+/// Greedy non-maximum suppression in (x, y, heading): candidates are taken best first
+/// (Candidate::operator<, then the lowest rack_index), and one is kept unless a kept ROI
+/// of the same rack type lies within `radius` and within `yaw_tolerance` (heading distance
+/// modulo `yaw_period`, e.g. pi for a half-turn-symmetric rack). Candidates of different
+/// rack types never merge: each stays a hypothesis for the 2nd classifier. Deterministic:
+/// the result does not depend on the input order of candidates that differ in any field
+/// the order uses.
+std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
+                                       const RoiMergeConfig& config, double yaw_period);
+
+/// The same with a yaw period per rack type, indexed by Candidate::rack_index (racks of
+/// different symmetry in one list).
+std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
+                                       const RoiMergeConfig& config,
+                                       const std::vector<double>& yaw_period_by_rack);
+
+}  // namespace rackdet

@@ -1,0 +1,138 @@
+// A realistic 2-D LiDAR simulator: sensor presets, a seeded noise model, scan simulation
+// against a RaycastScene, and whole scenarios (docking approaches, aisles, clutter) with
+// ground truth. Pure computation: no files, no clocks, no global state. The sensor frame is
+// the robot frame here.
+//
+// Determinism: every random draw comes from the std::mt19937_64 passed in (SimulateScan) or
+// derived from ScenarioConfig::seed (SimulateScenario), through our own uniform/normal
+// transforms (not <random>'s distributions, whose algorithms differ between standard
+// libraries). The same inputs give the same scans bit for bit on one platform.
+//
+// Per-beam object ids (`beam_objects`, one int per beam of the scan):
+//   >= 0              a true surface return from rack part RackPartObject(rack_index, part)
+//                     (raycast.h: rack_index = object / 16, leg = object % 16, 15 = panel);
+//                     rack_index is the placed rack's index in the scene (SimulateScenario:
+//                     SimFrame::truth_rack_index gives it for each truth rack; 0 is the
+//                     target rack in dock-approach and under-rack).
+//   kBeamClutter (-1) a true surface return from anything else (walls, boxes, people, tables)
+//   kBeamNoReturn     no point: no echo (inf), dropout, or invalid (nan, below range_min)
+//   kBeamArtifact     a point that lies on no surface: a mixed pixel or a spurious return
+// "Which points truly lie on the rack's legs": beams with ObjectRackIndex(id) == rack and
+// ObjectLegIndex(id) >= 0 (within the range noise).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "rackdet/core/types.h"
+#include "rackdet/sim/raycast.h"
+
+namespace rackdet {
+
+constexpr int kBeamClutter = -1;
+constexpr int kBeamNoReturn = -2;
+constexpr int kBeamArtifact = -3;
+
+/// The names SensorPreset knows: "tim571", "ust10lx", "r2000".
+std::vector<std::string> SensorPresetNames();
+
+/// A preset sensor (centred field of view: angle_min = -FOV/2), or nullopt for an unknown
+/// name. tim571: 270 deg, 1/3 deg, 811 beams, 0.05-25 m, 15 Hz; ust10lx: 270 deg, 0.25 deg,
+/// 1081 beams, 0.06-30 m, 40 Hz; r2000: 360 deg, 0.1 deg, 3600 beams, 0.1-30 m, 50 Hz.
+std::optional<SensorSpec> SensorPreset(const std::string& name);
+
+/// A preset name, or "custom:<fov_deg>,<step_deg>,<beams>,<range_min_m>,<range_max_m>,<hz>"
+/// (e.g. "custom:270,0.5,541,0.05,20,25"; angle_min = -fov/2, name "custom"). Throws
+/// std::invalid_argument with a message for the user when the text is neither.
+SensorSpec ParseSensor(const std::string& text);
+
+/// What the simulated sensor gets wrong. Defaults: a realistic low-cost safety-class LiDAR.
+struct NoiseModel {
+  double range_sigma = 0.010;               ///< [m] Gaussian range noise, constant part
+  double range_sigma_proportional = 0.002;  ///< [-] extra Gaussian sigma per metre of range
+  double angle_jitter = 0.0002;             ///< [rad] sigma of each beam's true direction
+  double dropout_probability = 0.003;       ///< [-] a beam returns no echo (inf)
+  double spurious_probability = 0.001;      ///< [-] a beam returns a short range (dust, glare)
+  /// [-] probability that a beam whose footprint straddles a depth edge returns a mixed
+  /// pixel: a range between the foreground and the background.
+  double mixed_pixel_probability = 0.3;
+  double mixed_pixel_min_gap = 0.05;  ///< [m] depth step that makes an edge
+  /// [rad] width of a beam's footprint; 0 = one angle increment. Sub-rays at both edges
+  /// of the footprint find depth edges.
+  double beam_width = 0.0;
+  double range_resolution = 0.001;  ///< [m] ranges are reported in steps of this; 0 = exact
+
+  /// No noise at all: exact ranges of the central ray (inf beyond range_max).
+  static NoiseModel None();
+};
+
+/// One scan of `sensor` at T_world_sensor against `scene` (world frame). Beams whose true
+/// range exceeds range_max are inf (no echo); returns closer than range_min are nan
+/// (invalid). `beam_objects`, if given, is resized to one id per beam (encoding above).
+/// No intensities. Draws from `rng` only when the noise model needs it. The whole revolution
+/// is taken at T_world_sensor: no motion distortion within a scan.
+Scan SimulateScan(const SensorSpec& sensor, const RaycastScene& scene, const Pose2& T_world_sensor,
+                  const NoiseModel& noise, std::mt19937_64& rng, double stamp,
+                  std::vector<int>* beam_objects = nullptr);
+
+/// The exact, noise-free scan (NoiseModel::None()); no randomness needed.
+Scan SimulateScanExact(const SensorSpec& sensor, const RaycastScene& scene,
+                       const Pose2& T_world_sensor, double stamp = 0.0,
+                       std::vector<int>* beam_objects = nullptr);
+
+/// How many legs of rack `rack_index` have at least `min_returns` true returns.
+int CountVisibleLegs(const std::vector<int>& beam_objects, int rack_index, int min_returns);
+
+/// The beam object ids of the scan's valid beams, in ScanToPoints order: element k belongs
+/// to point k of ScanToPoints(scan).
+std::vector<int> PointObjects(const Scan& scan, const std::vector<int>& beam_objects);
+
+/// The scenarios SimulateScenario knows: "dock-approach", "under-rack", "aisle",
+/// "clutter-negative".
+std::vector<std::string> ScenarioNames();
+
+/// A whole run. The world (racks, walls, clutter, people) is drawn once from the seed; the
+/// robot then moves scan after scan at the sensor's rate. People walk (or stand) anywhere
+/// but between a rack's legs (25 cm clear of its footprint): nobody stands under a shelf.
+///   dock-approach: the target rack with neighbours, walls and clutter; the robot starts
+///     3-4 m before the rack with a lateral (+-0.5 m) and heading (+-20 deg) offset, drives a
+///     smooth path at 0.3-0.5 m/s, slowing down, enters along the rack's x axis between its
+///     legs and stops under it; then, after a short dwell, a new approach from a new start.
+///   under-rack: the sensor under the target rack, slow small motions (+-0.1 m, +-8 deg).
+///   aisle: a row of racks of every type given, the robot drives along it at ~0.5 m/s.
+///   clutter-negative: no rack; tables (leg spacings unlike any rack's), chairs, pallets,
+///     walking people, boxes, posts, walls; the robot approaches and enters the tables.
+struct ScenarioConfig {
+  std::string scenario = "dock-approach";
+  SensorSpec sensor;  ///< e.g. *SensorPreset("tim571")
+  NoiseModel noise;
+  std::vector<RackModel> racks;        ///< all known rack types (at least the target)
+  std::string target_rack = "rack-a";  ///< rack type docked to / under (dock, under-rack)
+  std::uint64_t seed = 1;
+  int scans = 300;
+  int min_leg_returns = 2;  ///< returns for a leg to count as visible
+};
+
+struct SimFrame {
+  Scan scan;  ///< sensor frame; stamp = index * scan_period
+  /// Every rack whose centre is within range_max of the sensor (yaw in (-pi, pi]).
+  std::vector<TruthRack> truth;
+  std::vector<int> truth_rack_index;  ///< per truth: the rack's index (object ids above)
+  std::vector<int> legs_visible;      ///< per truth: CountVisibleLegs(min_leg_returns)
+  std::vector<int> beam_objects;      ///< per beam (encoding above)
+  Pose2 T_world_sensor;               ///< where the robot was
+};
+
+/// Runs a scenario. Throws std::invalid_argument for an unknown scenario, a target rack
+/// not in `racks`, a sensor without beams, or scans < 0.
+std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config);
+
+/// The same frames, handed to `sink` one at a time in order (for long runs that should not
+/// be held in memory). Same exceptions, thrown before the first frame.
+void SimulateScenario(const ScenarioConfig& config, const std::function<void(SimFrame&&)>& sink);
+
+}  // namespace rackdet

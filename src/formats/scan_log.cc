@@ -1,0 +1,551 @@
+// The native scan log: a strict streaming reader with a one-line lookahead, and a writer.
+//
+// Written precision (the round trip is exact to it):
+//   sensor line        shortest text that reads back to the same double (exact)
+//   scan stamps        6 decimals (1 us)
+//   ranges             4 decimals (0.1 mm; well below any 2-D LiDAR's noise)
+//   intensities        shortest text that reads back to the same float (exact)
+//   truth x, y, yaw    6 decimals (1 um, 1 urad)
+// A truth or intensity stamp matches its scan when they differ by at most 1 us, so that a
+// tool writing stamps with more or fewer digits still pairs them.
+#include "rackdet/formats/scan_log.h"
+
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <istream>
+#include <ostream>
+#include <stdexcept>
+#include <string_view>
+#include <system_error>
+
+#include "formats/internal/gzip_stream.h"
+
+namespace rackdet {
+namespace {
+
+constexpr int kFormatVersion = 1;
+constexpr double kStampTolerance = 1e-6;  // [s]
+constexpr int kMaxBeams = 1 << 20;        // guards the allocation against a garbage count
+
+bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
+/// Splits one line into whitespace-separated tokens without copying.
+class Tokens {
+ public:
+  explicit Tokens(std::string_view line) : p_(line.data()), end_(line.data() + line.size()) {}
+  /// The next token, or an empty view at the end of the line.
+  std::string_view Next() {
+    while (p_ < end_ && IsSpace(*p_)) ++p_;
+    const char* start = p_;
+    while (p_ < end_ && !IsSpace(*p_)) ++p_;
+    return {start, static_cast<std::size_t>(p_ - start)};
+  }
+  bool AtEnd() {
+    while (p_ < end_ && IsSpace(*p_)) ++p_;
+    return p_ == end_;
+  }
+
+ private:
+  const char* p_;
+  const char* end_;
+};
+
+/// from_chars accepts decimal, exponent, inf, infinity and nan in any case, but not a
+/// leading '+', which the format allows ("+inf").
+template <typename T>
+bool ParseFloat(std::string_view tok, T* value) {
+  const char* first = tok.data();
+  const char* last = tok.data() + tok.size();
+  if (first < last && *first == '+') {
+    ++first;
+    if (first < last && *first == '-') return false;
+  }
+  if (first == last) return false;
+  const auto [ptr, ec] = std::from_chars(first, last, *value, std::chars_format::general);
+  return ec == std::errc() && ptr == last;
+}
+
+bool ParseInt(std::string_view tok, long* value) {
+  const char* first = tok.data();
+  const char* last = tok.data() + tok.size();
+  if (first < last && *first == '+') ++first;
+  if (first == last) return false;
+  const auto [ptr, ec] = std::from_chars(first, last, *value);
+  return ec == std::errc() && ptr == last;
+}
+
+/// A token quoted for an error message, cut short if it is long.
+std::string Quote(std::string_view tok) {
+  constexpr std::size_t kMax = 40;
+  if (tok.size() <= kMax) return "'" + std::string(tok) + "'";
+  return "'" + std::string(tok.substr(0, kMax)) + "...'";
+}
+
+class NativeScanLog : public ScanSource {
+ public:
+  NativeScanLog(std::unique_ptr<std::istream> in, std::string name,
+                const internal::GzipInputStream* gz)
+      : in_(std::move(in)), name_(std::move(name)), gz_(gz) {
+    ReadHeaderAndSensor();
+  }
+
+  std::optional<LogRecord> Next() override;
+  std::vector<SensorSpec> sensors() const override { return {sensor_}; }
+  const std::string& path() const override { return name_; }
+
+ private:
+  [[noreturn]] void Fail(std::uint64_t line, const std::string& what) const {
+    throw FormatError(name_, line, what);
+  }
+  bool ReadRawLine(std::string* line, std::uint64_t* number);
+  bool NextContentLine(std::string* line, std::uint64_t* number);
+  void ReadHeaderAndSensor();
+  double ParseNumber(Tokens& t, std::uint64_t line, const char* what);
+  void ExpectEnd(Tokens& t, std::uint64_t line, const char* record);
+  void ParseScan(std::string_view line, std::uint64_t number, LogRecord* rec);
+  void ParseTruth(std::string_view line, std::uint64_t number, LogRecord* rec);
+  void ParseIntensity(std::string_view line, std::uint64_t number, LogRecord* rec);
+
+  std::unique_ptr<std::istream> in_;
+  std::string name_;
+  const internal::GzipInputStream* gz_;  // the same object as in_ when gzip, else null
+  SensorSpec sensor_;
+  std::uint64_t line_number_ = 0;  // of the last raw line read from the stream
+  // The one-line lookahead: a content line read past the end of the previous record.
+  bool has_pending_ = false;
+  std::string pending_;
+  std::uint64_t pending_number_ = 0;
+  std::string line_;  // reused buffer
+};
+
+bool NativeScanLog::ReadRawLine(std::string* line, std::uint64_t* number) {
+  if (!std::getline(*in_, *line)) {
+    if (in_->bad()) Fail(line_number_ + 1, "read error");
+    if (gz_ != nullptr && !gz_->error().empty()) {
+      Fail(line_number_ + 1, "corrupt or truncated gzip data (" + gz_->error() + ")");
+    }
+    return false;
+  }
+  *number = ++line_number_;
+  return true;
+}
+
+bool NativeScanLog::NextContentLine(std::string* line, std::uint64_t* number) {
+  if (has_pending_) {
+    has_pending_ = false;
+    line->swap(pending_);
+    *number = pending_number_;
+    return true;
+  }
+  while (ReadRawLine(line, number)) {
+    std::size_t i = 0;
+    while (i < line->size() && IsSpace((*line)[i])) ++i;
+    if (i == line->size() || (*line)[i] == '#') continue;
+    return true;
+  }
+  return false;
+}
+
+double NativeScanLog::ParseNumber(Tokens& t, std::uint64_t line, const char* what) {
+  const std::string_view tok = t.Next();
+  if (tok.empty()) Fail(line, std::string("expected ") + what + ", got the end of the line");
+  double v = 0.0;
+  if (!ParseFloat(tok, &v)) Fail(line, std::string("expected ") + what + ", got " + Quote(tok));
+  return v;
+}
+
+void NativeScanLog::ExpectEnd(Tokens& t, std::uint64_t line, const char* record) {
+  if (!t.AtEnd()) {
+    Fail(line, std::string("unexpected ") + Quote(t.Next()) + " after the last field of the " +
+                   record + " line");
+  }
+}
+
+void NativeScanLog::ReadHeaderAndSensor() {
+  std::uint64_t n = 0;
+  if (!NextContentLine(&line_, &n)) {
+    Fail(line_number_ + 1, "expected the header 'rackdet-scanlog 1', got the end of the file");
+  }
+  {
+    Tokens t(line_);
+    const std::string_view magic = t.Next();
+    if (magic != "rackdet-scanlog") {
+      Fail(n, "expected the header 'rackdet-scanlog 1', got " + Quote(line_));
+    }
+    const std::string_view version = t.Next();
+    long v = 0;
+    if (!ParseInt(version, &v)) Fail(n, "expected a version number after 'rackdet-scanlog'");
+    if (v != kFormatVersion) {
+      Fail(n, "unsupported rackdet-scanlog version " + std::string(version) +
+                  " (this reader knows version 1)");
+    }
+    ExpectEnd(t, n, "header");
+  }
+  if (!NextContentLine(&line_, &n)) {
+    Fail(line_number_ + 1, "expected a sensor line, got the end of the file");
+  }
+  Tokens t(line_);
+  const std::string_view keyword = t.Next();
+  if (keyword != "sensor") {
+    Fail(n, "expected a sensor line before the first record, got " + Quote(keyword));
+  }
+  const std::string_view name = t.Next();
+  if (name.empty()) Fail(n, "expected the sensor name, got the end of the line");
+  sensor_.name = std::string(name);
+  sensor_.angle_min = ParseNumber(t, n, "angle_min [rad]");
+  sensor_.angle_increment = ParseNumber(t, n, "angle_increment [rad]");
+  const std::string_view count = t.Next();
+  long beams = 0;
+  if (!ParseInt(count, &beams) || beams <= 0 || beams > kMaxBeams) {
+    Fail(n, "expected a beam count (a positive integer), got " +
+                (count.empty() ? std::string("the end of the line") : Quote(count)));
+  }
+  sensor_.beam_count = static_cast<int>(beams);
+  sensor_.range_min = ParseNumber(t, n, "range_min [m]");
+  sensor_.range_max = ParseNumber(t, n, "range_max [m]");
+  sensor_.scan_period = ParseNumber(t, n, "scan_period [s]");
+  ExpectEnd(t, n, "sensor");
+  if (!std::isfinite(sensor_.angle_min)) Fail(n, "angle_min must be finite");
+  if (!std::isfinite(sensor_.angle_increment) || sensor_.angle_increment == 0.0) {
+    Fail(n, "angle_increment must be finite and non-zero");
+  }
+  if (!std::isfinite(sensor_.range_min) || sensor_.range_min < 0.0) {
+    Fail(n, "range_min must be finite and >= 0");
+  }
+  if (!std::isfinite(sensor_.range_max) || sensor_.range_max <= sensor_.range_min) {
+    Fail(n, "range_max must be finite and greater than range_min");
+  }
+  if (!std::isfinite(sensor_.scan_period) || sensor_.scan_period < 0.0) {
+    Fail(n, "scan_period must be finite and >= 0");
+  }
+}
+
+void NativeScanLog::ParseScan(std::string_view line, std::uint64_t number, LogRecord* rec) {
+  Tokens t(line);
+  t.Next();  // "scan"
+  Scan& scan = rec->scan;
+  scan.stamp = ParseNumber(t, number, "the scan stamp [s]");
+  if (!std::isfinite(scan.stamp)) Fail(number, "the scan stamp must be finite");
+  scan.angle_min = sensor_.angle_min;
+  scan.angle_increment = sensor_.angle_increment;
+  scan.range_min = sensor_.range_min;
+  scan.range_max = sensor_.range_max;
+  const auto beams = static_cast<std::size_t>(sensor_.beam_count);
+  scan.ranges.resize(beams);
+  for (std::size_t i = 0; i < beams; ++i) {
+    const std::string_view tok = t.Next();
+    if (tok.empty()) {
+      Fail(number, "expected " + std::to_string(beams) + " ranges after the stamp, got " +
+                       std::to_string(i));
+    }
+    if (!ParseFloat(tok, &scan.ranges[i])) {
+      Fail(number, "range " + std::to_string(i + 1) + " is not a number: " + Quote(tok));
+    }
+  }
+  if (!t.AtEnd()) {
+    std::size_t extra = 0;
+    while (!t.Next().empty()) ++extra;
+    Fail(number, "expected " + std::to_string(beams) + " ranges after the stamp, got " +
+                     std::to_string(beams + extra));
+  }
+  rec->sensor = sensor_.name;
+  rec->line = number;
+}
+
+void NativeScanLog::ParseTruth(std::string_view line, std::uint64_t number, LogRecord* rec) {
+  Tokens t(line);
+  t.Next();  // "truth"
+  const double stamp = ParseNumber(t, number, "the truth stamp [s]");
+  if (!(std::fabs(stamp - rec->scan.stamp) <= kStampTolerance)) {
+    Fail(number, "truth stamp " + std::to_string(stamp) +
+                     " does not match its scan's stamp " + std::to_string(rec->scan.stamp) +
+                     " (line " + std::to_string(rec->line) + ")");
+  }
+  TruthRack truth;
+  const std::string_view rack = t.Next();
+  if (rack.empty()) Fail(number, "expected the rack type, got the end of the line");
+  truth.rack = std::string(rack);
+  truth.T_sensor_rack.x = ParseNumber(t, number, "x [m]");
+  truth.T_sensor_rack.y = ParseNumber(t, number, "y [m]");
+  truth.T_sensor_rack.yaw = ParseNumber(t, number, "yaw [rad]");
+  ExpectEnd(t, number, "truth");
+  if (!std::isfinite(truth.T_sensor_rack.x) || !std::isfinite(truth.T_sensor_rack.y) ||
+      !std::isfinite(truth.T_sensor_rack.yaw)) {
+    Fail(number, "the truth pose must be finite");
+  }
+  rec->truth.push_back(std::move(truth));
+}
+
+void NativeScanLog::ParseIntensity(std::string_view line, std::uint64_t number, LogRecord* rec) {
+  if (!rec->scan.intensities.empty()) {
+    Fail(number, "a second intensity line for the scan of line " + std::to_string(rec->line));
+  }
+  Tokens t(line);
+  t.Next();  // "intensity"
+  const double stamp = ParseNumber(t, number, "the intensity stamp [s]");
+  if (!(std::fabs(stamp - rec->scan.stamp) <= kStampTolerance)) {
+    Fail(number, "intensity stamp " + std::to_string(stamp) + " does not match its scan's stamp " +
+                     std::to_string(rec->scan.stamp) + " (line " + std::to_string(rec->line) + ")");
+  }
+  const auto beams = static_cast<std::size_t>(sensor_.beam_count);
+  std::vector<float> values(beams);
+  for (std::size_t i = 0; i < beams; ++i) {
+    const std::string_view tok = t.Next();
+    if (tok.empty()) {
+      Fail(number, "expected " + std::to_string(beams) + " intensities after the stamp, got " +
+                       std::to_string(i));
+    }
+    if (!ParseFloat(tok, &values[i])) {
+      Fail(number, "intensity " + std::to_string(i + 1) + " is not a number: " + Quote(tok));
+    }
+  }
+  if (!t.AtEnd()) {
+    std::size_t extra = 0;
+    while (!t.Next().empty()) ++extra;
+    Fail(number, "expected " + std::to_string(beams) + " intensities after the stamp, got " +
+                     std::to_string(beams + extra));
+  }
+  rec->scan.intensities = std::move(values);
+}
+
+std::optional<LogRecord> NativeScanLog::Next() {
+  std::uint64_t number = 0;
+  if (!NextContentLine(&line_, &number)) return std::nullopt;
+  {
+    Tokens t(line_);
+    const std::string_view keyword = t.Next();
+    if (keyword != "scan") {
+      if (keyword == "truth" || keyword == "intensity") {
+        Fail(number, "a " + std::string(keyword) + " line before the first scan");
+      }
+      if (keyword == "sensor") {
+        Fail(number, "a second sensor line (a native log has one sensor, before the first scan)");
+      }
+      Fail(number, "unknown record " + Quote(keyword) + " (expected scan, truth or intensity)");
+    }
+  }
+  LogRecord rec;
+  ParseScan(line_, number, &rec);
+  // The scan's trailing truth and intensity lines; the first other line is kept for the
+  // next call, so that a call never reads further than one line past its record.
+  while (NextContentLine(&line_, &number)) {
+    Tokens t(line_);
+    const std::string_view keyword = t.Next();
+    if (keyword == "truth") {
+      ParseTruth(line_, number, &rec);
+    } else if (keyword == "intensity") {
+      ParseIntensity(line_, number, &rec);
+    } else {
+      pending_.swap(line_);
+      pending_number_ = number;
+      has_pending_ = true;
+      break;
+    }
+  }
+  return rec;
+}
+
+// --- Writing -------------------------------------------------------------------------------
+
+void AppendNonFinite(std::string* out, double v) {
+  if (std::isnan(v)) {
+    out->append("nan");
+  } else {
+    out->append(v > 0 ? "inf" : "-inf");
+  }
+}
+
+template <typename T>
+void AppendFixed(std::string* out, T v, int decimals) {
+  if (!std::isfinite(v)) return AppendNonFinite(out, static_cast<double>(v));
+  char buf[64];
+  auto r = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::fixed, decimals);
+  if (r.ec != std::errc()) {  // an absurd magnitude: fall back to the exact shortest form
+    r = std::to_chars(buf, buf + sizeof(buf), v);
+  }
+  out->append(buf, r.ptr);
+}
+
+template <typename T>
+void AppendShortest(std::string* out, T v) {
+  if (!std::isfinite(v)) return AppendNonFinite(out, static_cast<double>(v));
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
+  out->append(buf, r.ptr);
+}
+
+bool IsToken(const std::string& s) {
+  if (s.empty()) return false;
+  for (char c : s) {
+    if (IsSpace(c) || c == '\n') return false;
+  }
+  return true;
+}
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+}  // namespace
+
+std::unique_ptr<ScanSource> OpenScanLog(std::unique_ptr<std::istream> in, const std::string& name) {
+  if (!in) throw std::invalid_argument("OpenScanLog: null stream for " + name);
+  return std::make_unique<NativeScanLog>(std::move(in), name, nullptr);
+}
+
+std::unique_ptr<ScanSource> OpenScanLog(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path + ": is a directory");
+  if (internal::IsGzipFile(path)) {
+    auto gz = std::make_unique<internal::GzipInputStream>(path);
+    const internal::GzipInputStream* raw = gz.get();
+    return std::make_unique<NativeScanLog>(std::move(gz), path, raw);
+  }
+  auto file = std::make_unique<std::ifstream>(path, std::ios::binary);
+  if (!*file) throw std::runtime_error(path + ": cannot open");
+  return std::make_unique<NativeScanLog>(std::move(file), path, nullptr);
+}
+
+struct ScanLogWriter::Impl {
+  std::string path;
+  SensorSpec sensor;
+  std::ofstream plain;
+  std::unique_ptr<internal::GzipWriteBuf> gz;
+  std::unique_ptr<std::ostream> gz_stream;
+  std::ostream* out = nullptr;
+  std::string line;  // reused buffer
+  bool closed = false;
+
+  void Emit() {
+    line.push_back('\n');
+    out->write(line.data(), static_cast<std::streamsize>(line.size()));
+    line.clear();
+  }
+};
+
+ScanLogWriter::ScanLogWriter(const std::string& path, const SensorSpec& sensor)
+    : impl_(std::make_unique<Impl>()) {
+  if (!IsToken(sensor.name)) {
+    throw std::invalid_argument("ScanLogWriter: the sensor name must be one word, got '" +
+                                sensor.name + "'");
+  }
+  if (sensor.beam_count <= 0) throw std::invalid_argument("ScanLogWriter: beam_count must be > 0");
+  Impl& m = *impl_;
+  m.path = path;
+  m.sensor = sensor;
+  if (EndsWith(path, ".gz")) {
+    m.gz = std::make_unique<internal::GzipWriteBuf>(path);
+    m.gz_stream = std::make_unique<std::ostream>(m.gz.get());
+    m.out = m.gz_stream.get();
+  } else {
+    m.plain.open(path, std::ios::binary | std::ios::trunc);
+    if (!m.plain) throw std::runtime_error(path + ": cannot create");
+    m.out = &m.plain;
+  }
+  m.line = "rackdet-scanlog 1";
+  m.Emit();
+  m.line = "sensor " + sensor.name + " ";
+  AppendShortest(&m.line, sensor.angle_min);
+  m.line.push_back(' ');
+  AppendShortest(&m.line, sensor.angle_increment);
+  m.line += " " + std::to_string(sensor.beam_count) + " ";
+  AppendShortest(&m.line, sensor.range_min);
+  m.line.push_back(' ');
+  AppendShortest(&m.line, sensor.range_max);
+  m.line.push_back(' ');
+  AppendShortest(&m.line, sensor.scan_period);
+  m.Emit();
+}
+
+ScanLogWriter::~ScanLogWriter() {
+  try {
+    Close();
+  } catch (...) {
+    // A destructor must not throw; call Close() to see write errors.
+  }
+}
+
+void ScanLogWriter::WriteComment(const std::string& text) {
+  Impl& m = *impl_;
+  if (m.closed) throw std::logic_error("ScanLogWriter: write after Close()");
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t end = text.find('\n', start);
+    m.line = "# " + text.substr(start, end == std::string::npos ? std::string::npos : end - start);
+    m.Emit();
+    if (end == std::string::npos) break;
+    start = end + 1;
+  }
+}
+
+void ScanLogWriter::Write(const Scan& scan, const std::vector<TruthRack>& truth) {
+  Impl& m = *impl_;
+  if (m.closed) throw std::logic_error("ScanLogWriter: write after Close()");
+  const auto beams = static_cast<std::size_t>(m.sensor.beam_count);
+  if (scan.ranges.size() != beams) {
+    throw std::invalid_argument("ScanLogWriter: a scan with " + std::to_string(scan.ranges.size()) +
+                                " ranges for a sensor of " + std::to_string(beams) + " beams");
+  }
+  if (!scan.intensities.empty() && scan.intensities.size() != beams) {
+    throw std::invalid_argument("ScanLogWriter: " + std::to_string(scan.intensities.size()) +
+                                " intensities for a sensor of " + std::to_string(beams) + " beams");
+  }
+  if (!std::isfinite(scan.stamp)) throw std::invalid_argument("ScanLogWriter: non-finite stamp");
+  for (const TruthRack& t : truth) {
+    if (!IsToken(t.rack)) {
+      throw std::invalid_argument("ScanLogWriter: a rack type must be one word, got '" + t.rack + "'");
+    }
+  }
+  std::string stamp;
+  AppendFixed(&stamp, scan.stamp, 6);
+
+  m.line.reserve(16 + 8 * beams);
+  m.line = "scan ";
+  m.line += stamp;
+  for (const float r : scan.ranges) {
+    m.line.push_back(' ');
+    AppendFixed(&m.line, r, 4);
+  }
+  m.Emit();
+  if (!scan.intensities.empty()) {
+    m.line = "intensity ";
+    m.line += stamp;
+    for (const float v : scan.intensities) {
+      m.line.push_back(' ');
+      AppendShortest(&m.line, v);
+    }
+    m.Emit();
+  }
+  for (const TruthRack& t : truth) {
+    m.line = "truth " + stamp + " " + t.rack + " ";
+    AppendFixed(&m.line, t.T_sensor_rack.x, 6);
+    m.line.push_back(' ');
+    AppendFixed(&m.line, t.T_sensor_rack.y, 6);
+    m.line.push_back(' ');
+    AppendFixed(&m.line, t.T_sensor_rack.yaw, 6);
+    m.Emit();
+  }
+}
+
+void ScanLogWriter::Close() {
+  Impl& m = *impl_;
+  if (m.closed) return;
+  m.closed = true;
+  m.out->flush();
+  bool ok = static_cast<bool>(*m.out);
+  std::string why;
+  if (m.gz) {
+    if (!m.gz->Close()) {
+      ok = false;
+      why = m.gz->error();
+    }
+  } else {
+    m.plain.close();
+    ok = ok && !m.plain.fail();
+  }
+  if (!ok) throw std::runtime_error(m.path + ": write failed" + (why.empty() ? "" : ": " + why));
+}
+
+}  // namespace rackdet

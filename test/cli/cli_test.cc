@@ -1,0 +1,483 @@
+// End-to-end tests of the `rackdet` tool: run the built binary with arguments and check
+// its exit code, stdout, stderr and the files it writes.
+//
+// To add a case: build inputs in TempDir(), call RunCli({"command", args...}) and assert on
+// the CliResult. RunCli never goes through a shell, so arguments need no quoting.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <fcntl.h>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "rackdet/formats/model_io.h"
+#include "rackdet/formats/scan_log.h"
+#include "rackdet/sim/raycast.h"
+#include "rackdet/sim/simulator.h"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliResult {
+  int exit_code = -1;  ///< the process's exit status; 128 + N when killed by signal N
+  std::string out, err;
+};
+
+std::ostream& operator<<(std::ostream& os, const CliResult& r) {
+  return os << "exit " << r.exit_code << "\n--- stdout\n" << r.out << "--- stderr\n" << r.err;
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+/// A fresh directory for the current test.
+fs::path TestDir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const fs::path dir = fs::path(::testing::TempDir()) / "rackdet_cli_test" /
+                       (std::string(info->test_suite_name()) + "." + info->name());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+/// How to start the binary: directly, or through qemu when this test is an ARM build run
+/// under qemu-user on another machine (no binfmt_misc registration is assumed there).
+std::vector<std::string> Launcher() {
+  if (const char* emu = std::getenv("RACKDET_CLI_EMULATOR"); emu != nullptr && *emu != '\0') return {emu};
+#if defined(__arm__) || defined(__aarch64__)
+  for (const char* q : {"/usr/bin/qemu-arm-static", "/usr/bin/qemu-arm"}) {
+    if (::access(q, X_OK) == 0) return {q};
+  }
+#endif
+  return {};
+}
+
+/// Runs `rackdet args...` with extra environment variables (an empty value unsets one),
+/// capturing stdout and stderr through files.
+CliResult RunCli(const std::vector<std::string>& args, const std::map<std::string, std::string>& env = {}) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "rackdet_cli_test";
+  fs::create_directories(dir);
+  const std::string out_path = (dir / ("stdout." + std::to_string(::getpid()))).string();
+  const std::string err_path = (dir / ("stderr." + std::to_string(::getpid()))).string();
+
+  std::vector<std::string> argv_s = Launcher();
+  argv_s.push_back(RACKDET_CLI_BINARY);
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : argv_s) argv.push_back(a.data());
+  argv.push_back(nullptr);
+
+  std::vector<std::string> env_s;
+  for (char** e = environ; *e != nullptr; ++e) {
+    const std::string kv = *e;
+    if (!env.count(kv.substr(0, kv.find('=')))) env_s.push_back(kv);
+  }
+  for (const auto& [k, v] : env) {
+    if (!v.empty()) env_s.push_back(k + "=" + v);
+  }
+  std::vector<char*> envp;
+  for (std::string& e : env_s) envp.push_back(e.data());
+  envp.push_back(nullptr);
+
+  CliResult r;
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    r.err = std::string("fork failed: ") + std::strerror(errno);
+    return r;
+  }
+  if (pid == 0) {
+    const int o = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int e = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (o < 0 || e < 0) ::_exit(126);
+    ::dup2(o, 1);
+    ::dup2(e, 2);
+    ::execve(argv[0], argv.data(), envp.data());
+    ::_exit(127);  // exec failed
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  r.out = Slurp(out_path);
+  r.err = Slurp(err_path);
+  return r;
+}
+
+bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
+
+/// Three scans of five beams (1 m, inf, nan, 2 m, 40 m beyond range_max), truth: rack-a in
+/// the first two scans, rack-b in the second, `other` in the third if given.
+std::string WriteSmallLog(const fs::path& dir, const std::string& name, const std::string& other = "") {
+  rackdet::SensorSpec s;
+  s.name = "tiny";
+  s.angle_min = -1.0;
+  s.angle_increment = 0.5;
+  s.beam_count = 5;
+  s.range_min = 0.05;
+  s.range_max = 30.0;
+  s.scan_period = 0.1;
+  const std::string path = (dir / name).string();
+  rackdet::ScanLogWriter w(path, s);
+  for (int k = 0; k < 3; ++k) {
+    rackdet::Scan scan;
+    scan.stamp = 10.0 + 0.1 * k;
+    scan.ranges = {1.0f, kInf, kNan, 2.0f, 40.0f};
+    std::vector<rackdet::TruthRack> truth;
+    if (k < 2) truth.push_back({"rack-a", rackdet::Pose2(2.0, 0.5, 0.1)});
+    if (k == 1) truth.push_back({"rack-b", rackdet::Pose2(1.0, -1.0, 1.5)});
+    if (k == 2 && !other.empty()) truth.push_back({other, rackdet::Pose2(1.5, 0.0, 0.0)});
+    w.Write(scan, truth);
+  }
+  w.Close();
+  return path;
+}
+
+const std::string kModels = std::string(RACKDET_SOURCE_DIR) + "/models";
+
+// --- general -----------------------------------------------------------------------------
+
+TEST(CliTest, UnknownCommandIsAUsageError) {
+  const CliResult r = RunCli({"no-such-command"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(Contains(r.err, "unknown command 'no-such-command'")) << r;
+}
+
+TEST(CliTest, VersionAndHelp) {
+  const CliResult v = RunCli({"--version"});
+  EXPECT_EQ(v.exit_code, 0) << v;
+  EXPECT_TRUE(Contains(v.out, "rackdet ")) << v;
+  const CliResult h = RunCli({"--help"});
+  EXPECT_EQ(h.exit_code, 0) << h;
+  EXPECT_TRUE(Contains(h.out, "info")) << h;
+  EXPECT_TRUE(Contains(h.out, "render")) << h;
+}
+
+// --- info --------------------------------------------------------------------------------
+
+TEST(CliInfoTest, PrintsSensorCountsTruthAndInvalidBeams) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const CliResult r = RunCli({"info", log});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, log + "  (rackdet-scanlog)")) << r;
+  // 5 beams of 0.5 rad: a field of view of 2 rad = 114.6 deg, -57.3 .. 57.3.
+  EXPECT_TRUE(Contains(r.out, "sensor      tiny  FOV 114.6 deg (-57.3 .. 57.3)  5 beams  step 28.648 deg  "
+                              "range 0.050 .. 30.000 m  rate 10.00 Hz"))
+      << r;
+  EXPECT_TRUE(Contains(r.out, "scans       3  duration 0.200 s  stamps 10.000000 .. 10.200000")) << r;
+  EXPECT_TRUE(Contains(r.out, "truth       3 lines: rack-a 2, rack-b 1")) << r;
+  // Per scan: inf and 40 m are no echo, nan is an error: 9 of 15 beams invalid.
+  EXPECT_TRUE(Contains(r.out, "beams       15  invalid 60.00% (no echo 40.00%, error 20.00%)")) << r;
+  EXPECT_EQ(r.err, "");
+}
+
+TEST(CliInfoTest, SeveralFilesGzipAndNoTruth) {
+  const fs::path dir = TestDir();
+  const std::string a = WriteSmallLog(dir, "a.log.gz");
+  rackdet::SensorSpec s{"empty-sensor", 0.0, 0.01, 10, 0.1, 10.0, 0.0};
+  const std::string b = (dir / "b.log").string();
+  rackdet::ScanLogWriter(b, s).Close();
+  const CliResult r = RunCli({"info", a, b});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, a + "  (rackdet-scanlog)")) << r;
+  EXPECT_TRUE(Contains(r.out, "truth       3 lines: rack-a 2, rack-b 1")) << r;
+  const std::string second = r.out.substr(r.out.find(b));
+  EXPECT_TRUE(Contains(second, "sensor      empty-sensor")) << r;
+  EXPECT_TRUE(Contains(second, "rate unknown")) << r;
+  EXPECT_TRUE(Contains(second, "scans       0")) << r;
+  EXPECT_TRUE(Contains(second, "truth       none")) << r;
+}
+
+TEST(CliInfoTest, NoArgumentsIsAUsageError) {
+  const CliResult r = RunCli({"info"});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(Contains(r.err, "expected at least one LOG")) << r;
+  const CliResult o = RunCli({"info", "x.log", "--bogus"});
+  EXPECT_EQ(o.exit_code, 2) << o;
+  EXPECT_TRUE(Contains(o.err, "unknown option --bogus")) << o;
+}
+
+TEST(CliInfoTest, BadFilesFailWithFileAndLineButOthersAreStillShown) {
+  const fs::path dir = TestDir();
+  const std::string good = WriteSmallLog(dir, "good.log");
+  const std::string bad = (dir / "bad.log").string();
+  std::ofstream(bad) << "rackdet-scanlog 1\nsensor s 0 0.1 3 0.05 20 0.1\nscan 0 1 2\n";
+  const std::string missing = (dir / "missing.log").string();
+  const CliResult r = RunCli({"info", bad, missing, good});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_TRUE(Contains(r.err, bad + ":3: expected 3 ranges after the stamp, got 2")) << r;
+  EXPECT_TRUE(Contains(r.err, missing)) << r;
+  EXPECT_TRUE(Contains(r.out, "truth       3 lines: rack-a 2, rack-b 1")) << r;
+}
+
+// --- render ------------------------------------------------------------------------------
+
+TEST(CliRenderTest, WritesOneScanWithItsTruthRacks) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const std::string svg = (dir / "scan1.svg").string();
+  const CliResult r = RunCli({"render", log, "--scan", "1", "--out", svg, "--models", kModels, "--extent", "4"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "wrote " + svg)) << r;
+  const std::string text = Slurp(svg);
+  ASSERT_FALSE(text.empty()) << "no SVG at " << svg;
+  EXPECT_EQ(text.rfind("<?xml", 0), 0u);
+  EXPECT_TRUE(Contains(text, "</svg>"));
+  EXPECT_TRUE(Contains(text, "small.log  scan 1  t=10.100 s  tiny")) << "title";
+  // Scan 1 holds rack-a (square legs) and rack-b (round legs), both with their models.
+  std::size_t racks = 0;
+  for (std::size_t p = text.find("class=\"rack truth\""); p != std::string::npos;
+       p = text.find("class=\"rack truth\"", p + 1)) {
+    ++racks;
+  }
+  EXPECT_EQ(racks, 2u);
+  EXPECT_TRUE(Contains(text, "<polygon class=\"leg\"")) << "rack-a's square legs";
+  EXPECT_TRUE(Contains(text, "<circle class=\"leg\"")) << "rack-b's round legs";
+  // The two valid beams (1 m and 2 m) are the scan's points.
+  EXPECT_TRUE(Contains(text, "2 scan points")) << "legend";
+  EXPECT_TRUE(Contains(text, "view 8 m wide")) << "--extent 4";
+}
+
+TEST(CliRenderTest, ScanPastTheEndFails) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const CliResult r = RunCli({"render", log, "--scan", "3", "--out", (dir / "x.svg").string(), "--models", kModels});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_TRUE(Contains(r.err, "has 3 scans; there is no scan 3")) << r;
+  EXPECT_FALSE(fs::exists(dir / "x.svg"));
+}
+
+TEST(CliRenderTest, AllDirWritesEveryNthScan) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const fs::path pics = dir / "pics";
+  const CliResult r = RunCli({"render", log, "--all-dir", pics.string(), "--every", "2", "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "wrote 2 pictures")) << r;
+  EXPECT_TRUE(fs::exists(pics / "scan_000000.svg"));
+  EXPECT_FALSE(fs::exists(pics / "scan_000001.svg"));
+  EXPECT_TRUE(fs::exists(pics / "scan_000002.svg"));
+}
+
+TEST(CliRenderTest, UnknownRackTypeIsDrawnAsAFrameWithAWarning) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log", "rack-q");
+  const std::string svg = (dir / "q.svg").string();
+  const CliResult r = RunCli({"render", log, "--scan", "2", "--out", svg, "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.err, "no model for rack type 'rack-q'")) << r;
+  EXPECT_TRUE(Contains(Slurp(svg), ">rack-q</text>"));
+}
+
+TEST(CliRenderTest, ModelsDirFromTheEnvironment) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const fs::path empty = dir / "no-models";
+  fs::create_directories(empty);
+  const std::string svg = (dir / "e.svg").string();
+  // An empty models directory: the racks have no model.
+  const CliResult r = RunCli({"render", log, "--scan", "0", "--out", svg}, {{"RACKDET_MODELS_DIR", empty.string()}});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.err, "no model for rack type 'rack-a'")) << r;
+  // A missing one: a warning, still a picture.
+  const CliResult m = RunCli({"render", log, "--scan", "0", "--out", svg},
+                             {{"RACKDET_MODELS_DIR", (dir / "nowhere").string()}});
+  ASSERT_EQ(m.exit_code, 0) << m;
+  EXPECT_TRUE(Contains(m.err, "no rack models at " + (dir / "nowhere").string())) << m;
+  // Unset: the source tree's models, which know rack-a.
+  const CliResult d = RunCli({"render", log, "--scan", "0", "--out", svg}, {{"RACKDET_MODELS_DIR", ""}});
+  ASSERT_EQ(d.exit_code, 0) << d;
+  EXPECT_FALSE(Contains(d.err, "no model")) << d;
+}
+
+TEST(CliRenderTest, BadArgumentsExit2WithAMessage) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const std::string svg = (dir / "x.svg").string();
+  struct Case {
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {{"render"}, "expected exactly one LOG"},
+      {{"render", log, log, "--scan", "0", "--out", svg}, "expected exactly one LOG"},
+      {{"render", log}, "give either --scan I"},
+      {{"render", log, "--scan", "0"}, "--scan needs --out"},
+      {{"render", log, "--scan", "0", "--out", svg, "--all-dir", dir.string()}, "give either --scan I"},
+      {{"render", log, "--scan", "one", "--out", svg}, "--scan expects an integer, got 'one'"},
+      {{"render", log, "--scan", "-1", "--out", svg}, "--scan must be >= 0"},
+      {{"render", log, "--all-dir", dir.string(), "--every", "0"}, "--every must be >= 1"},
+      {{"render", log, "--scan", "0", "--out", svg, "--extent", "-2"}, "--extent must be"},
+      {{"render", log, "--scan", "0", "--out", svg, "--size", "10"}, "--size must be"},
+      {{"render", log, "--scan", "0", "--out", svg, "--colour", "red"}, "unknown option --colour"},
+      {{"render", log, "--scan"}, "option --scan needs a value"},
+  };
+  for (const Case& c : cases) {
+    const CliResult r = RunCli(c.args);
+    EXPECT_EQ(r.exit_code, 2) << r;
+    EXPECT_TRUE(Contains(r.err, c.message)) << "expected '" << c.message << "' in\n" << r;
+  }
+  EXPECT_FALSE(fs::exists(svg)) << "a usage error must not write a picture";
+}
+
+TEST(CliRenderTest, HelpListsTheOptions) {
+  const CliResult r = RunCli({"render", "--help"});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  for (const char* opt : {"--scan", "--out", "--all-dir", "--every", "--models", "--extent"}) {
+    EXPECT_TRUE(Contains(r.out, opt)) << opt << " missing from\n" << r;
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// `rackdet replay`: one JSON object per scan in input order with the contract's fields.
+TEST(CliReplayTest, JsonLinesFollowTheContract) {
+  const fs::path dir = TestDir();
+  // A short log of our own keeps the test quick under qemu.
+  const std::string small = (dir / "under.scanlog").string();
+  const CliResult sim = RunCli({"simulate", "--scenario", "under-rack", "--sensor", "tim571", "--seed", "5",
+                                "--scans", "6", "--out", small, "--models", kModels});
+  ASSERT_EQ(sim.exit_code, 0) << sim;
+  const CliResult r = RunCli({"replay", small, "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  std::istringstream lines(r.out);
+  int n = 0, with_rack = 0;
+  double last_stamp = -1;
+  for (std::string line; std::getline(lines, line); ++n) {
+    ASSERT_EQ(line.rfind("{\"stamp\":", 0), 0u) << line;
+    EXPECT_TRUE(Contains(line, "\"detections\":[")) << line;
+    const double stamp = std::stod(line.substr(9));
+    EXPECT_GT(stamp, last_stamp) << "scans out of input order";
+    last_stamp = stamp;
+    if (Contains(line, "\"rack\":\"rack-a\"")) {
+      ++with_rack;
+      for (const char* field : {"\"x\":", "\"y\":", "\"yaw\":", "\"score\":"}) {
+        EXPECT_TRUE(Contains(line, field)) << field << " missing in " << line;
+      }
+    }
+  }
+  EXPECT_EQ(n, 6);
+  EXPECT_GE(with_rack, 5) << r.out;  // the sensor is under rack-a in every scan
+}
+
+TEST(CliReplayTest, SameSeedSameFileAndDeterministicReplay) {
+  const fs::path dir = TestDir();
+  const std::string a = (dir / "a.scanlog").string(), b = (dir / "b.scanlog").string();
+  for (const std::string& out : {a, b}) {
+    const CliResult r = RunCli({"simulate", "--scenario", "dock-approach", "--sensor", "ust10lx", "--seed", "9",
+                                "--scans", "4", "--out", out, "--models", kModels});
+    ASSERT_EQ(r.exit_code, 0) << r;
+  }
+  EXPECT_EQ(Slurp(a), Slurp(b));
+  const CliResult one = RunCli({"replay", a, "--models", kModels, "--threads", "1"});
+  const CliResult four = RunCli({"replay", a, "--models", kModels, "--threads", "4"});
+  ASSERT_EQ(one.exit_code, 0) << one;
+  EXPECT_EQ(one.out, four.out) << "one thread and four differ";
+}
+
+TEST(CliReplayTest, BadMethodAndMissingModelsAreClearErrors) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.scanlog");
+  const CliResult bad = RunCli({"replay", log, "--method", "magic"});
+  EXPECT_EQ(bad.exit_code, 2) << bad;
+  EXPECT_TRUE(Contains(bad.err, "--method")) << bad;
+  const CliResult missing = RunCli({"replay", log, "--models", (dir / "nowhere").string()});
+  EXPECT_EQ(missing.exit_code, 1) << missing;
+  EXPECT_TRUE(Contains(missing.err, "nowhere")) << missing;
+}
+
+TEST(CliEvalTest, ReportsRecallAndWritesJsonAndPlots) {
+  const fs::path dir = TestDir();
+  const std::string log = (dir / "approach.scanlog").string();
+  ASSERT_EQ(RunCli({"simulate", "--scenario", "under-rack", "--sensor", "tim571", "--seed", "3", "--scans", "5",
+                    "--out", log, "--models", kModels})
+                .exit_code,
+            0);
+  const std::string json = (dir / "eval.json").string();
+  const CliResult r = RunCli({"eval", log, "--models", kModels, "--json", json, "--plots", (dir / "plots").string()});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "recall")) << r;
+  EXPECT_TRUE(Contains(r.out, "ROC AUC")) << r;
+  const std::string j = Slurp(json);
+  EXPECT_TRUE(Contains(j, "\"recall\":")) << j;
+  EXPECT_TRUE(Contains(j, "\"roc_curve\":")) << j;
+  EXPECT_TRUE(Contains(Slurp((dir / "plots" / "roc.svg").string()), "<svg"));
+  EXPECT_TRUE(Contains(Slurp((dir / "plots" / "pr.svg").string()), "<svg"));
+}
+
+// --misses: one JSON line per missed rack with the stage that lost it, one per false
+// detection. Scan 0 is a rack with its truth; scan 1 the same rack with a box inside its
+// footprint (a dockable rack is empty at the LiDAR's height: the leg check refutes it);
+// scan 2 the rack of scan 0 without a truth line (a false detection).
+TEST(CliEvalTest, MissesFileSaysWhichStageLostEachRack) {
+  const fs::path dir = TestDir();
+  const rackdet::SensorSpec sensor = *rackdet::SensorPreset("tim571");
+  const auto rack = rackdet::LoadRackModel(kModels + "/rack-a.rack");
+  const rackdet::Pose2 T_sensor_rack(2.0, 0.3, 0.2);
+  rackdet::RaycastScene scene;
+  scene.AddRack(rack, T_sensor_rack, 0);
+  scene.AddSegment({5.0, -5.0}, {5.0, 5.0});
+  rackdet::RaycastScene boxed = scene;
+  boxed.AddSegment(T_sensor_rack * rackdet::Point2(-0.1, -0.06), T_sensor_rack * rackdet::Point2(-0.1, 0.06));
+  std::mt19937_64 rng(5);
+  const std::string log = (dir / "misses.scanlog").string();
+  rackdet::ScanLogWriter w(log, sensor);
+  const std::vector<rackdet::TruthRack> truth = {{"rack-a", T_sensor_rack}};
+  rackdet::Scan scan = rackdet::SimulateScan(sensor, scene, rackdet::Pose2(), rackdet::NoiseModel{}, rng, 0.0);
+  w.Write(scan, truth);
+  rackdet::Scan box = rackdet::SimulateScan(sensor, boxed, rackdet::Pose2(), rackdet::NoiseModel{}, rng, 0.1);
+  w.Write(box, truth);
+  scan.stamp = 0.2;
+  w.Write(scan, {});
+  w.Close();
+  const std::string misses = (dir / "misses.jsonl").string();
+  const CliResult r = RunCli({"eval", log, "--models", kModels, "--racks", "rack-a", "--misses", misses});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "Missed racks by the stage that lost them (1): interior 1")) << r;
+  std::ifstream in(misses);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 2u) << Slurp(misses);
+  EXPECT_TRUE(Contains(lines[0], "{\"kind\":\"missed\",\"scene\":\"misses\",\"scan\":1,")) << lines[0];
+  EXPECT_TRUE(Contains(lines[0], "\"rack\":\"rack-a\",\"truth\":{\"x\":2,\"y\":0.3")) << lines[0];
+  EXPECT_TRUE(Contains(lines[0], "\"stage\":\"interior\"")) << lines[0];
+  EXPECT_TRUE(Contains(lines[1], "{\"kind\":\"false\",\"scene\":\"misses\",\"scan\":2,")) << lines[1];
+  EXPECT_TRUE(Contains(lines[1], "\"detected\":\"rack-a\"")) << lines[1];
+}
+
+TEST(CliConvertTest, ConvertsARealBagTopicToTheNativeFormat) {
+  const std::string bag = std::string(RACKDET_SOURCE_DIR) + "/data/scans/real/hokuyo-urg04lx-lab.bag";
+  if (!fs::exists(bag)) GTEST_SKIP() << bag << " is not in this checkout";
+  const fs::path dir = TestDir();
+  const std::string out = (dir / "lab.scanlog").string();
+  const CliResult r = RunCli({"convert", bag, out});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  const CliResult info = RunCli({"info", out});
+  ASSERT_EQ(info.exit_code, 0) << info;
+  EXPECT_TRUE(Contains(info.out, "360")) << info;
+}
+
+}  // namespace

@@ -1,0 +1,324 @@
+// The daemon's JSON reader/writer, its message encoders and request parser, and the
+// per-client queue (socketpair, no daemon).
+#include <cmath>
+#include <random>
+#include <string>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "daemon/client.h"
+#include "daemon/log.h"
+#include "rackdet/protocol/json.h"
+#include "rackdet/protocol/protocol.h"
+
+namespace rackdet::daemon {
+namespace {
+
+JsonValue MustParse(const std::string& text) {
+  const JsonParseResult r = ParseJson(text);
+  EXPECT_TRUE(r.value.has_value()) << text << ": " << r.error << " at " << r.offset;
+  return r.value.value_or(JsonValue());
+}
+
+TEST(JsonTest, ParsesNestedValues) {
+  const JsonValue v = MustParse(R"( {"a": 1.5, "b": [true, false, null], "c": {"d": "x\ny\u00e9\ud83d\ude00"}, "e": -0.0e+1} )");
+  ASSERT_TRUE(v.is_object());
+  EXPECT_EQ(v.Find("a")->as_number(), 1.5);
+  ASSERT_EQ(v.Find("b")->as_array().size(), 3u);
+  EXPECT_TRUE(v.Find("b")->as_array()[0].as_bool());
+  EXPECT_TRUE(v.Find("b")->as_array()[2].is_null());
+  EXPECT_EQ(v.Find("c")->Find("d")->as_string(), "x\ny\xc3\xa9\xf0\x9f\x98\x80");
+  EXPECT_EQ(v.Find("e")->as_number(), 0.0);
+  EXPECT_EQ(v.Find("missing"), nullptr);
+}
+
+TEST(JsonTest, RejectsWhatStrictJsonForbids) {
+  for (const char* bad : {"", "{", "{\"a\":1,}", "[1,]", "{'a':1}", "{\"a\":01}", "{\"a\":1.}", "{\"a\":.5}",
+                          "{\"a\":NaN}", "{\"a\":Infinity}", "{\"a\":1} x", "{\"a\":1,\"a\":2}", "\"tab\there\"",
+                          "\"\\x\"", "\"\\ud800\"", "\"\\udc00\"", "{\"a\" 1}", "tru", "1e400", "-", "[1 2]",
+                          "// c\n{}"}) {
+    const JsonParseResult r = ParseJson(bad);
+    EXPECT_FALSE(r.value.has_value()) << "accepted: " << bad;
+    EXPECT_FALSE(r.error.empty()) << bad;
+  }
+}
+
+TEST(JsonTest, DepthIsLimited) {
+  std::string deep(40, '[');
+  deep += std::string(40, ']');
+  EXPECT_FALSE(ParseJson(deep, 32).value.has_value());
+  EXPECT_TRUE(ParseJson(deep, 64).value.has_value());
+}
+
+TEST(JsonTest, ErrorOffsetPointsAtTheProblem) {
+  const JsonParseResult r = ParseJson("{\"a\": [1, 2,, 3]}");
+  ASSERT_FALSE(r.value);
+  EXPECT_EQ(r.offset, 12u) << r.error;
+}
+
+TEST(JsonTest, DoublesRoundTripExactly) {
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> mantissa(-1.0, 1.0);
+  std::uniform_int_distribution<int> exponent(-300, 300);
+  for (int i = 0; i < 2000; ++i) {
+    const double d = std::ldexp(mantissa(rng), exponent(rng));
+    std::string s;
+    AppendJsonNumber(s, d);
+    const JsonParseResult r = ParseJson(s);
+    ASSERT_TRUE(r.value) << s;
+    EXPECT_EQ(r.value->as_number(), d) << s;  // bit-exact, not just 1e-9
+  }
+  std::string s;
+  AppendJsonNumber(s, 0.1);
+  EXPECT_EQ(s, "0.1");  // shortest form
+  s.clear();
+  AppendJsonNumber(s, std::nan(""));
+  EXPECT_EQ(s, "null");
+}
+
+TEST(JsonTest, WriterEscapesAndSeparates) {
+  JsonWriter w;
+  w.BeginObject().Key("s").String("a\"b\\c\n\x01").Key("n").Int(-3).Key("arr").BeginArray().Bool(true).Null()
+      .BeginObject().EndObject().EndArray().EndObject();
+  EXPECT_EQ(w.str(), R"({"s":"a\"b\\c\n\u0001","n":-3,"arr":[true,null,{}]})");
+  const JsonValue v = MustParse(w.str());
+  EXPECT_EQ(v.Find("s")->as_string(), "a\"b\\c\n\x01");
+}
+
+TEST(ProtocolTest, DetectionCarriesSensorBaseAndRobotInRackPoses) {
+  Detection d;
+  d.rack = "rack-a";
+  d.T_sensor_rack = Pose2(2.0, 0.5, 0.3);
+  d.score = 1.25;
+  d.fit_error = 0.004;
+  d.reference_name = "view-3";
+  d.leg_fit = true;
+  DetectionResult result;
+  result.detections = {d};
+  DetectionMessage m;
+  m.seq = 7;
+  m.stamp = 1700000000.123456789;
+  m.latency_ms = 3.5;
+  m.T_base_sensor = Pose2(0.3, -0.1, kPi / 2.0);
+  m.result = &result;
+  const std::string text = EncodeDetection(m);
+  ASSERT_EQ(text.back(), '\n');
+  EXPECT_EQ(text.find('\n'), text.size() - 1) << "one line per message";
+  const JsonValue v = MustParse(text);
+  EXPECT_EQ(v.Find("type")->as_string(), "detection");
+  EXPECT_EQ(v.Find("seq")->as_number(), 7.0);
+  EXPECT_EQ(v.Find("stamp")->as_number(), 1700000000.123456789);
+  const auto& dets = v.Find("detections")->as_array();
+  ASSERT_EQ(dets.size(), 1u);
+  const JsonValue& e = dets[0];
+  EXPECT_EQ(e.Find("rack")->as_string(), "rack-a");
+  EXPECT_EQ(e.Find("x")->as_number(), 2.0);
+  EXPECT_EQ(e.Find("yaw")->as_number(), 0.3);
+  EXPECT_EQ(e.Find("score")->as_number(), 1.25);
+  EXPECT_EQ(e.Find("fit_error")->as_number(), 0.004);
+  EXPECT_TRUE(e.Find("leg_fit")->as_bool());
+  // T_base_rack = T_base_sensor * T_sensor_rack: sensor rotated +90 deg at (0.3, -0.1).
+  const JsonValue& base = *e.Find("base");
+  EXPECT_NEAR(base.Find("x")->as_number(), 0.3 - 0.5, 1e-12);
+  EXPECT_NEAR(base.Find("y")->as_number(), -0.1 + 2.0, 1e-12);
+  EXPECT_NEAR(base.Find("yaw")->as_number(), kPi / 2.0 + 0.3, 1e-12);
+  // robot_in_rack = T_rack_base: mapping the base origin through T_base_rack gives the rack
+  // frame's coordinates of the robot.
+  const Pose2 T_base_rack(base.Find("x")->as_number(), base.Find("y")->as_number(), base.Find("yaw")->as_number());
+  const JsonValue& rir = *e.Find("robot_in_rack");
+  const Pose2 T_rack_base(rir.Find("x")->as_number(), rir.Find("y")->as_number(), rir.Find("yaw")->as_number());
+  const Pose2 identity = T_base_rack * T_rack_base;
+  EXPECT_NEAR(identity.x, 0.0, 1e-12);
+  EXPECT_NEAR(identity.y, 0.0, 1e-12);
+  EXPECT_NEAR(identity.yaw, 0.0, 1e-12);
+}
+
+TEST(ProtocolTest, HelloAndReplies) {
+  HelloInfo h;
+  h.version = "1.2.3";
+  h.racks = {"rack-a", "rack-b"};
+  const JsonValue hello = MustParse(EncodeHello(h));
+  EXPECT_EQ(hello.Find("type")->as_string(), "hello");
+  EXPECT_EQ(hello.Find("protocol")->as_number(), kProtocolVersion);
+  EXPECT_EQ(hello.Find("racks")->as_array().size(), 2u);
+
+  const JsonValue ok = MustParse(EncodeReply("stats", JsonValue::Number(42), [](JsonWriter& w) { w.Key("n").Int(1); }));
+  EXPECT_EQ(ok.Find("id")->as_number(), 42.0);
+  EXPECT_TRUE(ok.Find("ok")->as_bool());
+  const JsonValue err = MustParse(EncodeErrorReply("", JsonValue::String("q"), "bad \"thing\""));
+  EXPECT_TRUE(err.Find("request")->is_null());
+  EXPECT_EQ(err.Find("id")->as_string(), "q");
+  EXPECT_FALSE(err.Find("ok")->as_bool());
+  EXPECT_EQ(err.Find("error")->as_string(), "bad \"thing\"");
+}
+
+TEST(ProtocolTest, ParsesEveryRequest) {
+  RequestParse p = ParseRequest(R"({"request":"subscribe","id":1,"types":["status"]})");
+  ASSERT_TRUE(p.request) << p.error;
+  EXPECT_EQ(p.request->type, RequestType::kSubscribe);
+  EXPECT_EQ(p.request->subscribe, static_cast<unsigned>(kMessageStatus));
+  EXPECT_EQ(p.request->id->as_number(), 1.0);
+
+  p = ParseRequest(R"({"request":"set_target","rack":"rack-b","prior":{"x":1,"y":2,"yaw":0.5},"radius":0.3,"frame":"base"})");
+  ASSERT_TRUE(p.request) << p.error;
+  EXPECT_EQ(p.request->target.rack, "rack-b");
+  ASSERT_TRUE(p.request->target.prior);
+  EXPECT_EQ(p.request->target.prior->y, 2.0);
+  EXPECT_TRUE(p.request->target.prior_in_base);
+  EXPECT_EQ(p.request->target.radius, 0.3);
+  EXPECT_EQ(p.request->target.yaw_window, SearchHint{}.yaw_window);
+
+  for (const char* name : {"enable", "disable", "stats"}) {
+    p = ParseRequest(std::string(R"({"request":")") + name + "\"}");
+    ASSERT_TRUE(p.request) << name << ": " << p.error;
+    EXPECT_EQ(p.request->name, name);
+  }
+}
+
+TEST(ProtocolTest, RejectsBadRequestsWithReason) {
+  struct Case {
+    const char* line;
+    const char* reason;
+  };
+  for (const Case& c : {Case{"{not json", "malformed JSON"}, Case{"[1]", "JSON object"},
+                        Case{R"({"id":3})", "missing \"request\""}, Case{R"({"request":"fly","id":3})", "unknown request"},
+                        Case{R"({"request":"stats","extra":1})", "unknown field"},
+                        Case{R"({"request":"subscribe","types":["poses"]})", "unknown message type"},
+                        Case{R"({"request":"set_target","prior":{"x":1}})", "needs numbers"},
+                        Case{R"({"request":"set_target","radius":-1})", "> 0"},
+                        Case{R"({"request":"set_target","frame":"map"})", "\"frame\""},
+                        Case{R"({"request":"stats","id":{"a":1}})", "\"id\""}}) {
+    const RequestParse p = ParseRequest(c.line);
+    EXPECT_FALSE(p.request) << c.line;
+    EXPECT_NE(p.error.find(c.reason), std::string::npos) << c.line << " -> " << p.error;
+  }
+  const RequestParse p = ParseRequest(R"({"request":"fly","id":"abc"})");
+  ASSERT_TRUE(p.id);
+  EXPECT_EQ(p.id->as_string(), "abc");  // the error reply can still carry the id
+}
+
+TEST(RepeatedLogTest, RepeatsAreCountedNotLoggedEachTime) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  const Logger log(f, LogLevel::kInfo, false);
+  RepeatedLog repeated(10.0);
+  for (int i = 0; i < 100; ++i) repeated.Report(log, LogLevel::kWarning, "bad checksum", 0.1 * i);  // 0 .. 9.9 s
+  repeated.Flush(log, 10.5);
+  repeated.Report(log, LogLevel::kWarning, "garbage", 11.0);
+  std::rewind(f);
+  std::string text;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, f)) text += buf;
+  std::fclose(f);
+  EXPECT_EQ(text,
+            "rackdetd: warning: bad checksum\n"
+            "rackdetd: warning: bad checksum (repeated 99 times in 10.5 s)\n"
+            "rackdetd: warning: garbage\n");
+  EXPECT_EQ(repeated.total(), 101u);
+}
+
+class ClientQueueTest : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_EQ(::socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK, 0, fds_), 0); }
+  void TearDown() override {
+    if (fds_[1] >= 0) ::close(fds_[1]);
+  }
+  std::string Drain() {
+    std::string out;
+    char buf[65536];
+    ssize_t n;
+    while ((n = ::recv(fds_[1], buf, sizeof buf, MSG_DONTWAIT)) > 0) out.append(buf, static_cast<std::size_t>(n));
+    return out;
+  }
+  int fds_[2] = {-1, -1};
+};
+
+TEST_F(ClientQueueTest, FullQueueDropsOldestAndCounts) {
+  ClientConnection c(fds_[0], 1, 3, 1024);
+  for (int i = 0; i < 5; ++i) c.Enqueue(std::make_shared<const std::string>("m" + std::to_string(i) + "\n"), true);
+  EXPECT_EQ(c.queued(), 3u);
+  EXPECT_EQ(c.dropped(), 2u);
+  ASSERT_TRUE(c.Flush());
+  EXPECT_EQ(Drain(), "m2\nm3\nm4\n");
+  EXPECT_EQ(c.sent(), 3u);
+}
+
+TEST_F(ClientQueueTest, RepliesAreNeverDroppedBroadcastsMakeRoomForThem) {
+  ClientConnection c(fds_[0], 1, 2, 1024);
+  c.Enqueue(std::make_shared<const std::string>("b0\n"), true);
+  c.Enqueue(std::make_shared<const std::string>("r0\n"), false);
+  c.Enqueue(std::make_shared<const std::string>("r1\n"), false);  // drops b0
+  c.Enqueue(std::make_shared<const std::string>("r2\n"), false);  // nothing droppable: over the limit
+  c.Enqueue(std::make_shared<const std::string>("b1\n"), true);   // a full queue of replies drops the newcomer
+  EXPECT_EQ(c.queued(), 3u);
+  EXPECT_EQ(c.dropped(), 2u);
+  EXPECT_EQ(c.queue_room(), 0u);
+  ASSERT_TRUE(c.Flush());
+  EXPECT_EQ(Drain(), "r0\nr1\nr2\n");
+}
+
+TEST_F(ClientQueueTest, HalfWrittenMessageIsNeverDropped) {
+  int small = 4096;
+  ASSERT_EQ(::setsockopt(fds_[0], SOL_SOCKET, SO_SNDBUF, &small, sizeof small), 0);
+  ClientConnection c(fds_[0], 1, 2, 1024);
+  const std::string big(1 << 20, 'x');
+  c.Enqueue(std::make_shared<const std::string>(big + "\n"), true);
+  ASSERT_TRUE(c.Flush());  // partially written: the socket is full
+  ASSERT_TRUE(c.want_write());
+  for (int i = 0; i < 4; ++i) c.Enqueue(std::make_shared<const std::string>("m" + std::to_string(i) + "\n"), true);
+  std::string got;
+  for (int round = 0; round < 10000 && c.want_write(); ++round) {
+    got += Drain();
+    ASSERT_TRUE(c.Flush());
+  }
+  got += Drain();
+  EXPECT_EQ(got, big + "\nm3\n") << "the big message must arrive whole, then the newest";
+  EXPECT_EQ(c.dropped(), 3u);
+}
+
+TEST_F(ClientQueueTest, SplitsLinesAndBoundsLongOnes) {
+  ClientConnection c(fds_[0], 1, 8, 16);
+  const std::string input = "{\"a\":1}\r\n" + std::string(40, 'z') + "\n{\"b\":" ;
+  ASSERT_EQ(::send(fds_[1], input.data(), input.size(), 0), static_cast<ssize_t>(input.size()));
+  std::vector<ClientConnection::Line> lines;
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[0].text, "{\"a\":1}");
+  EXPECT_TRUE(lines[1].too_long);
+  lines.clear();
+  ASSERT_EQ(::send(fds_[1], "2}\n", 3, 0), 3);
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].text, "{\"b\":2}");
+  ::close(fds_[1]);
+  fds_[1] = -1;
+  lines.clear();
+  EXPECT_FALSE(c.ReadLines(&lines, 100)) << "peer closed";
+}
+
+TEST_F(ClientQueueTest, TakesAtMostTheLinesAskedForAndKeepsTheRest) {
+  ClientConnection c(fds_[0], 1, 8, 64);
+  const std::string input = "l1\nl2\nl3\nl4\nl5";
+  ASSERT_EQ(::send(fds_[1], input.data(), input.size(), 0), static_cast<ssize_t>(input.size()));
+  std::vector<ClientConnection::Line> lines;
+  ASSERT_TRUE(c.ReadLines(&lines, 2));
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[0].text, "l1");
+  EXPECT_EQ(lines[1].text, "l2");
+  EXPECT_TRUE(c.has_buffered_input()) << "l3, l4 and the partial l5 must stay buffered";
+  lines.clear();
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
+  ASSERT_EQ(lines.size(), 2u) << "l3 and l4; l5 has no newline yet";
+  EXPECT_EQ(lines[0].text, "l3");
+  EXPECT_EQ(lines[1].text, "l4");
+  lines.clear();
+  ASSERT_EQ(::send(fds_[1], "\n", 1, 0), 1);
+  ASSERT_TRUE(c.ReadLines(&lines, 100));
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].text, "l5");
+}
+
+}  // namespace
+}  // namespace rackdet::daemon
