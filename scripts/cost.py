@@ -1,0 +1,184 @@
+#!/usr/bin/env python3
+"""Instructions and heap allocations per scan of `rackdet replay`, counted by valgrind.
+
+Counts, not times, so they are stable on a loaded machine. For each log:
+
+- instructions (callgrind): the replay of the log's first N scans less the replay of its
+  first scan, over N - 1: the steady cost of one scan with start-up (loading the models,
+  building the detector) removed. Start-up is the 1-scan replay's count less one scan's.
+  Per stage: the inclusive cost of each stage's function, differenced the same way.
+- allocations (DHAT): the replay of N scans less the replay of W + 1 scans, over N - W - 1:
+  the steady state after a warm-up of W scans (default 10). Counted twice: every allocation
+  of the replay (reading the log, writing JSON included), and those made inside
+  Detector::Detect (a call stack through it).
+
+Usage:
+  scripts/cost.sh [--build DIR] [--scans N] [--warmup W] [--no-allocs] [--no-stages]
+                  [--max-detect-allocs A] [--json FILE] [-- REPLAY_ARGS...] LOG...
+
+--max-detect-allocs A exits 1 when any log's steady-state allocations per scan inside
+Detector::Detect exceed A (CI: 0). REPLAY_ARGS go to `rackdet replay` (e.g. --racks rack-a).
+"""
+import argparse
+import gzip
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+# Inclusive cost of these functions is reported per scan. Regexes over callgrind's
+# demangled names; the first matching function of each stage counts (the stage's entry).
+STAGES = [
+    ("raster", r"rackdet::Rasterize\("),
+    ("matcher", r"rackdet::TemplateMatcher::Match\("),
+    ("merge", r"rackdet::MergeCandidates\("),
+    ("cascade", r"rackdet::(RunCascadeStage|ClassifyRois|CascadeStage)\b|rackdet::HaarCascade::Evaluate\(rackdet::Window"),
+    ("window cut", r"rackdet::ExtractWindow\("),
+    ("icp", r"rackdet::MultiReferenceIcp::Refine\("),
+    ("leg fit", r"rackdet::FitLegs\("),
+    ("leg checks", r"rackdet::CheckLegs\("),
+    ("detect", r"rackdet::Detector::Detect\("),
+]
+
+
+def read_lines(path):
+    opener = gzip.open if path.endswith(".gz") else open
+    with opener(path, "rt") as f:
+        return f.readlines()
+
+
+def write_prefix(lines, scans, path):
+    """The header and the first `scans` scans (with the lines that follow each) of a log."""
+    seen = 0
+    with open(path, "w") as out:
+        for line in lines:
+            if line.startswith("scan "):
+                seen += 1
+                if seen > scans:
+                    break
+            out.write(line)
+    return min(seen, scans)
+
+
+def run(cmd, **kw):
+    p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, **kw)
+    if p.returncode != 0:
+        sys.exit(f"cost: {' '.join(cmd)} failed:\n{p.stderr[-2000:]}")
+
+
+def callgrind(replay, out):
+    run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}"] + replay)
+    total = None
+    with open(out) as f:
+        for line in f:
+            if line.startswith("summary:") or line.startswith("totals:"):
+                total = int(line.split()[1])
+    stages = {}
+    text = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", out],
+                          stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True).stdout
+    rows = []
+    for line in text.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\S*?:(.*)$", line)
+        if m:
+            rows.append((int(m.group(1).replace(",", "")), m.group(2)))
+    for name, pattern in STAGES:
+        rx = re.compile(pattern)
+        stages[name] = next((cost for cost, fn in rows if rx.search(fn)), 0)
+    return total, stages
+
+
+def dhat(replay, out):
+    run(["valgrind", "--tool=dhat", "--num-callers=64", f"--dhat-out-file={out}"] + replay)
+    with open(out) as f:
+        d = json.load(f)
+    frames = d["ftbl"]
+    detect = {i for i, fr in enumerate(frames) if "rackdet::Detector::Detect(" in fr}
+    total = sum(pp["tbk"] for pp in d["pps"])
+    inside = sum(pp["tbk"] for pp in d["pps"] if any(f in detect for f in pp["fs"]))
+    return total, inside
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("logs", nargs="+", metavar="LOG")
+    ap.add_argument("--build", default="build/host-release", help="build directory with rackdet")
+    ap.add_argument("--scans", type=int, default=60, help="scans of each log to count (0: all)")
+    ap.add_argument("--warmup", type=int, default=10, help="scans before allocations are steady")
+    ap.add_argument("--no-allocs", action="store_true", help="instructions only (faster)")
+    ap.add_argument("--no-stages", action="store_true", help="no per-stage breakdown")
+    ap.add_argument("--max-detect-allocs", type=float, default=None,
+                    help="exit 1 if steady allocations per scan inside Detect exceed this")
+    ap.add_argument("--json", help="also write the figures as JSON")
+    ap.add_argument("--replay-arg", action="append", default=[], help="extra argument for rackdet replay")
+    args = ap.parse_args()
+    rackdet = os.path.join(args.build, "rackdet")
+    if not os.access(rackdet, os.X_OK):
+        sys.exit(f"cost: {rackdet} not found (build first, or --build DIR)")
+
+    results = []
+    failed = False
+    with tempfile.TemporaryDirectory(prefix="rackdet-cost-") as tmp:
+        for log in args.logs:
+            lines = read_lines(log)
+            total_scans = sum(1 for l in lines if l.startswith("scan "))
+            n = total_scans if args.scans <= 0 else min(args.scans, total_scans)
+            w = min(args.warmup, n - 2)
+            if n < 3:
+                sys.exit(f"cost: {log} has fewer than 3 scans")
+            paths = {}
+            for k in sorted({1, w + 1, n}):
+                paths[k] = os.path.join(tmp, f"p{k}.scanlog")
+                write_prefix(lines, k, paths[k])
+
+            def replay(k):
+                return [rackdet, "replay", paths[k], "--threads", "1"] + args.replay_arg
+
+            i1, s1 = callgrind(replay(1), os.path.join(tmp, "cg1.out"))
+            i_n, s_n = callgrind(replay(n), os.path.join(tmp, "cgn.out"))
+            per_scan = (i_n - i1) / (n - 1)
+            row = {
+                "log": os.path.basename(log), "scans": n,
+                "instructions_per_scan": per_scan,
+                "startup_instructions": i1 - per_scan,
+                "stages_per_scan": {k: (s_n[k] - s1[k]) / (n - 1) for k in s_n},
+            }
+            if not args.no_allocs:
+                a_w, d_w = dhat(replay(w + 1), os.path.join(tmp, "dh1.json"))
+                a_n, d_n = dhat(replay(n), os.path.join(tmp, "dhn.json"))
+                row["allocs_per_scan"] = (a_n - a_w) / (n - w - 1)
+                row["detect_allocs_per_scan"] = (d_n - d_w) / (n - w - 1)
+                if args.max_detect_allocs is not None and row["detect_allocs_per_scan"] > args.max_detect_allocs:
+                    failed = True
+            results.append(row)
+            print_row(row, args, first=len(results) == 1)
+            sys.stdout.flush()
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=1)
+    if failed:
+        print(f"cost: steady-state allocations inside Detector::Detect above {args.max_detect_allocs} per scan",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def print_row(row, args, first):
+    if first:
+        head = f"{'log':<34} {'scans':>5} {'instr/scan':>11} {'start-up':>11}"
+        if not args.no_allocs:
+            head += f" {'allocs/scan':>11} {'in Detect':>9}"
+        print(head)
+    line = (f"{row['log']:<34} {row['scans']:>5} {row['instructions_per_scan'] / 1e6:>10.2f}M"
+            f" {row['startup_instructions'] / 1e6:>10.1f}M")
+    if "allocs_per_scan" in row:
+        line += f" {row['allocs_per_scan']:>11.1f} {row['detect_allocs_per_scan']:>9.1f}"
+    print(line)
+    if not args.no_stages:
+        parts = [f"{k} {v / 1e6:.3f}M" for k, v in row["stages_per_scan"].items() if v]
+        print("    stages per scan (inclusive): " + ", ".join(parts))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
