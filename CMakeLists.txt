@@ -53,7 +53,7 @@ find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
 #
 # Public headers are include/rackdet/<layer>/, sources src/<layer>/, tests test/<layer>/.
 rackdet_add_layer(core
-  SOURCES src/core/scan.cc src/core/thread_pool.cc src/core/kdtree.cc
+  SOURCES src/core/scan.cc src/core/thread_pool.cc src/core/kdtree.cc src/core/nearest_grid.cc
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE FLANN::headers)
 rackdet_add_layer(detect
@@ -131,7 +131,7 @@ if(RACKDET_BUILD_TESTS)
   # One test binary per stage (test/<layer>/<stage>_test.cc), so each builds and runs on
   # its own. Tests may use any layer to build their scenes (the simulator above all).
   set(_offline rackdet_sim rackdet_train rackdet_eval rackdet_formats rackdet_sensors)
-  foreach(stage IN ITEMS scan thread_pool kdtree)
+  foreach(stage IN ITEMS scan thread_pool kdtree nearest_grid)
     rackdet_add_gtest(${stage}_test SOURCES test/core/${stage}_test.cc LIBS rackdet_core ${_offline})
   endforeach()
   foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit detector)

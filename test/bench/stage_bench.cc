@@ -194,10 +194,11 @@ BENCHMARK(BM_MatchRoiMerge)->Unit(benchmark::kMicrosecond);
 // ===== end raster, template_matcher, roi_merge ============================================
 
 // ===== kdtree, icp, reference_views (owner: icp) ===========================================
-// Stage 5 cost: one candidate's multi-reference ICP (nine views) and the single-outline
-// baseline on a simulated rack-a scan (tim571, 10 mm noise) from a 5 cm / 5 deg error; a
-// k-d tree query; building the references at start-up.
+// Stage 5 cost: one candidate's multi-reference ICP (the candidate views of nine) and the
+// single-outline baseline on a simulated rack-a scan (tim571, 10 mm noise) from a 5 cm /
+// 5 deg error; a k-d tree query and a lookup-grid query; building the references at start-up.
 #include "rackdet/core/kdtree.h"
+#include "rackdet/core/nearest_grid.h"
 #include "rackdet/detect/icp.h"
 #include "rackdet/sim/simulator.h"
 #include "rackdet/train/reference_views.h"
@@ -282,6 +283,20 @@ void BM_KdTreeNearest(benchmark::State& state) {
   state.SetLabel(std::to_string(tree.size()) + " reference points");
 }
 BENCHMARK(BM_KdTreeNearest);
+
+// The ICP's correspondence search: the same view and queries, within its 15 cm bound.
+void BM_NearestGridNearest(benchmark::State& state) {
+  const rackdet::NearestGrid2 grid(rackdet::BuildReferenceViews(RackA(), {}).front().points_rack,
+                                   0.15);
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> u(-0.8, 0.8);
+  rackdet::Points2 queries;
+  for (int i = 0; i < 1024; ++i) queries.emplace_back(u(rng), u(rng));
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(grid.Nearest(queries[i++ % queries.size()]));
+  state.SetLabel(std::to_string(grid.line_runs()) + " line runs");
+}
+BENCHMARK(BM_NearestGridNearest);
 
 void BM_BuildReferenceViews(benchmark::State& state) {
   const rackdet::RackModel rack = RackA();

@@ -4,6 +4,7 @@
 // oracle floor (the exact point-to-leg least squares over the points truly on the legs).
 #include "rackdet/detect/icp.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -306,18 +307,82 @@ TEST(MultiReferenceIcp, RejectsBadReferences) {
   EXPECT_THROW(icp.RefineWith(icp.size(), {}, Pose2()), std::out_of_range);
 }
 
-TEST(MultiReferenceIcp, RefineEqualsTheBestRefineWith) {
+TEST(MultiReferenceIcp, RefineEqualsTheBestRefineWithOverTheCandidates) {
   const RackModel rack = SquareRack();
-  const MultiReferenceIcp icp = MultiFor(rack);
-  const Trial t = MakeTrials(rack, {RangeNoise(0.01), -1.0, 0}, 1).front();
-  const IcpResult best = icp.Refine(t.points, t.init);
-  const IcpResult same = icp.RefineWith(best.reference, t.points, t.init);
-  EXPECT_EQ(best.T_sensor_rack.x, same.T_sensor_rack.x);
-  EXPECT_EQ(best.T_sensor_rack.yaw, same.T_sensor_rack.yaw);
-  for (int r = 0; r < icp.size(); ++r) {
-    const IcpResult other = icp.RefineWith(r, t.points, t.init);
-    if (other.converged) {
-      EXPECT_GE(other.selection_cost, best.selection_cost) << other.reference_name;
+  for (const int neighbourhood : {1, -1}) {
+    IcpConfig config;
+    config.view_neighbourhood = neighbourhood;
+    const MultiReferenceIcp icp = MultiFor(rack, config);
+    for (const Trial& t : MakeTrials(rack, {RangeNoise(0.01), -1.0, 0}, 6)) {
+      const IcpResult best = icp.Refine(t.points, t.init);
+      const IcpResult same = icp.RefineWith(best.reference, t.points, t.init);
+      EXPECT_EQ(best.T_sensor_rack.x, same.T_sensor_rack.x);
+      EXPECT_EQ(best.T_sensor_rack.yaw, same.T_sensor_rack.yaw);
+      const std::vector<int> candidates = icp.CandidateReferences(t.init);
+      EXPECT_NE(std::find(candidates.begin(), candidates.end(), best.reference), candidates.end());
+      for (const int r : candidates) {
+        const IcpResult other = icp.RefineWith(r, t.points, t.init);
+        if (other.converged) {
+          EXPECT_GE(other.selection_cost, best.selection_cost) << other.reference_name;
+        }
+      }
+    }
+  }
+}
+
+std::vector<std::string> CandidateNames(const MultiReferenceIcp& icp, const Pose2& init) {
+  std::vector<std::string> names;
+  for (const int r : icp.CandidateReferences(init)) {
+    names.push_back(icp.references()[static_cast<std::size_t>(r)].name);
+  }
+  return names;
+}
+
+TEST(MultiReferenceIcp, CandidatesAreTheSensorRegionAndItsNeighbours) {
+  IcpConfig config;
+  config.view_neighbourhood = 1;
+  const MultiReferenceIcp icp = MultiFor(SquareRack(), config);
+  using Names = std::vector<std::string>;
+  // The rack 2 m ahead: the sensor is in front of it.
+  EXPECT_EQ(CandidateNames(icp, Pose2(2.0, 0.1, 0.2)),
+            (Names{"front", "front-left", "front-right", "under"}));
+  // Seen from behind (the rack turned round): the back region's views.
+  EXPECT_EQ(CandidateNames(icp, Pose2(2.0, 0.0, kPi)),
+            (Names{"under", "back", "back-left", "back-right"}));
+  // The rack 2 m ahead and 1.5 m to the left: the sensor at its front-right corner.
+  EXPECT_EQ(CandidateNames(icp, Pose2(2.0, 1.5, 0.0)), (Names{"front", "front-right", "right"}));
+  // The rack 1.5 m to the right: the sensor on its left.
+  EXPECT_EQ(CandidateNames(icp, Pose2(0.0, -1.5, 0.0)),
+            (Names{"front-left", "left", "under", "back-left"}));
+  // Under the rack: every view.
+  EXPECT_EQ(icp.CandidateReferences(Pose2(0.1, -0.05, 0.1)).size(), 9u);
+  IcpConfig all;
+  all.view_neighbourhood = -1;
+  EXPECT_EQ(MultiFor(SquareRack(), all).CandidateReferences(Pose2(2.0, 0.0, 0.0)).size(), 9u);
+  // A single reference (the outline) is always the candidate.
+  const MultiReferenceIcp single({BuildOutlineReference(SquareRack())}, IcpConfig{});
+  EXPECT_EQ(single.CandidateReferences(Pose2(2.0, 0.0, 0.0)), std::vector<int>{0});
+}
+
+// The lookup grids are exact: the same fits as the k-d trees (the paper's search), pose for
+// pose and iteration for iteration, on both racks with the full noise model and clutter.
+TEST(MultiReferenceIcp, LookupGridsGiveTheKdTreesFits) {
+  for (const RackModel& rack : {SquareRack(), RoundRack()}) {
+    IcpConfig tree_config;
+    tree_config.kdtree_search = true;
+    const MultiReferenceIcp grid = MultiFor(rack), tree = MultiFor(rack, tree_config);
+    for (const Trial& t : MakeTrials(rack, {NoiseModel(), 0.25, 10}, 20)) {
+      for (int r = 0; r < grid.size(); ++r) {
+        const IcpResult a = grid.RefineWith(r, t.points, t.init);
+        const IcpResult b = tree.RefineWith(r, t.points, t.init);
+        ASSERT_EQ(a.converged, b.converged) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.iterations, b.iterations) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.inliers, b.inliers) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.T_sensor_rack.x, b.T_sensor_rack.x) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.T_sensor_rack.y, b.T_sensor_rack.y) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.T_sensor_rack.yaw, b.T_sensor_rack.yaw) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.selection_cost, b.selection_cost) << rack.name << " " << a.reference_name;
+      }
     }
   }
 }

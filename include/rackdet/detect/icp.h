@@ -27,18 +27,36 @@
 // index, only converged fits compete (if none converged, the best unconverged is returned
 // with converged = false).
 //
+// Candidates (documented addition, view_neighbourhood >= 0): which views can win depends on where the
+// sensor is relative to the rack (reference_views.h: one view per region of the 3 x 3 grid
+// cut by the legs' faces). Refine fits only the views whose region is the coarse pose's
+// sensor region or shares an edge with it (view_neighbourhood): from the front, the front,
+// front-left, front-right and under views; from a corner, three views; from under the rack,
+// where every view holds some of the inner faces in sight, all nine. Views are placed in
+// the grid by their viewpoints against the bounding box of all views' points (the legs).
+// Besides the cost, this keeps a far view from winning by a shifted match: the right view's
+// faces seen from the left are the left faces a leg's width away.
+//
+// Correspondences: the nearest reference point within the gate, from a NearestGrid2 per
+// reference (exact, the same point the k-d tree finds; kdtree_search = true uses the trees).
+//
 // Composition (eq. (9)): T_sensor_rack = T_sensor_rack_init * T_init_rack, where
 // T_init_rack = T_rack_init^-1 is the inverse of the ICP's transform (eq. (8)).
 //
-// Contract: the trees are built once in the constructor; Refine() and RefineWith() are
-// const, keep no state and may run concurrently from any number of threads. Results do not
-// depend on threads. Per-scan failures (too few points) are values (converged = false).
+// Contract: the lookups are built once in the constructor; Refine() and RefineWith() are
+// const and may run concurrently from any number of threads. Their working memory comes
+// from a pool the object owns (one buffer set per concurrent caller, grown on first use and
+// reused, so steady-state calls do not allocate); results do not depend on threads or on
+// which buffers a call gets. Per-scan failures (too few points) are values (converged = false).
 #pragma once
 
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include "rackdet/core/kdtree.h"
+#include "rackdet/core/nearest_grid.h"
 #include "rackdet/core/types.h"
 #include "rackdet/detect/reference_view.h"
 
@@ -73,6 +91,14 @@ struct IcpConfig {
   /// (icp_test's WallMixedPixelsAndSpuriousPointsDoNotBiasRoundLegs on armhf's realization).
   double refinement_max_rotation = 0.01;
   double selection_distance = 0.05;    ///< [m] truncation of the eq. (8) selection score
+  /// Candidates: the views whose region is within this many steps (along rows and columns)
+  /// of the sensor's region in the 3 x 3 grid, every view when the sensor is under the
+  /// rack; < 0 fits every view (the paper's eq. (8) over all nine).
+  int view_neighbourhood = -1;
+  /// Correspondences from the k-d trees instead of the lookup grids: the same nearest points
+  /// (ties aside), many times slower; kept as the reference the grids are tested against.
+  bool kdtree_search = false;
+  double grid_cell = 0.05;  ///< [m] cell of the lookup grids
 };
 
 struct IcpResult {
@@ -87,13 +113,15 @@ struct IcpResult {
   double selection_cost = 0.0;  ///< [m^2] the eq. (8) score above (lower is better)
 };
 
+struct IcpScratch;  // Refine's working memory (icp.cc)
+
 class MultiReferenceIcp {
  public:
   /// Throws std::invalid_argument when there is no reference, a reference has no points,
   /// or its normals are neither empty nor one per point.
   MultiReferenceIcp(std::vector<ReferenceView> references, const IcpConfig& config);
 
-  /// Eq. (8): every reference, the best fit wins.
+  /// Eq. (8) over the candidate references (CandidateReferences), the best fit wins.
   IcpResult Refine(const Points2& points_sensor, const Pose2& T_sensor_rack_init) const;
   /// Eq. (7) against one reference (0 <= reference < size()).
   IcpResult RefineWith(int reference, const Points2& points_sensor,
@@ -103,15 +131,46 @@ class MultiReferenceIcp {
   const std::vector<ReferenceView>& references() const { return references_; }
   const IcpConfig& config() const { return config_; }
   double crop_radius() const { return crop_radius_; }  ///< [m]
+  /// The references Refine fits from this coarse pose, ascending (all of them when
+  /// view_neighbourhood < 0, or when none is near the sensor's region).
+  std::vector<int> CandidateReferences(const Pose2& T_sensor_rack_init) const;
 
  private:
-  IcpResult Fit(int reference, const Points2& points_init, const Pose2& T_sensor_rack_init) const;
-  Points2 Crop(const Points2& points_sensor, const Pose2& T_sensor_rack_init) const;
+  // Free buffers for Refine, one set per concurrent caller. Copies and moves start empty:
+  // buffers are never shared between objects.
+  class ScratchPool {
+   public:
+    ScratchPool();
+    ScratchPool(const ScratchPool&);
+    ScratchPool& operator=(const ScratchPool&);
+    ~ScratchPool();
+    std::unique_ptr<IcpScratch> Take();
+    void Give(std::unique_ptr<IcpScratch> scratch);
+
+   private:
+    std::mutex mutex_;
+    std::vector<std::unique_ptr<IcpScratch>> free_;
+  };
+  class Lease;
+
+  IcpResult Fit(int reference, const Points2& points_init, const Pose2& T_sensor_rack_init,
+                IcpScratch& scratch) const;
+  class Correspondences;  // one fit's correspondence search (icp.cc)
+  Pose2 PointToPlane(const ReferenceView& view, const Correspondences& match,
+                     const Pose2& T_point_to_point, double gate, const Points2* normals,
+                     const Point2& sensor_init, IcpScratch& scratch, int* iterations) const;
+  void Crop(const Points2& points_sensor, const Pose2& T_sensor_rack_init, Points2* out) const;
+  bool IsCandidate(int reference, int sensor_region) const;
+  int Region(double x, double y) const;  // 3 x (x column) + (y row), each 0, 1 or 2
 
   std::vector<ReferenceView> references_;
-  std::vector<KdTree2> trees_;
+  std::vector<NearestGrid2> grids_;  // one per reference (empty with kdtree_search)
+  std::vector<KdTree2> trees_;       // one per reference with kdtree_search
+  std::vector<int> regions_;         // each reference's viewpoint region
+  double box_x0_ = 0.0, box_x1_ = 0.0, box_y0_ = 0.0, box_y1_ = 0.0;  // [m] legs, rack frame
   IcpConfig config_;
   double crop_radius_ = 0.0;
+  mutable ScratchPool pool_;
 };
 
 }  // namespace rackdet
