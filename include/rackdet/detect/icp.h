@@ -27,7 +27,7 @@
 // index, only converged fits compete (if none converged, the best unconverged is returned
 // with converged = false).
 //
-// Candidates (documented addition, view_neighbourhood >= 0): which views can win depends on where the
+// Candidates (documented addition, on by default): which views can win depends on where the
 // sensor is relative to the rack (reference_views.h: one view per region of the 3 x 3 grid
 // cut by the legs' faces). Refine fits only the views whose region is the coarse pose's
 // sensor region or shares an edge with it (view_neighbourhood): from the front, the front,
@@ -94,7 +94,7 @@ struct IcpConfig {
   /// Candidates: the views whose region is within this many steps (along rows and columns)
   /// of the sensor's region in the 3 x 3 grid, every view when the sensor is under the
   /// rack; < 0 fits every view (the paper's eq. (8) over all nine).
-  int view_neighbourhood = -1;
+  int view_neighbourhood = 1;
   /// Correspondences from the k-d trees instead of the lookup grids: the same nearest points
   /// (ties aside), many times slower; kept as the reference the grids are tested against.
   bool kdtree_search = false;
