@@ -11,7 +11,7 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kMaxArc = kPi / 2.0;  // [rad] the widest arc run (tan_half <= 1 below)
-constexpr double kSafety = 0.5;        // the window conditions hold with a factor 2 to spare
+constexpr double kSafety = 0.8;  // the window conditions hold with 25 % to spare (rounding, AtanUnit)
 constexpr double kSlack = 1e-9;        // [m] bounds are widened by this (rounding)
 constexpr double kMaxCells = 1 << 22;  // a larger grid coarsens its cells
 

@@ -133,10 +133,18 @@ inline int NearestGrid2::WindowStart(const Run& run, double t) {
 inline void NearestGrid2::Compare(const Run& run, int start, const Point2& q, double* best2,
                                   int* best_index) const {
   const int first = run.first + start;
-  if (run.span == 3) {  // the usual window, unrolled
+  if (run.span == 3) {  // the usual windows, unrolled
     Consider(first, q, best2, best_index);
     Consider(first + 1, q, best2, best_index);
     Consider(first + 2, q, best2, best_index);
+    return;
+  }
+  if (run.span == 5) {
+    Consider(first, q, best2, best_index);
+    Consider(first + 1, q, best2, best_index);
+    Consider(first + 2, q, best2, best_index);
+    Consider(first + 3, q, best2, best_index);
+    Consider(first + 4, q, best2, best_index);
     return;
   }
   for (int j = 0; j < run.span; ++j) Consider(first + j, q, best2, best_index);
