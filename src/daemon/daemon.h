@@ -1,6 +1,7 @@
 // rackdetd's event loop: one epoll loop over a timerfd, a signalfd, the sensor connection,
 // the listening UNIX socket, the clients and the detection worker's eventfd. Nothing on the
-// loop blocks; detection runs on the worker and the newest scan wins.
+// loop blocks; detection runs on the worker and the newest scan wins. The loop and its parts
+// (client hub, scan pipeline, request handler, reload, counters) are in event_loop.h.
 //
 // Contract: RunDaemon() owns the calling thread until shutdown. It must be called before any
 // other thread exists that could take SIGTERM/SIGHUP (it blocks them for signalfd; threads it

@@ -1,6 +1,8 @@
 #include "daemon/log.h"
 
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 
 namespace rackdet::daemon {
 
@@ -74,6 +76,14 @@ void RepeatedLog::Flush(const Logger& log, double now, bool force) {
   } else {
     active_ = false;  // quiet for a whole interval: the next occurrence is logged at once
   }
+}
+
+std::string Errno(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+std::string Fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
 }
 
 }  // namespace rackdet::daemon

@@ -58,4 +58,11 @@ class RepeatedLog {
   std::uint64_t total_ = 0;
 };
 
+/// "what: strerror(errno)". Call it right after the failing call, before anything else can
+/// change errno.
+std::string Errno(const std::string& what);
+
+/// `v` with `digits` decimals ("%.*f"), for numbers in log lines.
+std::string Fixed(double v, int digits = 1);
+
 }  // namespace rackdet::daemon

@@ -1,0 +1,143 @@
+#include "daemon/reload.h"
+
+#include <exception>
+
+#include "daemon/listen_socket.h"
+#include "rackdet/protocol/protocol.h"
+
+namespace rackdet::daemon {
+
+namespace {
+
+bool SameDetector(const DetectorSection& a, const DetectorSection& b) {
+  return a.models_dir == b.models_dir && a.racks == b.racks && a.threads == b.threads &&
+         a.stages.raster_resolution == b.stages.raster_resolution &&
+         a.stages.heading_step_deg == b.stages.heading_step_deg;
+}
+
+bool SameInput(const InputConfig& a, const InputConfig& b) {
+  return a.uri == b.uri && a.options.reconnect_min_s == b.options.reconnect_min_s &&
+         a.options.reconnect_max_s == b.options.reconnect_max_s &&
+         a.options.stale_timeout_s == b.options.stale_timeout_s &&
+         a.options.connect_timeout_s == b.options.connect_timeout_s;
+}
+
+bool SameMounting(const MountingConfig& a, const MountingConfig& b) {
+  return a.T_base_sensor.x == b.T_base_sensor.x && a.T_base_sensor.y == b.T_base_sensor.y &&
+         a.T_base_sensor.yaw == b.T_base_sensor.yaw;
+}
+
+}  // namespace
+
+struct Reloader::Candidate {
+  DaemonConfig config;                       ///< overrides applied
+  std::unique_ptr<SensorInput> input;        ///< made when [input] changed, not started
+  std::shared_ptr<ScanProcessor> processor;  ///< loaded when [detector] changed
+};
+
+void Reloader::Reload() {
+  if (p_.setup.config_path.empty()) {
+    p_.log.Warning("SIGHUP: started without --config, nothing to reload");
+    return;
+  }
+  p_.notifier.Reloading();
+  Candidate next;
+  if (std::string why; !Prepare(&next, &why)) {
+    Reject(why);
+    return;
+  }
+  const std::vector<std::string> changes = Apply(std::move(next));
+  ++p_.stats.reloads;
+  std::string list;
+  for (const auto& c : changes) list += (list.empty() ? "" : ", ") + c;
+  p_.log.Info("SIGHUP: configuration reloaded from " + p_.setup.config_path + " (" +
+              (list.empty() ? std::string("no changes") : "changed: " + list) + ")");
+  p_.hub.Broadcast(EncodeStatus("reload",
+                                [&](JsonWriter& w) {
+                                  w.Key("ok").Bool(true);
+                                  w.Key("changed").BeginArray();
+                                  for (const auto& c : changes) w.String(c);
+                                  w.EndArray();
+                                }),
+                   kMessageStatus);
+  p_.notifier.Ready(p_.stats.StatusLine(p_.live()));
+}
+
+bool Reloader::Prepare(Candidate* next, std::string* why) const {
+  try {
+    next->config = LoadDaemonConfig(p_.setup.config_path);
+  } catch (const std::exception& e) {
+    *why = e.what();
+    return false;
+  }
+  ApplyOverrides(p_.setup.overrides, &next->config);
+  // The new input is made (its URI checked, a replay file opened) before anything changes.
+  if (!SameInput(next->config.input, p_.config.input)) {
+    next->input = p_.make_input(next->config.input, why);
+    if (!next->input) return false;
+  }
+  if (!SameDetector(next->config.detector, p_.config.detector)) {
+    try {
+      next->processor = p_.setup.make_processor(next->config);
+    } catch (const std::exception& e) {
+      *why = std::string("cannot load the new detector: ") + e.what();
+      return false;
+    }
+  }
+  return true;
+}
+
+std::vector<std::string> Reloader::Apply(Candidate&& candidate) {
+  DaemonConfig& next = candidate.config;
+  const DaemonConfig& now = p_.config;
+  std::vector<std::string> changes;
+  if (candidate.processor) {
+    p_.pipeline.SetProcessor(std::move(candidate.processor));
+    changes.push_back("detector");
+  }
+  if (candidate.input) {
+    p_.replace_input(std::move(candidate.input));  // started after this event
+    changes.push_back("input");
+  }
+  if (next.output.socket != p_.hub.socket_path()) {
+    p_.log.Warning("SIGHUP: output.socket changed to " + next.output.socket +
+                   "; the socket stays at " + p_.hub.socket_path() + " until a restart");
+    next.output.socket = p_.hub.socket_path();
+  }
+  if (next.output.mode != now.output.mode || next.output.group != now.output.group) {
+    if (const std::string why = ApplySocketPermissions(next.output, p_.log); !why.empty()) {
+      p_.log.Warning("SIGHUP: " + why);
+    }
+    changes.push_back("socket permissions");
+  }
+  if (next.output.client_queue != now.output.client_queue ||
+      next.output.max_request_bytes != now.output.max_request_bytes) {
+    p_.hub.SetClientLimits(static_cast<std::size_t>(next.output.client_queue),
+                           static_cast<std::size_t>(next.output.max_request_bytes));
+    changes.push_back("client limits");
+  }
+  if (!SameMounting(next.mounting, now.mounting)) changes.push_back("mounting");
+  if (next.log.level != now.log.level) {
+    p_.log.set_level(next.log.level);
+    changes.push_back(std::string("log level ") + LogLevelName(next.log.level));
+  }
+  if (next.output.status_interval_s != now.output.status_interval_s ||
+      next.output.max_clients != now.output.max_clients ||
+      next.input.exit_on_end != now.input.exit_on_end) {
+    changes.push_back("output/input settings");
+  }
+  p_.config = std::move(next);
+  return changes;
+}
+
+void Reloader::Reject(const std::string& why) {
+  ++p_.stats.reloads_failed;
+  p_.log.Error("SIGHUP: new configuration rejected, keeping the running one: " + why);
+  p_.hub.Broadcast(
+      EncodeStatus("reload",
+                   [&](JsonWriter& w) { w.Key("ok").Bool(false).Key("error").String(why); }),
+      kMessageStatus);
+  p_.notifier.Ready(p_.stats.StatusLine(p_.live()));
+}
+
+}  // namespace rackdet::daemon

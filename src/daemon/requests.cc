@@ -1,0 +1,156 @@
+#include "daemon/requests.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <string_view>
+
+namespace rackdet::daemon {
+
+namespace {
+
+/// Well-formed UTF-8 (no overlong forms, surrogates or code points past U+10FFFF). The
+/// protocol is UTF-8 both ways and a reply may quote its request, so a request that is not
+/// is refused before it is parsed.
+bool IsUtf8(std::string_view s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const auto b0 = static_cast<unsigned char>(s[i]);
+    if (b0 < 0x80) {
+      ++i;
+      continue;
+    }
+    // The lead byte: how many continuation bytes follow, its payload, the least code point
+    // that needs this many bytes (anything smaller is an overlong form).
+    std::size_t n = 0;
+    std::uint32_t cp = 0, min = 0;
+    if ((b0 & 0xE0) == 0xC0) {
+      n = 1, cp = b0 & 0x1Fu, min = 0x80;
+    } else if ((b0 & 0xF0) == 0xE0) {
+      n = 2, cp = b0 & 0x0Fu, min = 0x800;
+    } else if ((b0 & 0xF8) == 0xF0) {
+      n = 3, cp = b0 & 0x07u, min = 0x10000;
+    } else {
+      return false;
+    }
+    if (i + n >= s.size()) return false;  // cut short
+    for (std::size_t k = 1; k <= n; ++k) {
+      const auto b = static_cast<unsigned char>(s[i + k]);
+      if ((b & 0xC0) != 0x80) return false;
+      cp = (cp << 6) | (b & 0x3Fu);
+    }
+    if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return false;
+    i += n + 1;
+  }
+  return true;
+}
+
+SharedMessage Share(std::string message) {
+  return std::make_shared<const std::string>(std::move(message));
+}
+
+}  // namespace
+
+void RequestHandler::Handle(ClientConnection& client, const ClientConnection::Line& line) {
+  if (!line.too_long && line.text.find_first_not_of(" \t\r") == std::string::npos) {
+    return;  // blank: ignored
+  }
+  ++stats_.requests;
+  if (line.too_long) {
+    ++stats_.request_errors;
+    hub_.Send(client, Share(EncodeErrorReply(
+                          "", std::nullopt,
+                          "request line longer than " +
+                              std::to_string(config_.output.max_request_bytes) +
+                              " bytes; discarded")));
+    return;
+  }
+  if (!IsUtf8(line.text)) {
+    ++stats_.request_errors;
+    hub_.Send(client, Share(EncodeErrorReply("", std::nullopt,
+                                             "request is not valid UTF-8; discarded")));
+    return;
+  }
+  const RequestParse parsed = ParseRequest(line.text);
+  if (!parsed.request) {
+    ++stats_.request_errors;
+    hub_.Send(client, Share(EncodeErrorReply(parsed.name, parsed.id, parsed.error)));
+    return;
+  }
+  hub_.Send(client, Share(Answer(client, *parsed.request)));
+}
+
+std::string RequestHandler::Answer(ClientConnection& client, const Request& r) {
+  switch (r.type) {
+    case RequestType::kSubscribe:
+      client.subscription = r.subscribe;
+      return EncodeReply(r.name, r.id, [&](JsonWriter& w) {
+        w.Key("types").BeginArray();
+        if (r.subscribe & kMessageDetection) w.String("detection");
+        if (r.subscribe & kMessageStatus) w.String("status");
+        w.EndArray();
+      });
+    case RequestType::kSetTarget:
+      return SetTarget(r);
+    case RequestType::kEnable:
+    case RequestType::kDisable:
+      pipeline_.SetDetection(r.type == RequestType::kEnable);
+      return EncodeReply(r.name, r.id, [&](JsonWriter& w) {
+        w.Key("detection").Bool(pipeline_.detection_enabled());
+      });
+    case RequestType::kStats:
+      return Stats(client, r);
+  }
+  return "";
+}
+
+std::string RequestHandler::SetTarget(const Request& r) {
+  const std::vector<std::string>& racks = pipeline_.racks();
+  if (!r.target.rack.empty() &&
+      std::find(racks.begin(), racks.end(), r.target.rack) == racks.end()) {
+    std::string known;
+    for (const auto& k : racks) known += (known.empty() ? "" : ", ") + k;
+    ++stats_.request_errors;
+    return EncodeErrorReply(r.name, r.id,
+                            "unknown rack type '" + r.target.rack + "' (known: " + known + ")");
+  }
+  SearchHint hint;
+  hint.rack = r.target.rack;
+  if (r.target.prior) {
+    // A prior in the base frame: T_sensor_rack = T_sensor_base * T_base_rack.
+    hint.T_sensor_rack = r.target.prior_in_base
+                             ? config_.mounting.T_base_sensor.Inverse() * *r.target.prior
+                             : *r.target.prior;
+  }
+  hint.radius = r.target.radius;
+  hint.yaw_window = r.target.yaw_window;
+  pipeline_.SetTarget(hint);
+  return EncodeReply(r.name, r.id, [&](JsonWriter& w) {
+    w.Key("target");
+    pipeline_.WriteTarget(w);
+  });
+}
+
+std::string RequestHandler::Stats(const ClientConnection& client, const Request& r) const {
+  return EncodeReply(r.name, r.id, [&](JsonWriter& w) {
+    stats_.WriteJson(w, live_());
+    w.Key("target");
+    pipeline_.WriteTarget(w);
+    const Pose2& T_base_sensor = config_.mounting.T_base_sensor;
+    w.Key("T_base_sensor")
+        .BeginObject()
+        .Key("x").Number(T_base_sensor.x)
+        .Key("y").Number(T_base_sensor.y)
+        .Key("yaw").Number(T_base_sensor.yaw)
+        .EndObject();
+    w.Key("you").BeginObject();
+    w.Key("client").Uint(client.id());
+    w.Key("queued").Uint(client.queued());
+    w.Key("sent").Uint(client.sent());
+    w.Key("dropped").Uint(client.dropped());
+    w.EndObject();
+    w.Key("per_client");
+    hub_.WritePerClient(w);
+  });
+}
+
+}  // namespace rackdet::daemon

@@ -1,0 +1,174 @@
+#include "daemon/scan_pipeline.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "rackdet/protocol/protocol.h"
+
+namespace rackdet::daemon {
+
+namespace {
+
+// Scans whose stamp goes back are not published, but a run this long is a new time base
+// (the sensor's or the host's clock stepped back): then it is taken.
+constexpr int kOutOfOrderRebase = 10;
+
+/// Why a scan cannot be published at all (nothing in it can be trusted), or empty.
+std::string MalformedScan(const Scan& s) {
+  if (s.ranges.empty()) return "no beams";
+  if (!std::isfinite(s.stamp)) return "a non-finite stamp";
+  if (!std::isfinite(s.angle_min) || !std::isfinite(s.angle_increment) ||
+      s.angle_increment == 0.0) {
+    return "a non-finite or zero angle";
+  }
+  if (!std::isfinite(s.range_min) || !std::isfinite(s.range_max) ||
+      !(s.range_max > s.range_min)) {
+    return "impossible range limits";
+  }
+  if (!s.intensities.empty() && s.intensities.size() != s.ranges.size()) {
+    return "intensities not matching the beams";
+  }
+  return "";
+}
+
+bool AnyValidBeam(const Scan& s) {
+  for (std::size_t i = 0; i < s.ranges.size(); ++i) {
+    if (s.IsValid(i)) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+void ScanPipeline::Start(std::shared_ptr<ScanProcessor> processor) {
+  racks_ = processor->rack_names();
+  worker_ = std::make_unique<DetectionWorker>(std::move(processor));
+}
+
+void ScanPipeline::TakeScan(Scan&& scan) {
+  const double now = MonotonicNow();
+  if (const std::string why = MalformedScan(scan); !why.empty()) {
+    ++stats_.scans_malformed;
+    scan_reject_log_.Report(log_, LogLevel::kWarning, "scan not published: " + why, now);
+    return;
+  }
+  if (!InOrder(scan, now)) return;
+  if (!detection_enabled_) {
+    ++stats_.scans_skipped;  // disabled: no detection work at all
+    return;
+  }
+  ScanJob job;
+  job.seq = stats_.scans_received;
+  job.scan = std::move(scan);
+  job.hint = target_;
+  job.received = now;
+  job.no_valid_beam = !AnyValidBeam(job.scan);
+  if (job.no_valid_beam) ++stats_.scans_no_valid_beam;
+  if (worker_->Submit(std::move(job))) ++stats_.scans_dropped;  // the newest scan wins
+}
+
+bool ScanPipeline::InOrder(const Scan& scan, double now) {
+  if (have_last_stamp_ && scan.stamp < last_stamp_) {
+    if (++out_of_order_run_ < kOutOfOrderRebase) {
+      ++stats_.scans_out_of_order;
+      scan_reject_log_.Report(log_, LogLevel::kWarning,
+                              "scan not published: its stamp is before the previous scan's", now);
+      return false;
+    }
+    log_.Warning("the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) +
+                 " s for " + std::to_string(kOutOfOrderRebase) +
+                 " scans in a row: taking them as the new time base");
+  }
+  out_of_order_run_ = 0;
+  have_last_stamp_ = true;
+  last_stamp_ = scan.stamp;
+  return true;
+}
+
+void ScanPipeline::RestartStampOrder() {
+  have_last_stamp_ = false;
+  out_of_order_run_ = 0;
+}
+
+void ScanPipeline::PublishResults() {
+  for (ScanDone& done : worker_->TakeResults()) {
+    ++stats_.scans_processed;
+    if (!done.error.empty()) {
+      ++stats_.processor_errors;
+      log_.Error("detection failed on scan " + std::to_string(done.seq) + ": " + done.error);
+    }
+    DetectionMessage m;
+    m.seq = done.seq;
+    m.stamp = done.stamp;
+    m.processing_ms = done.processing_ms;
+    m.T_base_sensor = config_.mounting.T_base_sensor;
+    m.result = &done.result;
+    // Latency: scan received -> message handed to the sockets (sent right below).
+    m.latency_ms = (MonotonicNow() - done.received) * 1e3;
+    stats_.latency.Add(m.latency_ms, m.processing_ms);
+    ++stats_.detections_sent;
+    hub_.Broadcast(EncodeDetection(m), kMessageDetection);
+  }
+}
+
+void ScanPipeline::SetDetection(bool enabled) {
+  if (enabled == detection_enabled_) return;
+  detection_enabled_ = enabled;
+  if (!enabled && worker_->CancelPending()) ++stats_.scans_skipped;
+  log_.Info(std::string("detection ") + (enabled ? "enabled" : "disabled") + " by a client");
+  hub_.Broadcast(
+      EncodeStatus("detection", [&](JsonWriter& w) { w.Key("enabled").Bool(enabled); }),
+      kMessageStatus);
+}
+
+void ScanPipeline::SetTarget(const SearchHint& hint) {
+  target_ = hint;
+  target_set_ = !hint.rack.empty() || hint.T_sensor_rack.has_value();
+  if (!target_set_) target_ = SearchHint{};
+  if (worker_->CancelPending()) ++stats_.scans_dropped;  // the waiting scan had the old hint
+  // Results already finished with the old hint go out before the reply, so that after it
+  // at most one detection (the scan in hand) still has the old hint.
+  PublishResults();
+  hub_.Broadcast(EncodeStatus("target",
+                              [&](JsonWriter& w) {
+                                w.Key("target");
+                                WriteTarget(w);
+                              }),
+                 kMessageStatus);
+}
+
+void ScanPipeline::WriteTarget(JsonWriter& w) const {
+  if (!target_set_) {
+    w.Null();
+    return;
+  }
+  w.BeginObject();
+  w.Key("rack");
+  if (target_.rack.empty()) w.Null();
+  else w.String(target_.rack);
+  w.Key("prior");
+  if (target_.T_sensor_rack) {
+    w.BeginObject()
+        .Key("x").Number(target_.T_sensor_rack->x)
+        .Key("y").Number(target_.T_sensor_rack->y)
+        .Key("yaw").Number(target_.T_sensor_rack->yaw)
+        .EndObject();
+  } else {
+    w.Null();
+  }
+  w.Key("radius").Number(target_.radius);
+  w.Key("yaw_window").Number(target_.yaw_window);
+  w.EndObject();
+}
+
+void ScanPipeline::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
+  racks_ = processor->rack_names();
+  worker_->SetProcessor(std::move(processor));
+  if (!target_.rack.empty() &&
+      std::find(racks_.begin(), racks_.end(), target_.rack) == racks_.end()) {
+    target_ = SearchHint{};
+    target_set_ = false;
+  }
+}
+
+}  // namespace rackdet::daemon

@@ -1,0 +1,88 @@
+// The loop's side of detection: which scans reach the detection worker, with which search
+// hint, and where the results go. A scan is handed over only if it can be trusted (well
+// formed, its stamp not going back) and detection is enabled; the newest scan wins (one
+// waits at most, see worker.h). Finished scans go to the clients as detection messages, in
+// order.
+//
+// Contract: owned by the event loop and used on its thread only; the worker's thread runs
+// nothing but the processor. It owns the worker (Start creates it, the destructor joins
+// it) and borrows the loop's configuration, counters, client hub and logger, which all
+// outlive it.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "daemon/client_hub.h"
+#include "daemon/log.h"
+#include "daemon/stats.h"
+#include "daemon/worker.h"
+#include "rackdet/config/config.h"
+#include "rackdet/core/types.h"
+#include "rackdet/protocol/json.h"
+
+namespace rackdet::daemon {
+
+class ScanPipeline {
+ public:
+  ScanPipeline(const DaemonConfig& config, DaemonStats& stats, ClientHub& hub, const Logger& log)
+      : config_(config), stats_(stats), hub_(hub), log_(log) {}
+
+  /// Starts the worker on `processor`. Called once, before anything else below.
+  void Start(std::shared_ptr<ScanProcessor> processor);
+  /// Joins the worker (the scan in hand finishes first; its result is not published).
+  void Stop() { worker_.reset(); }
+  /// The worker's eventfd: readable when results are ready (then PublishResults).
+  int event_fd() const { return worker_->event_fd(); }
+
+  /// A scan from the input, the scans_received-th (its seq).
+  void TakeScan(Scan&& scan);
+  /// A new input or sensor session: the next stamp starts a new order.
+  void RestartStampOrder();
+  /// Broadcasts the finished scans.
+  void PublishResults();
+  /// Drops the waiting scan, if any; true if there was one (the caller counts it).
+  bool CancelPending() { return worker_->CancelPending(); }
+  /// No scan waiting or in hand, no result untaken.
+  bool idle() const { return worker_->idle(); }
+  /// Periodic: the summary of the rejected scans.
+  void FlushLogs(double now) { scan_reject_log_.Flush(log_, now); }
+
+  /// From a client: logged and broadcast when it changes.
+  void SetDetection(bool enabled);
+  bool detection_enabled() const { return detection_enabled_; }
+  /// From a client: the hint of the next scans (an empty one searches everywhere). The
+  /// results already finished with the old hint are published first, then the new target
+  /// is broadcast.
+  void SetTarget(const SearchHint& hint);
+  /// The target as the protocol shows it (null when none is set).
+  void WriteTarget(JsonWriter& w) const;
+
+  /// The detector after a reload; a target of a rack type it no longer knows is cleared.
+  void SetProcessor(std::shared_ptr<ScanProcessor> processor);
+  /// The rack types the processor detects.
+  const std::vector<std::string>& racks() const { return racks_; }
+
+ private:
+  /// Whether a well-formed scan's stamp keeps the order (logs the new time base if not).
+  bool InOrder(const Scan& scan, double now);
+
+  const DaemonConfig& config_;
+  DaemonStats& stats_;
+  ClientHub& hub_;
+  const Logger& log_;
+  RepeatedLog scan_reject_log_;
+
+  std::unique_ptr<DetectionWorker> worker_;
+  std::vector<std::string> racks_;
+  bool detection_enabled_ = true;
+  SearchHint target_;
+  bool target_set_ = false;
+
+  bool have_last_stamp_ = false;
+  double last_stamp_ = 0.0;  ///< [s] of the last scan taken
+  int out_of_order_run_ = 0;
+};
+
+}  // namespace rackdet::daemon
