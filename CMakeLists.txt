@@ -86,7 +86,7 @@ rackdet_add_layer(protocol
   SOURCES src/protocol/json.cc src/protocol/protocol.cc
   PUBLIC rackdet_detect)
 rackdet_add_layer(config
-  SOURCES src/config/config.cc
+  SOURCES src/config/config.cc src/config/detector_params.cc
   PUBLIC rackdet_sensors rackdet_detect
   PRIVATE tomlplusplus::tomlplusplus)
 
@@ -153,7 +153,7 @@ if(RACKDET_BUILD_TESTS)
     rackdet_add_gtest(${stage}_test SOURCES test/eval/${stage}_test.cc LIBS rackdet_eval ${_offline})
   endforeach()
   rackdet_add_gtest(protocol_test SOURCES test/protocol/protocol_test.cc LIBS rackdet_daemon)
-  rackdet_add_gtest(config_test SOURCES test/config/config_test.cc LIBS rackdet_config)
+  rackdet_add_gtest(config_test SOURCES test/config/config_test.cc LIBS rackdet_config rackdet_cli)
   rackdet_add_gtest(rackdet_cli_tests SOURCES test/cli/cli_test.cc LIBS rackdet_cli)
   target_compile_definitions(rackdet_cli_tests PRIVATE
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")

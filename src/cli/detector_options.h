@@ -4,9 +4,11 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "cli/args.h"
 #include "cli/commands.h"
@@ -29,8 +31,24 @@ struct DetectorSetup {
 /// `out`); throws UsageError when no log is given.
 bool ParseLogCommand(ArgParser& args, const Args& argv, const char* usage, std::ostream& out);
 
-/// From --config FILE (a rackdetd.toml), then --models, --racks a,b, --threads, --method,
-/// --resolution, --heading-step-deg on top. Throws UsageError / ConfigError with the reason.
+/// The detector options as given on a command line; unset: not given.
+struct DetectorFlags {
+  std::optional<std::string> config;       ///< --config FILE (a rackdetd.toml)
+  std::optional<std::string> models;       ///< --models DIR
+  std::optional<std::string> racks;        ///< --racks a,b
+  std::optional<long> threads;             ///< --threads N
+  std::optional<std::string> method;       ///< --method NAME
+  std::optional<double> resolution;        ///< --resolution M
+  std::optional<double> heading_step_deg;  ///< --heading-step-deg DEG
+};
+
+/// The defaults, then the file's [detector] table (models_dir, racks and threads where it
+/// sets them), then the flags, each checked with the limits the file's keys have
+/// (rackdet/config/detector_params.h). Throws ConfigError for the file, UsageError naming
+/// the flag for a flag.
+DetectorSetup MakeDetectorSetup(const DetectorFlags& flags);
+
+/// MakeDetectorSetup of the options in `args`. Throws UsageError / ConfigError.
 DetectorSetup ReadDetectorSetup(const ArgParser& args);
 
 std::unique_ptr<Detector> MakeDetector(const DetectorSetup& setup);

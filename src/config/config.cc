@@ -1,13 +1,17 @@
 #include "rackdet/config/config.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <functional>
+#include <map>
 #include <set>
 #include <sstream>
 #include <sys/un.h>
 
 #include <toml++/toml.h>
+
+#include "config/internal/table_reader.h"
+#include "rackdet/config/detector_params.h"
 
 namespace rackdet {
 
@@ -35,120 +39,7 @@ const char* LogLevelName(LogLevel level) {
 
 namespace {
 
-/// Reads one TOML table, remembering which keys were consumed so that every other key is
-/// reported as unknown, at its own line and column.
-class TableReader {
- public:
-  TableReader(const toml::table& table, std::string name, const std::string& source)
-      : table_(table), name_(std::move(name)), source_(source) {}
-
-  [[noreturn]] void FailAt(const toml::source_region& where, const std::string& reason) const {
-    throw ConfigError(source_, static_cast<int>(where.begin.line), static_cast<int>(where.begin.column), reason);
-  }
-
-  const toml::node* Take(const std::string& key) {
-    known_.insert(key);
-    return table_.get(key);
-  }
-
-  std::string Qualified(const std::string& key) const { return name_.empty() ? key : name_ + "." + key; }
-
-  void String(const std::string& key, std::string* out) {
-    if (const toml::node* n = Take(key)) {
-      const auto* s = n->as_string();
-      if (!s) FailAt(n->source(), Qualified(key) + ": expected a string");
-      *out = s->get();
-    }
-  }
-
-  /// A float; an integer is accepted too. `check` returns an empty string or the reason.
-  void Double(const std::string& key, double* out, const std::function<std::string(double)>& check = {}) {
-    if (const toml::node* n = Take(key)) {
-      double v = 0.0;
-      if (const auto* f = n->as_floating_point()) v = f->get();
-      else if (const auto* i = n->as_integer()) v = static_cast<double>(i->get());
-      else FailAt(n->source(), Qualified(key) + ": expected a number");
-      if (!std::isfinite(v)) FailAt(n->source(), Qualified(key) + ": must be finite");
-      if (check) {
-        if (const std::string why = check(v); !why.empty()) FailAt(n->source(), Qualified(key) + ": " + why);
-      }
-      *out = v;
-    }
-  }
-
-  void OptionalDouble(const std::string& key, std::optional<double>* out,
-                      const std::function<std::string(double)>& check) {
-    double v = 0.0;
-    if (table_.get(key)) {
-      Double(key, &v, check);
-      *out = v;
-    } else {
-      known_.insert(key);
-    }
-  }
-
-  void Int(const std::string& key, int* out, std::int64_t lo, std::int64_t hi) {
-    if (const toml::node* n = Take(key)) {
-      const auto* i = n->as_integer();
-      if (!i) FailAt(n->source(), Qualified(key) + ": expected an integer");
-      if (i->get() < lo || i->get() > hi) {
-        FailAt(n->source(), Qualified(key) + ": must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                                "], got " + std::to_string(i->get()));
-      }
-      *out = static_cast<int>(i->get());
-    }
-  }
-
-  void Bool(const std::string& key, bool* out) {
-    if (const toml::node* n = Take(key)) {
-      const auto* b = n->as_boolean();
-      if (!b) FailAt(n->source(), Qualified(key) + ": expected true or false");
-      *out = b->get();
-    }
-  }
-
-  void StringArray(const std::string& key, std::vector<std::string>* out) {
-    if (const toml::node* n = Take(key)) {
-      const auto* arr = n->as_array();
-      if (!arr) FailAt(n->source(), Qualified(key) + ": expected an array of strings");
-      std::vector<std::string> values;
-      std::set<std::string> seen;
-      for (const toml::node& el : *arr) {
-        const auto* s = el.as_string();
-        if (!s) FailAt(el.source(), Qualified(key) + ": expected an array of strings");
-        if (s->get().empty()) FailAt(el.source(), Qualified(key) + ": empty name");
-        if (!seen.insert(s->get()).second) FailAt(el.source(), Qualified(key) + ": '" + s->get() + "' listed twice");
-        values.push_back(s->get());
-      }
-      *out = std::move(values);
-    }
-  }
-
-  /// A sub-table, or nullptr if absent; a non-table value there is an error.
-  const toml::table* Table(const std::string& key) {
-    const toml::node* n = Take(key);
-    if (!n) return nullptr;
-    const auto* t = n->as_table();
-    if (!t) FailAt(n->source(), Qualified(key) + ": expected a table [" + Qualified(key) + "]");
-    return t;
-  }
-
-  const toml::node* Raw(const std::string& key) { return Take(key); }
-
-  /// Every key not consumed is an error at its own position.
-  void RejectUnknown() const {
-    for (auto&& [k, v] : table_) {
-      const std::string key(k.str());
-      if (!known_.count(key)) FailAt(k.source(), "unknown key '" + Qualified(key) + "'");
-    }
-  }
-
- private:
-  const toml::table& table_;
-  std::string name_;
-  const std::string& source_;
-  std::set<std::string> known_;
-};
+using config_internal::TableReader;
 
 std::string Positive(double v) { return v > 0.0 ? "" : "must be > 0, got " + std::to_string(v); }
 
@@ -218,26 +109,89 @@ void ReadOutput(TableReader& r, OutputConfig* c) {
   r.RejectUnknown();
 }
 
-void ReadDetector(TableReader& r, const std::string& source, DetectorSection* c) {
+ParamValue ToParamValue(const toml::node& n) {
+  if (const auto* b = n.as_boolean()) return b->get();
+  if (const auto* i = n.as_integer()) return i->get();
+  if (const auto* f = n.as_floating_point()) return f->get();
+  if (const auto* s = n.as_string()) return s->get();
+  return std::monostate{};
+}
+
+/// What the file sets each detector parameter to, and where: for the checks between them.
+struct ParamPlace {
+  toml::source_region where;
+  ParamValue value;
+};
+using ParamPlaces = std::map<const DetectorParam*, ParamPlace>;
+
+/// The parameters of [detector.<table>] ("" for [detector] itself) and, recursively, of
+/// its sub-tables. The caller rejects the unknown keys of `r`'s own table.
+void ReadParamTable(TableReader& r, const std::string& table, DetectorConfig* config,
+                    ParamPlaces* places) {
+  std::vector<std::string> children;
+  for (const DetectorParam& p : DetectorParams()) {
+    if (p.table == table) {
+      if (const toml::node* n = r.Take(p.key)) {
+        ParamValue value = ToParamValue(*n);
+        const std::string why = SetDetectorParam(p, value, config);
+        if (!why.empty()) r.FailAt(n->source(), p.Name() + ": " + why);
+        (*places)[&p] = ParamPlace{n->source(), std::move(value)};
+      }
+      continue;
+    }
+    // A table below this one: its next name component.
+    const std::string t = p.table;
+    const std::string prefix = table.empty() ? "" : table + ".";
+    if (t.size() <= prefix.size() || t.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string child = t.substr(prefix.size(), t.find('.', prefix.size()) - prefix.size());
+    if (std::find(children.begin(), children.end(), child) == children.end()) {
+      children.push_back(child);
+    }
+  }
+  for (const std::string& child : children) {
+    if (const toml::table* t = r.Table(child)) {
+      TableReader sub = r.Sub(*t, child);
+      ReadParamTable(sub, table.empty() ? child : table + "." + child, config, places);
+      sub.RejectUnknown();
+    }
+  }
+}
+
+void ReadDetector(TableReader& r, const toml::table& t, DetectorSection* c) {
   r.String("models_dir", &c->models_dir);
-  r.StringArray("racks", &c->racks);
-  r.Int("threads", &c->threads, 1, 64);
-  // Stage parameters, one sub-table per stage; the hook for the detector's stage configs.
-  if (const toml::table* t = r.Table("raster")) {
-    TableReader sub(*t, "detector.raster", source);
-    sub.OptionalDouble("resolution", &c->stages.raster_resolution, [](double v) {
-      return v > 0.0 && v <= 1.0 ? std::string() : "must be in (0, 1] m";
-    });
-    sub.RejectUnknown();
+  r.RackNames("racks", &c->racks);
+  if (const toml::node* n = r.Raw("threads")) {
+    const auto* i = n->as_integer();
+    if (!i) r.FailAt(n->source(), "detector.threads: expected an integer");
+    if (const std::string why = CheckDetectorThreads(i->get()); !why.empty()) {
+      r.FailAt(n->source(), "detector.threads: " + why);
+    }
+    c->threads = static_cast<int>(i->get());
   }
-  if (const toml::table* t = r.Table("matcher")) {
-    TableReader sub(*t, "detector.matcher", source);
-    sub.OptionalDouble("heading_step_deg", &c->stages.heading_step_deg, [](double v) {
-      return v > 0.0 && v <= 90.0 ? std::string() : "must be in (0, 90] deg";
-    });
-    sub.RejectUnknown();
-  }
+  ParamPlaces places;
+  ReadParamTable(r, "", &c->config, &places);
   r.RejectUnknown();
+  if (const auto conflict = CheckDetectorConfig(c->config)) {
+    // At the first of the parameters involved that the file sets (the defaults agree).
+    toml::source_region where = t.source();
+    for (const DetectorParam* p : conflict->params) {
+      if (const auto it = places.find(p); it != places.end()) {
+        where = it->second.where;
+        break;
+      }
+    }
+    r.FailAt(where, conflict->reason);
+  }
+  // The deprecated mirror of the two keys the file format had before (config.h).
+  const auto file_number = [&](const char* name) -> std::optional<double> {
+    const auto it = places.find(FindDetectorParam(name));
+    if (it == places.end()) return std::nullopt;
+    const ParamValue& v = it->second.value;
+    if (const auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
+    return std::get<double>(v);
+  };
+  c->stages.raster_resolution = file_number("detector.raster.resolution");
+  c->stages.heading_step_deg = file_number("detector.matcher.heading_step_deg");
 }
 
 void ReadMounting(TableReader& r, MountingConfig* c) {
@@ -263,7 +217,8 @@ void ReadLog(TableReader& r, LogConfig* c) {
 
 }  // namespace
 
-DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& source, const std::string& base_dir) {
+DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& source,
+                               const std::string& base_dir, std::set<std::string>* keys_set) {
   toml::table root;
   try {
     root = toml::parse(toml_text, source);
@@ -272,25 +227,25 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
                       std::string(e.description()));
   }
   DaemonConfig config;
-  TableReader top(root, "", source);
+  TableReader top(root, "", source, keys_set);
   if (const toml::table* t = top.Table("input")) {
-    TableReader r(*t, "input", source);
+    TableReader r = top.Sub(*t, "input");
     ReadInput(r, &config.input);
   }
   if (const toml::table* t = top.Table("output")) {
-    TableReader r(*t, "output", source);
+    TableReader r = top.Sub(*t, "output");
     ReadOutput(r, &config.output);
   }
   if (const toml::table* t = top.Table("detector")) {
-    TableReader r(*t, "detector", source);
-    ReadDetector(r, source, &config.detector);
+    TableReader r = top.Sub(*t, "detector");
+    ReadDetector(r, *t, &config.detector);
   }
   if (const toml::table* t = top.Table("mounting")) {
-    TableReader r(*t, "mounting", source);
+    TableReader r = top.Sub(*t, "mounting");
     ReadMounting(r, &config.mounting);
   }
   if (const toml::table* t = top.Table("log")) {
-    TableReader r(*t, "log", source);
+    TableReader r = top.Sub(*t, "log");
     ReadLog(r, &config.log);
   }
   top.RejectUnknown();
@@ -299,14 +254,37 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
   return config;
 }
 
-DaemonConfig LoadDaemonConfig(const std::string& path) {
+DaemonConfig LoadDaemonConfig(const std::string& path, std::set<std::string>* keys_set) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path, 0, 0, "cannot open the configuration file");
   std::ostringstream text;
   text << in.rdbuf();
   const auto slash = path.rfind('/');
   const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
-  return ParseDaemonConfig(text.str(), path, dir);
+  return ParseDaemonConfig(text.str(), path, dir, keys_set);
+}
+
+bool operator==(const DetectorSection& a, const DetectorSection& b) {
+  return a.models_dir == b.models_dir && a.racks == b.racks && a.threads == b.threads &&
+         DifferingDetectorParams(a.config, b.config).empty();
+}
+
+std::string CheckDetectorThreads(std::int64_t threads) {
+  if (threads >= 1 && threads <= kMaxDetectorThreads) return "";
+  return "must be in [1, " + std::to_string(kMaxDetectorThreads) + "], got " +
+         std::to_string(threads);
+}
+
+std::string CheckRackNames(const std::vector<std::string>& racks, std::size_t* bad) {
+  std::set<std::string> seen;
+  for (std::size_t i = 0; i < racks.size(); ++i) {
+    const bool empty = racks[i].empty();
+    if (empty || !seen.insert(racks[i]).second) {
+      if (bad) *bad = i;
+      return empty ? "empty name" : "'" + racks[i] + "' listed twice";
+    }
+  }
+  return "";
 }
 
 DetectorConfig MakeDetectorConfig(const DetectorStageParams& params) {

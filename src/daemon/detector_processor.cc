@@ -28,9 +28,9 @@ class DetectorProcessor : public ScanProcessor {
 }  // namespace
 
 std::unique_ptr<ScanProcessor> MakeDetectorProcessor(const DaemonConfig& config) {
-  // [detector.raster], [detector.matcher]... map onto the stage configs there.
-  const DetectorConfig detector_config = MakeDetectorConfig(config.detector.stages);
-  auto detector = LoadDetector(config.detector.models_dir, config.detector.racks, detector_config);
+  // Every [detector] parameter, validated when the file was read.
+  auto detector =
+      LoadDetector(config.detector.models_dir, config.detector.racks, config.detector.config);
   return std::make_unique<DetectorProcessor>(std::move(detector), config.detector.threads);
 }
 

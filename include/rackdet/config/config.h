@@ -1,12 +1,15 @@
 // The daemon's configuration: one TOML file (config/rackdetd.toml documents every key),
 // parsed and validated in one place at start-up and on SIGHUP. Defaults live in the structs.
+// The [detector] tables set DetectorConfig through detector_params.h, as the CLI's flags do.
 //
 // Contract: ParseDaemonConfig / LoadDaemonConfig are pure functions of their input; any
 // unknown key, wrong type or impossible value throws ConfigError naming file:line:column.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -38,20 +41,38 @@ struct OutputConfig {
   double status_interval_s = 5.0;  ///< [s] period of the "counters" status message; 0: never
 };
 
-/// [detector.raster], [detector.matcher], ...: stage parameters. Unset values keep the
-/// detector's own defaults (DetectorConfig); the daemon maps set ones onto it.
+/// Deprecated: only until src/daemon/daemon.cc's SameDetector compares whole sections
+/// (operator== below) and test/daemon uses DetectorConfig{}; nothing else may use it. The
+/// two keys it mirrors, as the file set them; every parameter is in DetectorSection::config.
 struct DetectorStageParams {
-  std::optional<double> raster_resolution;  ///< [m] raster cell size (eq. 4)
-  std::optional<double> heading_step_deg;   ///< [deg] template rotation step (eq. 5)
+  std::optional<double> raster_resolution;  ///< [m] detector.raster.resolution
+  std::optional<double> heading_step_deg;   ///< [deg] detector.matcher.heading_step_deg
 };
 
-/// [detector]
+/// [detector] and its stage tables [detector.raster], [detector.matcher], ...
 struct DetectorSection {
   std::string models_dir = "models";  ///< relative in a file: against the file's directory
   std::vector<std::string> racks;     ///< rack types to detect; empty: every model found
-  int threads = 1;                    ///< detection worker threads (the ThreadPool size)
-  DetectorStageParams stages;
+  /// Detection worker threads (the ThreadPool size). The i.MX6Q has four cores; results do
+  /// not depend on the number.
+  int threads = 4;
+  /// `method` and every stage parameter (detector_params.h lists them with their keys,
+  /// units and limits); what a file leaves out keeps the structs' defaults.
+  DetectorConfig config;
+  DetectorStageParams stages;  ///< deprecated mirror, see DetectorStageParams
 };
+
+/// Same models, racks, threads and parameters (`stages`, derived, is not compared): a
+/// reload with an equal section needs no new detector.
+bool operator==(const DetectorSection& a, const DetectorSection& b);
+inline bool operator!=(const DetectorSection& a, const DetectorSection& b) { return !(a == b); }
+
+constexpr int kMaxDetectorThreads = 64;
+/// detector.threads (and `rackdet --threads`): an empty string or the reason.
+std::string CheckDetectorThreads(std::int64_t threads);
+/// detector.racks (and `rackdet --racks`): an empty string, or the reason for the first
+/// bad name (empty, listed twice), whose index goes to *bad.
+std::string CheckRackNames(const std::vector<std::string>& racks, std::size_t* bad = nullptr);
 
 /// [mounting]: where the sensor sits on the robot.
 struct MountingConfig {
@@ -90,15 +111,16 @@ class ConfigError : public std::runtime_error {
 };
 
 /// Parses TOML text. `source` names it in errors; relative paths (models_dir, a replay
-/// URI's path) are resolved against `base_dir` (empty: left as they are).
+/// URI's path) are resolved against `base_dir` (empty: left as they are). The qualified
+/// keys the text sets ("detector.threads", "detector.raster.resolution") go to *keys_set.
 DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& source,
-                               const std::string& base_dir = "");
+                               const std::string& base_dir = "",
+                               std::set<std::string>* keys_set = nullptr);
 
 /// Reads and parses a file; relative paths resolve against the file's directory.
-DaemonConfig LoadDaemonConfig(const std::string& path);
+DaemonConfig LoadDaemonConfig(const std::string& path, std::set<std::string>* keys_set = nullptr);
 
-/// The detector's configuration from a config file's [detector] stage parameters: the
-/// defaults of DetectorConfig with the values the file sets.
+/// Deprecated with DetectorStageParams: DetectorConfig's defaults with the two keys set.
 DetectorConfig MakeDetectorConfig(const DetectorStageParams& params);
 
 std::optional<LogLevel> ParseLogLevel(std::string_view name);  ///< "error" ... "debug"
