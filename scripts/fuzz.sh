@@ -128,7 +128,7 @@ done
 for f in "$root"/config/*.toml; do cp "$f" "$seeds/config/"; done
 sed 's|^uri = .*|uri = "scip2://192.168.0.10:10940"|' "$root/config/rackdetd.toml" > "$seeds/config/rackdetd-scip2.toml"
 sed 's|^uri = .*|uri = "cola-a://10.0.0.3:2112"|; s|^mode = .*|mode = 0o640|' "$root/config/rackdetd.toml" > "$seeds/config/rackdetd-cola.toml"
-sed 's|^# resolution = .*|resolution = 0.05|; s|^# heading_step_deg = .*|heading_step_deg = 1.0|; s|^racks = .*|racks = ["rack-a"]|' \
+sed 's|^resolution = .*|resolution = 0.05|; s|^heading_step_deg = .*|heading_step_deg = 1.0|; s|^racks = .*|racks = ["rack-a"]|' \
   "$root/config/rackdetd.toml" > "$seeds/config/rackdetd-stages.toml"
 
 grep -o '{"request"[^`]*}' "$root/docs/protocol.md" > "$seeds/protocol/protocol-md-examples" || true

@@ -182,16 +182,6 @@ void ReadDetector(TableReader& r, const toml::table& t, DetectorSection* c) {
     }
     r.FailAt(where, conflict->reason);
   }
-  // The deprecated mirror of the two keys the file format had before (config.h).
-  const auto file_number = [&](const char* name) -> std::optional<double> {
-    const auto it = places.find(FindDetectorParam(name));
-    if (it == places.end()) return std::nullopt;
-    const ParamValue& v = it->second.value;
-    if (const auto* i = std::get_if<std::int64_t>(&v)) return static_cast<double>(*i);
-    return std::get<double>(v);
-  };
-  c->stages.raster_resolution = file_number("detector.raster.resolution");
-  c->stages.heading_step_deg = file_number("detector.matcher.heading_step_deg");
 }
 
 void ReadMounting(TableReader& r, MountingConfig* c) {
@@ -285,13 +275,6 @@ std::string CheckRackNames(const std::vector<std::string>& racks, std::size_t* b
     }
   }
   return "";
-}
-
-DetectorConfig MakeDetectorConfig(const DetectorStageParams& params) {
-  DetectorConfig config;
-  if (params.raster_resolution) config.raster.resolution = *params.raster_resolution;
-  if (params.heading_step_deg) config.matcher.heading_step = DegToRad(*params.heading_step_deg);
-  return config;
 }
 
 }  // namespace rackdet

@@ -9,12 +9,6 @@ namespace rackdet::daemon {
 
 namespace {
 
-bool SameDetector(const DetectorSection& a, const DetectorSection& b) {
-  return a.models_dir == b.models_dir && a.racks == b.racks && a.threads == b.threads &&
-         a.stages.raster_resolution == b.stages.raster_resolution &&
-         a.stages.heading_step_deg == b.stages.heading_step_deg;
-}
-
 bool SameInput(const InputConfig& a, const InputConfig& b) {
   return a.uri == b.uri && a.options.reconnect_min_s == b.options.reconnect_min_s &&
          a.options.reconnect_max_s == b.options.reconnect_max_s &&
@@ -76,7 +70,7 @@ bool Reloader::Prepare(Candidate* next, std::string* why) const {
     next->input = p_.make_input(next->config.input, why);
     if (!next->input) return false;
   }
-  if (!SameDetector(next->config.detector, p_.config.detector)) {
+  if (next->config.detector != p_.config.detector) {
     try {
       next->processor = p_.setup.make_processor(next->config);
     } catch (const std::exception& e) {

@@ -96,8 +96,6 @@ level = "debug"
   EXPECT_EQ(c.detector.threads, 4);
   EXPECT_EQ(c.detector.config.raster.resolution, 0.05);
   EXPECT_EQ(c.detector.config.matcher.heading_step, DegToRad(3.0));
-  EXPECT_EQ(c.detector.stages.raster_resolution.value_or(-1), 0.05);  // the deprecated mirror
-  EXPECT_EQ(c.detector.stages.heading_step_deg.value_or(-1), 3.0);
   EXPECT_EQ(c.mounting.T_base_sensor.x, 0.25);
   EXPECT_EQ(c.mounting.T_base_sensor.y, -0.1);
   EXPECT_NEAR(c.mounting.T_base_sensor.yaw, 3.14159, 1e-12);

@@ -175,7 +175,7 @@ TEST_F(DaemonTest, RealDetectorPosesEqualTheLibrarysWithin1e9) {
   auto source = OpenScanLog(log_path);
   while (auto r = source->Next()) scans.push_back(r->scan);
   ASSERT_EQ(scans.size(), 8u);
-  const auto detector = LoadDetector(models, {}, MakeDetectorConfig({}));
+  const auto detector = LoadDetector(models, {}, DetectorConfig{});
   ThreadPool pool(1);
   std::vector<DetectionResult> expected;
   for (const Scan& scan : scans) expected.push_back(detector->Detect(scan, pool));

@@ -41,14 +41,6 @@ struct OutputConfig {
   double status_interval_s = 5.0;  ///< [s] period of the "counters" status message; 0: never
 };
 
-/// Deprecated: only until src/daemon/daemon.cc's SameDetector compares whole sections
-/// (operator== below) and test/daemon uses DetectorConfig{}; nothing else may use it. The
-/// two keys it mirrors, as the file set them; every parameter is in DetectorSection::config.
-struct DetectorStageParams {
-  std::optional<double> raster_resolution;  ///< [m] detector.raster.resolution
-  std::optional<double> heading_step_deg;   ///< [deg] detector.matcher.heading_step_deg
-};
-
 /// [detector] and its stage tables [detector.raster], [detector.matcher], ...
 struct DetectorSection {
   std::string models_dir = "models";  ///< relative in a file: against the file's directory
@@ -59,10 +51,9 @@ struct DetectorSection {
   /// `method` and every stage parameter (detector_params.h lists them with their keys,
   /// units and limits); what a file leaves out keeps the structs' defaults.
   DetectorConfig config;
-  DetectorStageParams stages;  ///< deprecated mirror, see DetectorStageParams
 };
 
-/// Same models, racks, threads and parameters (`stages`, derived, is not compared): a
+/// Same models, racks, threads and parameters: a
 /// reload with an equal section needs no new detector.
 bool operator==(const DetectorSection& a, const DetectorSection& b);
 inline bool operator!=(const DetectorSection& a, const DetectorSection& b) { return !(a == b); }
@@ -120,8 +111,6 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
 /// Reads and parses a file; relative paths resolve against the file's directory.
 DaemonConfig LoadDaemonConfig(const std::string& path, std::set<std::string>* keys_set = nullptr);
 
-/// Deprecated with DetectorStageParams: DetectorConfig's defaults with the two keys set.
-DetectorConfig MakeDetectorConfig(const DetectorStageParams& params);
 
 std::optional<LogLevel> ParseLogLevel(std::string_view name);  ///< "error" ... "debug"
 const char* LogLevelName(LogLevel level);
