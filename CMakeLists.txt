@@ -59,7 +59,9 @@ rackdet_add_layer(core
 rackdet_add_layer(detect
   SOURCES src/detect/raster.cc src/detect/template_matcher.cc src/detect/roi_merge.cc
     src/detect/haar_cascade.cc src/detect/reference_view.cc src/detect/icp.cc
-    src/detect/leg_fit.cc src/detect/detector.cc
+    src/detect/leg_fit.cc src/detect/sliding_cascade.cc src/detect/roi_cascade.cc
+    src/detect/leg_checks.cc src/detect/refinement.cc src/detect/hypothesis.cc
+    src/detect/arbitration.cc src/detect/detector_config.cc src/detect/detector.cc
   PUBLIC rackdet_core)
 rackdet_add_layer(formats
   SOURCES src/formats/scan_log.cc src/formats/rosbag_reader.cc src/formats/carmen_reader.cc
@@ -134,7 +136,8 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS scan thread_pool kdtree)
     rackdet_add_gtest(${stage}_test SOURCES test/core/${stage}_test.cc LIBS rackdet_core ${_offline})
   endforeach()
-  foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit detector)
+  foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit leg_checks
+      arbitration detector)
     rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
   foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source)

@@ -19,18 +19,19 @@ bool BestFirst(const Candidate& a, const Candidate& b) {
   return a.T_sensor_rack.yaw < b.T_sensor_rack.yaw;
 }
 
+// The merged ROIs as indices into `sorted` (BestFirst order).
 template <typename PeriodOf>
-std::vector<Candidate> Merge(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
-                             PeriodOf period_of) {
-  std::vector<Candidate> sorted = candidates;
-  std::sort(sorted.begin(), sorted.end(), BestFirst);
-  std::vector<Candidate> rois;
+std::vector<std::size_t> Merge(const std::vector<Candidate>& sorted, const RoiMergeConfig& config,
+                               PeriodOf period_of) {
+  std::vector<std::size_t> rois;
   const double radius_sq = config.radius * config.radius;
-  for (const Candidate& c : sorted) {
+  for (std::size_t k = 0; k < sorted.size(); ++k) {
+    const Candidate& c = sorted[k];
     if (static_cast<int>(rois.size()) >= config.max_rois) break;
     const double period = period_of(c.rack_index);
     bool merged = false;
-    for (const Candidate& roi : rois) {
+    for (const std::size_t r : rois) {
+      const Candidate& roi = sorted[r];
       if (roi.rack_index != c.rack_index) continue;
       const double dx = c.T_sensor_rack.x - roi.T_sensor_rack.x;
       const double dy = c.T_sensor_rack.y - roi.T_sensor_rack.y;
@@ -39,28 +40,76 @@ std::vector<Candidate> Merge(const std::vector<Candidate>& candidates, const Roi
       merged = true;  // the ROI already carries the better pose
       break;
     }
-    if (!merged) rois.push_back(c);
+    if (!merged) rois.push_back(k);
   }
   return rois;
+}
+
+std::vector<Candidate> BestFirstCopy(const std::vector<Candidate>& candidates) {
+  std::vector<Candidate> sorted = candidates;
+  std::sort(sorted.begin(), sorted.end(), BestFirst);
+  return sorted;
+}
+
+// Whether c is in the neighbourhood of the ROI `roi` (Roi::members). The distance is
+// std::hypot's, as the 2nd classifier has always measured it, not the suppression's
+// squared one: the two may disagree within rounding at exactly `radius`.
+bool IsMember(const Candidate& c, const Candidate& roi, const RoiMergeConfig& config,
+              double period) {
+  return c.rack_index == roi.rack_index &&
+         std::hypot(c.T_sensor_rack.x - roi.T_sensor_rack.x,
+                    c.T_sensor_rack.y - roi.T_sensor_rack.y) <= config.radius &&
+         std::abs(AngleDiff(c.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, period)) <=
+             config.yaw_tolerance;
+}
+
+double YawPeriodOf(const std::vector<double>& yaw_period_by_rack, int rack_index) {
+  if (rack_index < 0 || rack_index >= static_cast<int>(yaw_period_by_rack.size())) {
+    throw std::invalid_argument("MergeCandidates: no yaw period for rack_index " +
+                                std::to_string(rack_index));
+  }
+  return yaw_period_by_rack[static_cast<std::size_t>(rack_index)];
 }
 
 }  // namespace
 
 std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
                                        const RoiMergeConfig& config, double yaw_period) {
-  return Merge(candidates, config, [yaw_period](int) { return yaw_period; });
+  const std::vector<Candidate> sorted = BestFirstCopy(candidates);
+  std::vector<Candidate> rois;
+  for (const std::size_t r : Merge(sorted, config, [yaw_period](int) { return yaw_period; })) {
+    rois.push_back(sorted[r]);
+  }
+  return rois;
 }
 
 std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
                                        const RoiMergeConfig& config,
                                        const std::vector<double>& yaw_period_by_rack) {
-  return Merge(candidates, config, [&yaw_period_by_rack](int rack_index) {
-    if (rack_index < 0 || rack_index >= static_cast<int>(yaw_period_by_rack.size())) {
-      throw std::invalid_argument("MergeCandidates: no yaw period for rack_index " +
-                                  std::to_string(rack_index));
+  const std::vector<Candidate> sorted = BestFirstCopy(candidates);
+  const auto period_of = [&yaw_period_by_rack](int rack_index) {
+    return YawPeriodOf(yaw_period_by_rack, rack_index);
+  };
+  std::vector<Candidate> rois;
+  for (const std::size_t r : Merge(sorted, config, period_of)) rois.push_back(sorted[r]);
+  return rois;
+}
+
+std::vector<Roi> MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
+                           const std::vector<double>& yaw_period_by_rack) {
+  const std::vector<Candidate> sorted = BestFirstCopy(candidates);
+  const auto period_of = [&yaw_period_by_rack](int rack_index) {
+    return YawPeriodOf(yaw_period_by_rack, rack_index);
+  };
+  std::vector<Roi> rois;
+  for (const std::size_t r : Merge(sorted, config, period_of)) rois.push_back(Roi{sorted[r], {}});
+  // Every candidate, also those past max_rois, joins each ROI it lies near.
+  for (const Candidate& c : sorted) {
+    for (Roi& roi : rois) {
+      if (IsMember(c, roi.best, config, period_of(roi.best.rack_index))) roi.members.push_back(c);
     }
-    return yaw_period_by_rack[static_cast<std::size_t>(rack_index)];
-  });
+  }
+  return rois;
 }
 
 }  // namespace rackdet

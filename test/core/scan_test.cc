@@ -43,6 +43,47 @@ TEST(ScanToPoints, InvalidBeamsNeverBecomePoints) {
 
 TEST(ScanToPoints, EmptyScan) { EXPECT_TRUE(ScanToPoints(MakeScan({})).empty()); }
 
+TEST(ScanToBeamPoints, SkipsInvalidBeamsAndKeepsTheirIndices) {
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  Scan s = MakeScan({2.0f, inf, nan, 0.01f, 1.5f, 11.0f, 3.0f});
+  s.angle_increment = 0.1;
+  const ScanPoints sp = ScanToBeamPoints(s);
+  ASSERT_EQ(sp.points.size(), 3u);
+  EXPECT_EQ(sp.beam, (std::vector<int>{0, 4, 6}));
+  EXPECT_EQ(sp.point_of_beam, (std::vector<int>{0, -1, -1, -1, 1, -1, 2}));
+  for (std::size_t k = 0; k < sp.points.size(); ++k) {
+    const std::size_t i = static_cast<std::size_t>(sp.beam[k]);
+    EXPECT_EQ(sp.AtBeam(i), sp.points[k]) << "beam " << i;
+    EXPECT_NEAR(sp.points[k].norm(), s.ranges[i], 1e-6) << "beam " << i;
+    EXPECT_NEAR(std::atan2(sp.points[k].y(), sp.points[k].x()), s.Angle(i), 1e-9) << "beam " << i;
+  }
+}
+
+TEST(ScanToBeamPoints, PointsAreScanToPointsBitForBit) {
+  Scan s = MakeScan({});
+  s.angle_min = -2.35;
+  s.angle_increment = 0.0058;
+  for (int i = 0; i < 811; ++i)
+    s.ranges.push_back(i % 7 == 3 ? 0.0f : 0.3f + 0.013f * static_cast<float>(i % 97));
+  const Points2 expected = ScanToPoints(s);
+  const ScanPoints sp = ScanToBeamPoints(s);
+  ASSERT_EQ(sp.points.size(), expected.size());
+  for (std::size_t k = 0; k < expected.size(); ++k) {
+    EXPECT_EQ(sp.points[k].x(), expected[k].x()) << k;
+    EXPECT_EQ(sp.points[k].y(), expected[k].y()) << k;
+  }
+}
+
+TEST(ScanToBeamPoints, EmptyAndAllInvalid) {
+  const ScanPoints none = ScanToBeamPoints(MakeScan({}));
+  EXPECT_TRUE(none.points.empty() && none.beam.empty() && none.point_of_beam.empty());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const ScanPoints invalid = ScanToBeamPoints(MakeScan({nan, nan, nan}));
+  EXPECT_TRUE(invalid.points.empty() && invalid.beam.empty());
+  EXPECT_EQ(invalid.point_of_beam, (std::vector<int>{-1, -1, -1}));
+}
+
 TEST(Pose2, ComposeAndInverse) {
   const Pose2 T_a_b(1.0, 2.0, 0.5), T_b_c(-0.3, 0.7, -1.2);
   const Pose2 T_a_c = T_a_b * T_b_c;

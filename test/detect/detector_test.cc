@@ -108,12 +108,11 @@ TEST_F(DetectorTest, FindsRacksAtFiftySeededPoses) {
 }
 
 // A phantom pieced together from a real rack's far legs and a wall the rack's length
-// behind them: the real legs stand free; of the "legs" on the wall at least one is seen
-// flush with it (the other may have the real rack's legs beside it), and the phantom is
-// never reported.
-TEST_F(DetectorTest, LegsOnAWallAreFlushRealLegsStandFree) {
+// behind them is never reported (its legs on the wall are flush: leg_checks_test.cc).
+TEST_F(DetectorTest, PhantomWithLegsOnAWallIsNotDetected) {
   const RackModel& rack = Model("rack-a");  // legs at x +-0.55, y +-0.45, 50 mm square
   std::mt19937_64 noise_rng(21);
+  ThreadPool pool(1);
   for (int i = 0; i < 50; ++i) {
     const double x = 1.2 + 0.03 * i, y = -0.2 + 0.008 * i;
     const Pose2 real(x, y, 0.0), phantom(x + 1.1, y, 0.0);
@@ -121,40 +120,11 @@ TEST_F(DetectorTest, LegsOnAWallAreFlushRealLegsStandFree) {
     scene.AddRack(rack, real, 0);
     scene.AddSegment({x + 1.65 + 0.025, -4.0}, {x + 1.65 + 0.025, 4.0});  // the phantom's far legs' faces
     const Scan scan = SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0);
-    const LegEvidence on_real = CheckLegs(scan, rack, real);
-    const LegEvidence on_phantom = CheckLegs(scan, rack, phantom);
-    EXPECT_EQ(on_real.flush, 0) << "real rack at (" << x << ", " << y << "): present " << on_real.present;
-    EXPECT_EQ(on_real.absent, 0) << "real rack at (" << x << ", " << y << ")";
-    EXPECT_EQ(on_real.wide, 0) << "real rack at (" << x << ", " << y << ")";
-    EXPECT_GE(on_phantom.flush, 1) << "phantom at (" << phantom.x << ", " << y << "): present " << on_phantom.present
-                                   << ", unknown " << on_phantom.unknown;
-    ThreadPool pool(1);
     const DetectionResult r = detector_->Detect(scan, pool);
     for (const Detection& d : r.detections) {
       EXPECT_GT(std::hypot(d.T_sensor_rack.x - phantom.x, d.T_sensor_rack.y - phantom.y), 0.3)
           << "phantom detected as " << d.rack << " at (" << d.T_sensor_rack.x << ", " << d.T_sensor_rack.y << ")";
     }
-  }
-}
-
-// A board where a leg should stand is not that leg: its returns span far more than the
-// leg's width. A real rack's legs are never wide, seen from anywhere within 3 m.
-TEST_F(DetectorTest, AnObjectWiderThanTheLegIsNotTheLeg) {
-  const RackModel& rack = Model("rack-b");  // round 40 mm legs at (+-0.4, +-0.3)
-  std::mt19937_64 noise_rng(3);
-  RaycastScene board;
-  board.AddSegment({1.58, 0.18}, {1.58, 0.42});  // 24 cm wide, at the near left leg's face
-  const Scan with_board = SimulateScan(*SensorPreset("ust10lx"), board, Pose2(), NoiseModel{}, noise_rng, 0.0);
-  const LegEvidence ev = CheckLegs(with_board, rack, Pose2(2.0, 0.0, 0.0));
-  EXPECT_EQ(ev.wide, 1) << "present " << ev.present << ", absent " << ev.absent << ", occluded " << ev.occluded;
-  EXPECT_EQ(ev.present, 0);
-  std::mt19937 rng(8);
-  std::uniform_real_distribution<double> dist(0.8, 3.0), bearing(-0.6, 0.6), yaw(-kPi, kPi);
-  for (int i = 0; i < 50; ++i) {
-    const double d = dist(rng), b = bearing(rng);
-    const Pose2 pose(d * std::cos(b), d * std::sin(b), yaw(rng));
-    const LegEvidence real = CheckLegs(ScanOfRack(rack, pose, noise_rng), rack, pose);
-    EXPECT_EQ(real.wide, 0) << "rack-b at (" << pose.x << ", " << pose.y << ", " << pose.yaw << ")";
   }
 }
 
@@ -210,22 +180,6 @@ TEST_F(DetectorTest, EveryLegInViewMustShow) {
         << ev_dropped.present << ", unknown " << ev_dropped.unknown;
   }
   EXPECT_GE(checked, 5) << "too few poses with four legs in view and the rack found";
-}
-
-TEST_F(DetectorTest, ReturnsInsideTheFootprintAreCounted) {
-  const RackModel& rack = Model("rack-a");
-  std::mt19937_64 noise_rng(5);
-  const Pose2 pose(2.0, 0.1, 0.2);
-  RaycastScene empty, crate;
-  empty.AddRack(rack, pose, 0);
-  crate.AddRack(rack, pose, 0);
-  const Point2 c = pose * Point2(0.0, 0.0);
-  crate.AddSegment({c.x() - 0.1, c.y() - 0.2}, {c.x() - 0.1, c.y() + 0.2});  // a box face inside it
-  const Scan without = SimulateScan(*SensorPreset("tim571"), empty, Pose2(), NoiseModel{}, noise_rng, 0.0);
-  const Scan with = SimulateScan(*SensorPreset("tim571"), crate, Pose2(), NoiseModel{}, noise_rng, 0.0);
-  EXPECT_EQ(CountInteriorReturns(without, rack, pose, 0.05), 0);
-  // 0.4 m at 1.9 m is about 12 degrees: 36 TiM571 beams, minus the legs' shadows.
-  EXPECT_GE(CountInteriorReturns(with, rack, pose, 0.05), 20);
 }
 
 TEST_F(DetectorTest, ReportsSymmetricYawInHalfRange) {

@@ -126,5 +126,95 @@ TEST(RoiMerge, DeterministicUnderInputOrder) {
   }
 }
 
+// The obvious definition of a ROI's members: every candidate of its rack type within the
+// radius and the yaw tolerance of its pose.
+bool Near(const Candidate& c, const Candidate& roi, const RoiMergeConfig& config, double period) {
+  return c.rack_index == roi.rack_index &&
+         std::hypot(c.T_sensor_rack.x - roi.T_sensor_rack.x,
+                    c.T_sensor_rack.y - roi.T_sensor_rack.y) <= config.radius &&
+         std::fabs(AngleDiff(c.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, period)) <=
+             config.yaw_tolerance;
+}
+
+TEST(RoiMergeMembers, AreTheCandidatesNearTheRoiBestFirst) {
+  std::mt19937 rng(42);
+  std::uniform_real_distribution<double> xy(-1.5, 1.5), yaw(-0.4, 0.4);
+  std::uniform_int_distribution<int> score(0, 40), heading(0, 89), rack(0, 1);
+  std::vector<Candidate> c;
+  for (int i = 0; i < 400; ++i)
+    c.push_back(Make(xy(rng), xy(rng), yaw(rng), 0.1 * score(rng), heading(rng), rack(rng)));
+  RoiMergeConfig config;
+  config.max_rois = 12;  // some candidates lie beyond the last ROI
+  const std::vector<double> periods = {kPi, 2.0 * kPi};
+  const std::vector<Roi> rois = MergeRois(c, config, periods);
+  const std::vector<Candidate> bests = MergeCandidates(c, config, periods);
+  ASSERT_EQ(rois.size(), bests.size());
+  std::vector<Candidate> sorted = c;
+  std::sort(sorted.begin(), sorted.end(), [](const Candidate& a, const Candidate& b) {
+    if (a < b || b < a) return a < b;
+    if (a.rack_index != b.rack_index) return a.rack_index < b.rack_index;
+    if (a.T_sensor_rack.x != b.T_sensor_rack.x) return a.T_sensor_rack.x < b.T_sensor_rack.x;
+    if (a.T_sensor_rack.y != b.T_sensor_rack.y) return a.T_sensor_rack.y < b.T_sensor_rack.y;
+    return a.T_sensor_rack.yaw < b.T_sensor_rack.yaw;
+  });
+  int shared = 0;
+  for (std::size_t r = 0; r < rois.size(); ++r) {
+    const Roi& roi = rois[r];
+    EXPECT_EQ(roi.best.T_sensor_rack.x, bests[r].T_sensor_rack.x) << r;
+    EXPECT_EQ(roi.best.rack_index, bests[r].rack_index) << r;
+    const double period = periods[static_cast<std::size_t>(roi.best.rack_index)];
+    std::vector<Candidate> expected;
+    for (const Candidate& s : sorted) {
+      if (Near(s, roi.best, config, period)) expected.push_back(s);
+    }
+    ASSERT_EQ(roi.members.size(), expected.size()) << "ROI " << r;
+    bool has_best = false;
+    for (std::size_t k = 0; k < expected.size(); ++k) {
+      EXPECT_EQ(roi.members[k].T_sensor_rack.x, expected[k].T_sensor_rack.x)
+          << "ROI " << r << " member " << k;
+      EXPECT_EQ(roi.members[k].T_sensor_rack.y, expected[k].T_sensor_rack.y)
+          << "ROI " << r << " member " << k;
+      has_best = has_best || roi.members[k].T_sensor_rack.x == roi.best.T_sensor_rack.x;
+      for (std::size_t o = 0; o < rois.size(); ++o) {
+        const double po = periods[static_cast<std::size_t>(rois[o].best.rack_index)];
+        if (o != r && Near(roi.members[k], rois[o].best, config, po)) ++shared;
+      }
+    }
+    EXPECT_TRUE(has_best) << "ROI " << r << " is not its own member";
+  }
+  EXPECT_GT(shared, 0) << "the scene has no candidate between two ROIs: the test shows nothing";
+}
+
+TEST(RoiMergeMembers, EveryMergedCandidateIsAMemberOfTheRoiThatAbsorbedIt) {
+  // One blob of a rack and a second rack: every candidate of a blob is in its ROI.
+  std::vector<Candidate> c = {Make(1.00, 2.00, 0.50, 3.4, 10), Make(1.05, 2.00, 0.53, 4.2, 11),
+                              Make(0.95, 1.95, 0.47, 3.9, 9), Make(1.00, 2.05, 0.57, 3.1, 12),
+                              Make(-1.0, 0.0, 0.0, 2.0, 0)};
+  const std::vector<Roi> rois = MergeRois(c, RoiMergeConfig{}, std::vector<double>{kPi});
+  ASSERT_EQ(rois.size(), 2u);
+  ASSERT_EQ(rois[0].members.size(), 4u);
+  EXPECT_DOUBLE_EQ(rois[0].members[0].score, 4.2);  // best first: the ROI itself
+  EXPECT_DOUBLE_EQ(rois[0].members[1].score, 3.9);
+  EXPECT_DOUBLE_EQ(rois[0].members[3].score, 3.1);
+  ASSERT_EQ(rois[1].members.size(), 1u);
+  EXPECT_DOUBLE_EQ(rois[1].members[0].score, 2.0);
+  EXPECT_TRUE(MergeRois({}, RoiMergeConfig{}, std::vector<double>{kPi}).empty());
+}
+
+TEST(RoiMergeMembers, ACandidateBetweenTwoRoisBelongsToBoth) {
+  // ROIs at x = 0 and x = 0.5; the candidate at 0.25 (merged into the first, the better)
+  // is also the second's neighbour, and the better of the second's members.
+  std::vector<Candidate> c = {Make(0.0, 0.0, 0.0, 5.0, 0), Make(0.25, 0.0, 0.0, 4.0, 1),
+                              Make(0.5, 0.0, 0.0, 3.0, 2), Make(0.7, 0.0, 0.0, 2.0, 3)};
+  const std::vector<Roi> rois = MergeRois(c, RoiMergeConfig{}, std::vector<double>{kPi});
+  ASSERT_EQ(rois.size(), 2u);
+  EXPECT_DOUBLE_EQ(rois[1].best.T_sensor_rack.x, 0.5);
+  ASSERT_EQ(rois[0].members.size(), 2u);
+  ASSERT_EQ(rois[1].members.size(), 3u);
+  EXPECT_DOUBLE_EQ(rois[1].members[0].T_sensor_rack.x, 0.25);
+  EXPECT_DOUBLE_EQ(rois[1].members[1].T_sensor_rack.x, 0.5);
+  EXPECT_DOUBLE_EQ(rois[1].members[2].T_sensor_rack.x, 0.7);
+}
+
 }  // namespace
 }  // namespace rackdet

@@ -93,6 +93,24 @@ struct Scan {
 /// [range_min, range_max]) are excluded, never turned into points.
 Points2 ScanToPoints(const Scan& scan);
 
+/// The scan's valid beams as points in the sensor frame together with their beams, both
+/// ways: computed once per scan, so that every stage cutting points (the cascade's window,
+/// the ICP's crop, the leg fit) and every stage reading beams (the leg checks) use the same
+/// points, and none turns a range into a point again.
+struct ScanPoints {
+  Points2 points;                  ///< [m] ScanToPoints(scan): the valid beams, in beam order
+  std::vector<int> beam;           ///< beam index of points[k], increasing
+  std::vector<int> point_of_beam;  ///< per beam of the scan: index into points, -1 if invalid
+
+  /// The point of beam i, which must be valid (point_of_beam[i] >= 0).
+  const Point2& AtBeam(std::size_t i) const {
+    return points[static_cast<std::size_t>(point_of_beam[i])];
+  }
+};
+
+/// ScanToPoints with the beam index of each point and the point of each beam.
+ScanPoints ScanToBeamPoints(const Scan& scan);
+
 /// The fixed geometry of a sensor model (what a `sensor` line of a scan log carries).
 struct SensorSpec {
   std::string name;

@@ -1,5 +1,6 @@
 // ROI merge (Fig. 1, after the sync point): the 1st classifier's candidates that describe
-// the same rack become one region of interest carrying the best candidate's pose.
+// the same rack become one region of interest carrying the best candidate's pose, and the
+// candidates around it that the 2nd classifier tries when that pose is rejected.
 #pragma once
 
 #include <vector>
@@ -29,5 +30,22 @@ std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
 std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
                                        const RoiMergeConfig& config,
                                        const std::vector<double>& yaw_period_by_rack);
+
+/// A region of interest: one rack hypothesis of the 1st classifier, as MergeCandidates
+/// keeps it, with the candidates around it.
+struct Roi {
+  Candidate best;  ///< the ROI's pose: MergeCandidates' element
+  /// Every candidate of best's rack type whose origin lies within `radius` of best's and
+  /// whose heading lies within `yaw_tolerance` of best's (modulo the period), best first;
+  /// best is one of them. These are the candidates the ROI stands for when the 2nd
+  /// classifier tries it: a candidate near two ROIs is a member of both (so a better
+  /// candidate merged into another ROI may come before best), and candidates beyond
+  /// max_rois count too. Not the merge's partition: the ROI's neighbourhood.
+  std::vector<Candidate> members;
+};
+
+/// MergeCandidates (with a yaw period per rack type) returning each ROI with its members.
+std::vector<Roi> MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
+                           const std::vector<double>& yaw_period_by_rack);
 
 }  // namespace rackdet
