@@ -64,7 +64,8 @@ rackdet_add_layer(detect
 rackdet_add_layer(formats
   SOURCES src/formats/scan_log.cc src/formats/rosbag_reader.cc src/formats/carmen_reader.cc
     src/formats/scan_source.cc src/formats/model_io.cc src/formats/reference_io.cc
-    src/formats/cascade_io.cc src/formats/detector_io.cc src/formats/internal/gzip_stream.cc
+    src/formats/reference_binary.cc src/formats/cascade_io.cc src/formats/detector_io.cc
+    src/formats/internal/gzip_stream.cc
   PUBLIC rackdet_detect
   PRIVATE ZLIB::ZLIB BZip2::BZip2 LZ4::LZ4)
 rackdet_add_layer(sensors
@@ -137,7 +138,8 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit detector)
     rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
-  foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source)
+  foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source reference_io
+      cascade_io)
     rackdet_add_gtest(${stage}_test SOURCES test/formats/${stage}_test.cc LIBS rackdet_formats ${_offline})
   endforeach()
   foreach(stage IN ITEMS scip2 cola_a sensor_input)

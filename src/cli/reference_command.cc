@@ -16,7 +16,7 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: rackdet reference --rack R.rack --out R.refs [--views a,b,...] [--spacing M]\n"
-    "                         [--distance M] [--occlusion] [--no-outline]\n"
+    "                         [--distance M] [--occlusion] [--no-outline] [--text]\n"
     "\n"
     "Ray casts a rack model into the reference views of the multi-reference ICP (paper Fig. 4)\n"
     "and writes them as a rackdet-refs file: one view per region around the rack (front,\n"
@@ -30,7 +30,8 @@ constexpr const char* kUsage =
     "  --spacing M      sample spacing along the surfaces [m] (default 0.001)\n"
     "  --distance M     how far outside the legs the viewpoints stand [m] (default 1.5)\n"
     "  --occlusion      let legs hide each other (default: each leg is cast alone)\n"
-    "  --no-outline     leave out the full-outline reference\n";
+    "  --no-outline     leave out the full-outline reference\n"
+    "  --text           write the text form, not the binary one (same values, slower to load)\n";
 
 std::vector<std::string> SplitCommas(const std::string& text) {
   std::vector<std::string> out;
@@ -46,7 +47,7 @@ std::vector<std::string> SplitCommas(const std::string& text) {
 
 int RunReference(const Args& args, std::ostream& out, std::ostream& err) {
   ArgParser parser({"rack", "out", "views", "spacing", "distance"},
-                   {"occlusion", "no-outline", "help"});
+                   {"occlusion", "no-outline", "text", "help"});
   ReferenceViewConfig config;
   std::string rack_path, out_path;
   std::vector<std::string> wanted;
@@ -106,7 +107,8 @@ int RunReference(const Args& args, std::ostream& out, std::ostream& err) {
             << "spacing " << spacing << " m, viewpoints " << config.view_distance
             << " m outside the legs, inter-leg occlusion " << (config.inter_leg_occlusion ? "on" : "off")
             << "; points in the rack frame, x y nx ny (unit outward normal)";
-    SaveReferences(out_path, set, comment.str());
+    SaveReferences(out_path, set, comment.str(),
+                   parser.Has("text") ? ReferenceEncoding::kText : ReferenceEncoding::kBinary);
     for (const ReferenceView& v : set.views) {
       out << v.name << ": " << v.points_rack.size() << " points\n";
       if (v.points_rack.empty()) err << "rackdet reference: warning: view '" << v.name << "' sees nothing\n";

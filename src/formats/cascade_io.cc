@@ -1,154 +1,257 @@
 #include "rackdet/formats/cascade_io.h"
 
+#include <array>
 #include <cerrno>
+#include <cfloat>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
+#include <system_error>
 #include <utility>
 #include <vector>
+
+#include "formats/internal/line_tokens.h"
 
 namespace rackdet {
 namespace {
 
+/// The tokens of one line: views into the text, at most kMaxTokens kept (all counted).
+struct Tokens {
+  static constexpr std::size_t kMaxTokens = 10;
+  std::array<std::string_view, kMaxTokens> tok;
+  std::size_t count = 0;
+
+  std::size_t size() const { return count; }
+  std::string operator[](std::size_t i) const { return std::string(tok[i]); }
+  std::string_view view(std::size_t i) const { return tok[i]; }
+};
+
+/// ParseHaarType without a std::string: the first letter rules out most names.
+bool ParseType(std::string_view name, HaarType* type) {
+  for (const HaarType t : {HaarType::kEdgeX, HaarType::kEdgeY, HaarType::kLineX, HaarType::kLineY,
+                           HaarType::kChecker, HaarType::kCenterSurround}) {
+    const char* known = HaarTypeName(t);
+    if (!name.empty() && name[0] == known[0] && name == known) {
+      *type = t;
+      return true;
+    }
+  }
+  return false;
+}
+
 /// Reads meaningful lines (no comments, no blanks) split into tokens, counting lines.
 class LineReader {
  public:
-  LineReader(std::istream& in, std::string source) : in_(in), source_(std::move(source)) {}
+  LineReader(std::string_view text, std::string source)
+      : lines_(text), source_(std::move(source)) {}
 
-  /// Next meaningful line's tokens; throws at the end of input naming what was expected.
-  std::vector<std::string> Next(const std::string& expected) {
-    std::string line;
-    while (std::getline(in_, line)) {
-      ++line_;
-      std::istringstream ss(line);
-      std::vector<std::string> tokens;
-      for (std::string t; ss >> t;) tokens.push_back(t);
-      if (tokens.empty() || tokens[0][0] == '#') continue;
-      return tokens;
+  /// The next meaningful line's tokens; false at the end of the input.
+  bool Next(Tokens* t) {
+    std::string_view line;
+    while (lines_.Next(&line)) {
+      const std::size_t first = line.find_first_not_of(" \t");
+      if (first != std::string_view::npos && line[first] == '#') continue;  // most comments
+      Split(line, t);
+      if (t->count == 0 || t->tok[0][0] == '#') continue;
+      return true;
     }
-    ++line_;
-    Fail("unexpected end of file (truncated?), expected " + expected);
+    at_end_ = true;
+    return false;
   }
-
+  /// Fails unless Next gives a line; `expected` says what was (built only on failure).
+  template <typename Expected>
+  Tokens Need(Expected expected) {
+    Tokens t;
+    if (!Next(&t)) Fail("unexpected end of file (truncated?), expected " + std::string(expected()));
+    return t;
+  }
   /// True if only comments and blanks remain.
   bool AtEnd() {
-    std::string line;
-    while (std::getline(in_, line)) {
-      ++line_;
-      std::istringstream ss(line);
-      std::string t;
-      if (!(ss >> t) || t[0] == '#') continue;
-      return false;
-    }
-    return true;
+    Tokens t;
+    return !Next(&t);
   }
 
-  [[noreturn]] void Fail(const std::string& what) const { throw FormatError(source_, line_, what); }
+  [[noreturn]] void Fail(const std::string& what) const {
+    throw FormatError(source_, lines_.number() + (at_end_ ? 1 : 0), what);
+  }
 
-  void Expect(const std::vector<std::string>& tokens, const std::string& keyword, std::size_t count,
-              const std::string& form) const {
-    if (tokens[0] != keyword) Fail("expected '" + form + "', got '" + tokens[0] + "'");
-    if (tokens.size() != count) {
-      Fail("expected '" + form + "' (" + std::to_string(count) + " fields), got " + std::to_string(tokens.size()) +
-           " fields");
+  void Expect(const Tokens& t, const char* keyword, std::size_t count, const char* form) const {
+    if (t.view(0) != keyword) Fail(std::string("expected '") + form + "', got '" + t[0] + "'");
+    if (t.size() != count) {
+      Fail(std::string("expected '") + form + "' (" + std::to_string(count) + " fields), got " +
+           std::to_string(t.size()) + " fields");
     }
   }
 
-  double Double(const std::string& token, const std::string& what) const {
-    errno = 0;
-    char* end = nullptr;
-    const double v = std::strtod(token.c_str(), &end);
-    if (token.empty() || *end != '\0' || errno == ERANGE || !std::isfinite(v)) {
-      Fail("expected a finite number for " + what + ", got '" + token + "'");
+  // Numbers: read here where the token is plainly a number (std::from_chars for doubles: the
+  // correctly rounded value, as strtod's; no allocation), otherwise strtod / strtol decide as
+  // they always did (a '+', hex, out of range, garbage).
+  double Double(std::string_view token, const char* what) const {
+    double v = 0.0;
+    const auto [ptr, ec] = std::from_chars(token.data(), token.data() + token.size(), v);
+    if (ec == std::errc() && ptr == token.data() + token.size() && std::isfinite(v) &&
+        (v == 0.0 || std::fabs(v) > DBL_MIN)) {  // tiny: whether it underflows, strtod says
+      return v;
     }
-    return v;
+    return SlowDouble(token, what);
   }
 
-  long Int(const std::string& token, const std::string& what) const {
-    errno = 0;
-    char* end = nullptr;
-    const long v = std::strtol(token.c_str(), &end, 10);
-    if (token.empty() || *end != '\0' || errno == ERANGE || v < -1000000 || v > 1000000) {
-      Fail("expected an integer for " + what + ", got '" + token + "'");
+  long Int(std::string_view token, const char* what) const {
+    // Up to 7 digits after an optional '-': within the limit, read here digit by digit.
+    const char* p = token.data();
+    const char* const end = p + token.size();
+    const bool minus = p < end && *p == '-';
+    p += minus ? 1 : 0;
+    if (p < end && end - p <= 7) {
+      long v = 0;
+      for (; p < end && static_cast<unsigned char>(*p - '0') <= 9; ++p) v = v * 10 + (*p - '0');
+      if (p == end && v <= kIntLimit) return minus ? -v : v;
     }
-    return v;
+    return SlowInt(token, what);
   }
 
  private:
-  std::istream& in_;
+  static constexpr long kIntLimit = 1000000;
+
+  double SlowDouble(std::string_view token, const char* what) const {
+    const std::string tok(token);
+    errno = 0;
+    char* end = nullptr;
+    const double v = std::strtod(tok.c_str(), &end);
+    if (tok.empty() || *end != '\0' || errno == ERANGE || !std::isfinite(v)) {
+      Fail(std::string("expected a finite number for ") + what + ", got '" + tok + "'");
+    }
+    return v;
+  }
+  long SlowInt(std::string_view token, const char* what) const {
+    const std::string tok(token);
+    errno = 0;
+    char* end = nullptr;
+    const long v = std::strtol(tok.c_str(), &end, 10);
+    if (tok.empty() || *end != '\0' || errno == ERANGE || v < -kIntLimit || v > kIntLimit) {
+      Fail(std::string("expected an integer for ") + what + ", got '" + tok + "'");
+    }
+    return v;
+  }
+
+  static void Split(std::string_view line, Tokens* t) {
+    t->count = 0;
+    const char* p = line.data();
+    const char* const end = p + line.size();
+    // Every blank is <= ' ', so one compare settles almost every character.
+    const auto blank = [](char c) {
+      return static_cast<unsigned char>(c) <= ' ' && internal::IsBlank(c);
+    };
+    while (true) {
+      while (p < end && blank(*p)) ++p;
+      if (p == end) return;
+      const char* const b = p;
+      while (p < end && !blank(*p)) ++p;
+      if (t->count < Tokens::kMaxTokens) {
+        t->tok[t->count] = std::string_view(b, static_cast<std::size_t>(p - b));
+      }
+      ++t->count;
+    }
+  }
+
+  internal::Lines lines_;
   std::string source_;
-  std::uint64_t line_ = 0;
+  bool at_end_ = false;
 };
 
 }  // namespace
 
 HaarCascade ParseHaarCascade(std::istream& in, const std::string& source) {
-  LineReader r(in, source);
-  auto t = r.Next("'rackdet-cascade 1'");
-  if (t[0] != "rackdet-cascade") r.Fail("expected 'rackdet-cascade 1' (not a cascade file?), got '" + t[0] + "'");
+  std::string text;
+  internal::ReadAll(in, &text);
+  if (in.bad()) throw FormatError(source, 0, "read error");
+  LineReader r(text, source);
+  auto t = r.Need([] { return "'rackdet-cascade 1'"; });
+  if (t.view(0) != "rackdet-cascade") {
+    r.Fail("expected 'rackdet-cascade 1' (not a cascade file?), got '" + t[0] + "'");
+  }
   r.Expect(t, "rackdet-cascade", 2, "rackdet-cascade <version>");
-  if (t[1] != "1") r.Fail("unsupported cascade format version '" + t[1] + "', this build reads version 1");
+  if (t.view(1) != "1") {
+    r.Fail("unsupported cascade format version '" + t[1] + "', this build reads version 1");
+  }
 
-  t = r.Next("'rack <name>'");
+  t = r.Need([] { return "'rack <name>'"; });
   r.Expect(t, "rack", 2, "rack <name>");
   const std::string rack = t[1];
 
-  t = r.Next("'window 25 21'");
+  t = r.Need([] { return "'window 25 21'"; });
   r.Expect(t, "window", 3, "window <cols> <rows>");
-  if (r.Int(t[1], "window columns") != kWindowCols || r.Int(t[2], "window rows") != kWindowRows) {
+  if (r.Int(t.view(1), "window columns") != kWindowCols ||
+      r.Int(t.view(2), "window rows") != kWindowRows) {
     r.Fail("window " + t[1] + " " + t[2] + " is not supported, this build uses window " +
            std::to_string(kWindowCols) + " " + std::to_string(kWindowRows));
   }
 
-  t = r.Next("'resolution <m_per_cell>'");
+  t = r.Need([] { return "'resolution <m_per_cell>'"; });
   r.Expect(t, "resolution", 2, "resolution <m_per_cell>");
-  const double resolution = r.Double(t[1], "resolution");
+  const double resolution = r.Double(t.view(1), "resolution");
   if (!(resolution > 0.0)) r.Fail("resolution must be > 0, got " + t[1]);
 
-  t = r.Next("'stages <count>'");
+  t = r.Need([] { return "'stages <count>'"; });
   r.Expect(t, "stages", 2, "stages <count>");
-  const long stage_count = r.Int(t[1], "stage count");
-  if (stage_count < 0 || stage_count > 1000) r.Fail("stage count must be in [0, 1000], got " + t[1]);
+  const long stage_count = r.Int(t.view(1), "stage count");
+  if (stage_count < 0 || stage_count > 1000) {
+    r.Fail("stage count must be in [0, 1000], got " + t[1]);
+  }
 
   std::vector<CascadeStage> stages;
   for (long s = 0; s < stage_count; ++s) {
     const std::string stage_form = "stage " + std::to_string(s) + " <weak_count> <threshold>";
-    t = r.Next("'" + stage_form + "' (" + std::to_string(stage_count - s) + " more stages)");
-    r.Expect(t, "stage", 4, stage_form);
-    if (r.Int(t[1], "stage index") != s) r.Fail("expected stage index " + std::to_string(s) + ", got " + t[1]);
-    const long weak_count = r.Int(t[2], "weak count");
-    if (weak_count < 1 || weak_count > 100000) r.Fail("weak count must be in [1, 100000], got " + t[2]);
+    t = r.Need([&] {
+      return "'" + stage_form + "' (" + std::to_string(stage_count - s) + " more stages)";
+    });
+    r.Expect(t, "stage", 4, stage_form.c_str());
+    if (r.Int(t.view(1), "stage index") != s) {
+      r.Fail("expected stage index " + std::to_string(s) + ", got " + t[1]);
+    }
+    const long weak_count = r.Int(t.view(2), "weak count");
+    if (weak_count < 1 || weak_count > 100000) {
+      r.Fail("weak count must be in [1, 100000], got " + t[2]);
+    }
     CascadeStage stage;
-    stage.threshold = r.Double(t[3], "stage threshold");
+    stage.threshold = r.Double(t.view(3), "stage threshold");
+    stage.stumps.reserve(static_cast<std::size_t>(weak_count));
     for (long i = 0; i < weak_count; ++i) {
-      const std::string weak_form = "weak <type> <col> <row> <cell_w> <cell_h> <threshold> <left> <right>";
-      t = r.Next("'" + weak_form + "' (" + std::to_string(weak_count - i) + " more weak classifiers of stage " +
-                 std::to_string(s) + ")");
-      r.Expect(t, "weak", 9, weak_form);
+      constexpr const char* kWeakForm =
+          "weak <type> <col> <row> <cell_w> <cell_h> <threshold> <left> <right>";
+      t = r.Need([&] {
+        return std::string("'") + kWeakForm + "' (" + std::to_string(weak_count - i) +
+               " more weak classifiers of stage " + std::to_string(s) + ")";
+      });
+      r.Expect(t, "weak", 9, kWeakForm);
       Stump stump;
-      if (!ParseHaarType(t[1], &stump.feature.type)) {
-        r.Fail("unknown feature type '" + t[1] + "' (expected edge_x, edge_y, line_x, line_y, checker or center_surround)");
+      if (!ParseType(t.view(1), &stump.feature.type)) {
+        r.Fail("unknown feature type '" + t[1] +
+               "' (expected edge_x, edge_y, line_x, line_y, checker or center_surround)");
       }
-      stump.feature.col = static_cast<int>(r.Int(t[2], "feature col"));
-      stump.feature.row = static_cast<int>(r.Int(t[3], "feature row"));
-      stump.feature.cell_w = static_cast<int>(r.Int(t[4], "feature cell_w"));
-      stump.feature.cell_h = static_cast<int>(r.Int(t[5], "feature cell_h"));
+      stump.feature.col = static_cast<int>(r.Int(t.view(2), "feature col"));
+      stump.feature.row = static_cast<int>(r.Int(t.view(3), "feature row"));
+      stump.feature.cell_w = static_cast<int>(r.Int(t.view(4), "feature cell_w"));
+      stump.feature.cell_h = static_cast<int>(r.Int(t.view(5), "feature cell_h"));
       if (!stump.feature.Valid()) {
         r.Fail("feature " + t[1] + " at (" + t[2] + ", " + t[3] + ") of unit " + t[4] + "x" + t[5] +
-               " does not fit in the " + std::to_string(kWindowCols) + "x" + std::to_string(kWindowRows) + " window");
+               " does not fit in the " + std::to_string(kWindowCols) + "x" +
+               std::to_string(kWindowRows) + " window");
       }
-      stump.threshold = static_cast<std::int32_t>(r.Int(t[6], "stump threshold"));
-      stump.left = r.Double(t[7], "left value");
-      stump.right = r.Double(t[8], "right value");
+      stump.threshold = static_cast<std::int32_t>(r.Int(t.view(6), "stump threshold"));
+      stump.left = r.Double(t.view(7), "left value");
+      stump.right = r.Double(t.view(8), "right value");
       stage.stumps.push_back(stump);
     }
     stages.push_back(std::move(stage));
   }
-  t = r.Next("'end'");
-  if (t[0] != "end" || t.size() != 1) {
+  t = r.Need([] { return "'end'"; });
+  if (t.view(0) != "end" || t.size() != 1) {
     r.Fail("expected 'end' after " + std::to_string(stage_count) + " stages, got '" + t[0] + "'");
   }
   if (!r.AtEnd()) r.Fail("unexpected content after 'end'");
@@ -156,7 +259,7 @@ HaarCascade ParseHaarCascade(std::istream& in, const std::string& source) {
 }
 
 HaarCascade LoadHaarCascade(const std::string& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("cannot open cascade file '" + path + "'");
   return ParseHaarCascade(in, path);
 }

@@ -1,7 +1,5 @@
 #include "rackdet/formats/model_io.h"
 
-#include "formats/internal/line_tokens.h"
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -9,7 +7,10 @@
 #include <istream>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 #include <system_error>
+
+#include "formats/internal/line_tokens.h"
 
 namespace rackdet {
 namespace {
@@ -58,11 +59,16 @@ RackModel ParseRackModel(std::istream& in, const std::string& source) {
     ++number;
     LineParser p(source, number, text);
     if (p.empty() || p.keyword()[0] == '#') continue;
-    const std::string& k = p.keyword();
+    const std::string_view k = p.keyword();
     if (!header) {
-      if (k != "rackdet-rack") p.Fail("expected the header 'rackdet-rack 1', got '" + k + "'");
-      const std::string& v = p.Word("a format version");
-      if (v != "1") p.Fail("unsupported rackdet-rack version " + v + " (this reader knows version 1)");
+      if (k != "rackdet-rack") {
+        p.Fail("expected the header 'rackdet-rack 1', got '" + std::string(k) + "'");
+      }
+      const std::string_view v = p.Word("a format version");
+      if (v != "1") {
+        p.Fail("unsupported rackdet-rack version " + std::string(v) +
+               " (this reader knows version 1)");
+      }
       p.End();
       header = true;
     } else if (k == "name") {
@@ -72,14 +78,16 @@ RackModel ParseRackModel(std::istream& in, const std::string& source) {
       named = true;
     } else if (k == "symmetry") {
       if (symmetry_line != 0) p.Fail("a second symmetry line");
-      const std::string& v = p.Word("the symmetry order (1, 2 or 4)");
-      if (v != "1" && v != "2" && v != "4") p.Fail("symmetry must be 1, 2 or 4, got '" + v + "'");
+      const std::string_view v = p.Word("the symmetry order (1, 2 or 4)");
+      if (v != "1" && v != "2" && v != "4") {
+        p.Fail("symmetry must be 1, 2 or 4, got '" + std::string(v) + "'");
+      }
       model.symmetry = v[0] - '0';
       p.End();
       symmetry_line = number;
     } else if (k == "leg") {
       RackLeg leg;
-      const std::string& shape = p.Word("the leg shape (square or round)");
+      const std::string_view shape = p.Word("the leg shape (square or round)");
       if (shape == "square") {
         leg.shape = RackLeg::Shape::kSquare;
         leg.size = p.Positive("the leg side [m]");
@@ -87,7 +95,7 @@ RackModel ParseRackModel(std::istream& in, const std::string& source) {
         leg.shape = RackLeg::Shape::kRound;
         leg.size = p.Positive("the leg diameter [m]");
       } else {
-        p.Fail("expected the leg shape (square or round), got '" + shape + "'");
+        p.Fail("expected the leg shape (square or round), got '" + std::string(shape) + "'");
       }
       const double x = p.Number("the leg's x [m]");
       const double y = p.Number("the leg's y [m]");
@@ -110,7 +118,7 @@ RackModel ParseRackModel(std::istream& in, const std::string& source) {
     } else if (k == "rackdet-rack") {
       p.Fail("a second header line");
     } else {
-      p.Fail("unknown keyword '" + k + "' (expected name, symmetry, leg or panel)");
+      p.Fail("unknown keyword '" + std::string(k) + "' (expected name, symmetry, leg or panel)");
     }
   }
   if (in.bad()) throw FormatError(source, number + 1, "read error");

@@ -1,24 +1,63 @@
 // Reference view files (see reference_io.h).
 #include "rackdet/formats/reference_io.h"
 
-#include "formats/internal/line_tokens.h"
-
 #include <cmath>
 #include <fstream>
 #include <iomanip>
 #include <istream>
+#include <limits>
+#include <memory>
 #include <ostream>
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <system_error>
+#include <string_view>
+
+#include "formats/internal/line_tokens.h"
+#include "formats/internal/reference_rules.h"
 
 namespace rackdet {
 namespace {
 
-constexpr double kNormalTolerance = 1e-3;  // [-] how far |n| may be from 1
-
 using Tokens = internal::LineTokens;
+
+/// The bytes of a file, read at once into a buffer of its size (not zero-filled first: the
+/// largest start-up cost after the parse itself was filling and copying buffers).
+class FileBytes {
+ public:
+  explicit FileBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw std::runtime_error("cannot open reference file " + path);
+    std::streamoff size = -1;
+    if (in.seekg(0, std::ios::end)) size = in.tellg();
+    in.clear();
+    if (size > 0 && static_cast<std::uint64_t>(size) <= std::numeric_limits<std::size_t>::max() &&
+        in.seekg(0, std::ios::beg)) {
+      const auto n = static_cast<std::size_t>(size);
+      bytes_.reset(new char[n]);
+      in.read(bytes_.get(), static_cast<std::streamsize>(n));
+      size_ = static_cast<std::size_t>(in.gcount());
+      if (size_ == n) in.peek();  // at the end unless the file grew meanwhile
+    }
+    if (!in.eof()) {  // no size (a pipe), or more than it said: read the rest
+      in.clear();
+      if (bytes_) rest_.assign(bytes_.get(), size_);
+      internal::ReadAll(in, &rest_);
+      bytes_.reset();
+    }
+    if (in.bad()) throw FormatError(path, 0, "read error");
+  }
+  std::string_view view() const {
+    return bytes_ ? std::string_view(bytes_.get(), size_) : std::string_view(rest_);
+  }
+
+ private:
+  std::unique_ptr<char[]> bytes_;
+  std::size_t size_ = 0;
+  std::string rest_;
+};
+
+ReferenceSet ParseTextReferences(std::string_view text, const std::string& source);
 
 }  // namespace
 
@@ -46,48 +85,67 @@ void WriteReferences(std::ostream& out, const ReferenceSet& set, const std::stri
   }
 }
 
-void SaveReferences(const std::string& path, const ReferenceSet& set, const std::string& comment) {
-  std::ofstream out(path);
+ReferenceSet RoundToTextPrecision(const ReferenceSet& set) {
+  std::stringstream text;
+  WriteReferences(text, set);
+  return ParseTextReferences(text.str(), "the text form of the references");
+}
+
+void SaveReferences(const std::string& path, const ReferenceSet& set, const std::string& comment,
+                    ReferenceEncoding encoding) {
+  std::ofstream out(path, std::ios::binary);
   if (!out) throw std::runtime_error("cannot write " + path);
-  WriteReferences(out, set, comment);
+  if (encoding == ReferenceEncoding::kText) {
+    WriteReferences(out, set, comment);
+  } else {
+    WriteBinaryReferences(out, RoundToTextPrecision(set), comment);
+  }
   out.flush();
   if (!out) throw std::runtime_error("error writing " + path);
 }
 
-ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
+ReferenceSet ParseReferences(std::string_view data, const std::string& source) {
+  if (internal::LooksBinary(data)) return internal::ParseBinaryReferences(data, source);
+  return ParseTextReferences(data, source);
+}
+
+namespace {
+
+ReferenceSet ParseTextReferences(std::string_view text, const std::string& source) {
   ReferenceSet set;
-  std::string text;
-  std::uint64_t line = 0;
+  internal::Lines lines(text);
+  std::string_view line_text;
   bool header = false, have_rack = false;
   long expected = 0;  // points still owed by the current view
   std::uint64_t view_line = 0;
   std::set<std::string> names;
   const auto owed_error = [&](std::uint64_t at) {
-    throw FormatError(source, at,
-                      "view '" + set.views.back().name + "' (line " + std::to_string(view_line) +
-                          ") declares " + std::to_string(set.views.back().points_rack.size() + expected) +
-                          " points but has " + std::to_string(set.views.back().points_rack.size()));
+    const ReferenceView& view = set.views.back();
+    throw FormatError(
+        source, at,
+        "view '" + view.name + "' (line " + std::to_string(view_line) + ") declares " +
+            std::to_string(view.points_rack.size() + static_cast<std::size_t>(expected)) +
+            " points but has " + std::to_string(view.points_rack.size()));
   };
-  while (std::getline(in, text)) {
-    ++line;
-    if (!text.empty() && text.back() == '\r') text.pop_back();
-    const std::size_t first = text.find_first_not_of(" \t");
-    if (first == std::string::npos || text[first] == '#') continue;
-    Tokens t(source, line, text);
-    // Only other white space ("\r ", "\f": no tokens) is a blank line too, as in the rack
+  while (lines.Next(&line_text)) {
+    const std::uint64_t line = lines.number();
+    // Only white space (also "\r ", "\f": no tokens) is a blank line too, as in the rack
     // model and cascade readers (found by fuzzing: keyword() of no tokens was undefined).
+    Tokens t(source, line, line_text);
     if (t.empty() || t.keyword()[0] == '#') continue;
+    const std::string_view key = t.keyword();
     if (!header) {
-      if (t.keyword() != "rackdet-refs") {
-        t.Fail("expected the header 'rackdet-refs 1', got '" + t.keyword() + "'");
+      if (key != "rackdet-refs") {
+        t.Fail("expected the header 'rackdet-refs 1', got '" + std::string(key) + "'");
       }
-      const std::string& version = t.Word("the format version");
-      if (version != "1") t.Fail("unsupported rackdet-refs version '" + version + "' (expected 1)");
+      const std::string_view version = t.Word("the format version");
+      if (version != "1") {
+        t.Fail("unsupported rackdet-refs version '" + std::string(version) + "' (expected 1)");
+      }
       t.End();
       header = true;
       continue;
     }
-    const std::string& key = t.keyword();
     if (key == "p") {
       if (expected <= 0) {
         t.Fail(set.views.empty() ? "a point before any 'view' line"
@@ -96,7 +154,7 @@ ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
       ReferenceView& view = set.views.back();
       const double x = t.Number("x [m]");
       const double y = t.Number("y [m]");
-      const bool with_normal = t.size() > 3;
+      const bool with_normal = t.HasMore();
       if (!view.points_rack.empty() && with_normal != !view.normals_rack.empty()) {
         t.Fail("normals must be given for all points of view '" + view.name + "' or for none");
       }
@@ -104,7 +162,7 @@ ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
         const double nx = t.Number("normal x");  // one statement each: fields in order
         const double ny = t.Number("normal y");
         const Point2 n(nx, ny);
-        if (std::abs(n.norm() - 1.0) > kNormalTolerance) {
+        if (std::abs(n.norm() - 1.0) > internal::kTextNormalTolerance) {
           t.Fail("the normal must have unit length, got |n| = " + std::to_string(n.norm()));
         }
         view.normals_rack.push_back(n.normalized());
@@ -118,13 +176,13 @@ ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
     if (key == "rack") {
       if (have_rack) t.Fail("a second 'rack' line");
       if (!set.views.empty()) t.Fail("the 'rack' line must come before the views");
-      set.rack = t.Word("the rack type name");
+      set.rack = std::string(t.Word("the rack type name"));
       t.End();
       have_rack = true;
     } else if (key == "view") {
       if (!have_rack) t.Fail("a 'view' before the 'rack' line");
       ReferenceView view;
-      view.name = t.Word("the view name");
+      view.name = std::string(t.Word("the view name"));
       if (!names.insert(view.name).second) t.Fail("a second view named '" + view.name + "'");
       const double x = t.Number("the viewpoint x [m]");
       const double y = t.Number("the viewpoint y [m]");
@@ -135,20 +193,27 @@ ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
       view_line = line;
       set.views.push_back(std::move(view));
     } else {
-      t.Fail("unknown record '" + key + "' (expected rack, view or p)");
+      t.Fail("unknown record '" + std::string(key) + "' (expected rack, view or p)");
     }
   }
-  if (in.bad()) throw FormatError(source, line, "read error");
+  const std::uint64_t line = lines.number();
   if (!header) throw FormatError(source, line, "empty file: expected the header 'rackdet-refs 1'");
   if (expected > 0) owed_error(line);
   if (set.views.empty()) throw FormatError(source, line, "no 'view' in the file");
   return set;
 }
 
+}  // namespace
+
+ReferenceSet ParseReferences(std::istream& in, const std::string& source) {
+  std::string data;
+  internal::ReadAll(in, &data);
+  if (in.bad()) throw FormatError(source, 0, "read error");
+  return ParseReferences(data, source);
+}
+
 ReferenceSet LoadReferences(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open reference file " + path);
-  return ParseReferences(in, path);
+  return ParseReferences(FileBytes(path).view(), path);
 }
 
 }  // namespace rackdet
