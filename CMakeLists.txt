@@ -198,6 +198,16 @@ if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
   endif()
 endif()
 
+# OpenCV is linked by no library or program of rackdet (README, "OpenCV": measured, and
+# why); this benchmark alone compares its image operations with ours.
+if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING AND benchmark_FOUND)
+  find_package(OpenCVModules QUIET)
+  if(OpenCVModules_FOUND)
+    add_executable(rackdet_opencv_bench test/bench/opencv_bench.cc)
+    target_link_libraries(rackdet_opencv_bench PRIVATE rackdet_detect OpenCV::imgproc benchmark::benchmark)
+  endif()
+endif()
+
 if(RACKDET_BUILD_FUZZERS)
   # One libFuzzer binary per input surface; scripts/fuzz.sh builds the seeds and runs them.
   add_custom_target(rackdet_fuzzers)

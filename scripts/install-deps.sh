@@ -15,7 +15,6 @@ export DEBIAN_FRONTEND=noninteractive
 
 # Libraries that exist for both architectures (DEVELOPERS.md: these install side by side).
 multiarch_libs=(
-  libopencv-core-dev libopencv-imgproc-dev libopencv-ml-dev
   libgtest-dev libgmock-dev liblz4-dev libsystemd-dev libtomlplusplus-dev
   zlib1g-dev libbz2-dev
 )
@@ -23,6 +22,7 @@ host_pkgs=(
   build-essential cmake ninja-build pkg-config git file dpkg-dev
   clang libclang-rt-14-dev
   libeigen3-dev libflann-dev libbenchmark-dev
+  libopencv-core-dev libopencv-imgproc-dev  # test/bench/opencv_bench.cc only
   socat python3 systemd
 )
 

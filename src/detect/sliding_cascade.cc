@@ -11,7 +11,6 @@ namespace {
 // (origin, origin) [m]), as a summed-area table with one extra row and column.
 std::vector<std::int32_t> HeadingIntegral(const Points2& points, double c, double s, int grid,
                                           double origin, double res) {
-  const int stride = grid + 1;
   std::vector<std::uint8_t> occ(static_cast<std::size_t>(grid) * grid, 0);
   for (const Point2& p : points) {
     // p_heading = R(-yaw) p
@@ -20,19 +19,24 @@ std::vector<std::int32_t> HeadingIntegral(const Points2& points, double c, doubl
     if (u < 0 || v < 0 || u >= grid || v >= grid) continue;
     occ[static_cast<std::size_t>(static_cast<int>(v)) * grid + static_cast<int>(u)] = 1;
   }
+  return SummedAreaTable(occ, grid);
+}
+
+}  // namespace
+
+std::vector<std::int32_t> SummedAreaTable(const std::vector<std::uint8_t>& occupancy, int grid) {
+  const int stride = grid + 1;
   std::vector<std::int32_t> sat(static_cast<std::size_t>(stride) * (grid + 1), 0);
   for (int row = 0; row < grid; ++row) {
     std::int32_t acc = 0;
     for (int col = 0; col < grid; ++col) {
-      acc += occ[static_cast<std::size_t>(row) * grid + col];
+      acc += occupancy[static_cast<std::size_t>(row) * grid + col];
       sat[static_cast<std::size_t>(row + 1) * stride + col + 1] =
           sat[static_cast<std::size_t>(row) * stride + col + 1] + acc;
     }
   }
   return sat;
 }
-
-}  // namespace
 
 std::vector<Candidate> SlideCascade(const HaarCascade& cascade, int rack_index,
                                     const SlidingHeadings& headings, const RasterConfig& raster,

@@ -2,6 +2,7 @@
 // is evaluated at every raster cell for every heading.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "rackdet/core/types.h"
@@ -27,5 +28,9 @@ struct SlidingHeadings {
 std::vector<Candidate> SlideCascade(const HaarCascade& cascade, int rack_index,
                                     const SlidingHeadings& headings, const RasterConfig& raster,
                                     const Points2& points_sensor);
+
+/// The summed-area table of a grid x grid occupancy image (row-major), with a zero first row
+/// and column: entry (r, c) of the (grid + 1)-wide result is the sum of rows < r, cols < c.
+std::vector<std::int32_t> SummedAreaTable(const std::vector<std::uint8_t>& occupancy, int grid);
 
 }  // namespace rackdet
