@@ -42,6 +42,7 @@ find_package(ZLIB REQUIRED)
 find_package(BZip2 REQUIRED)
 find_package(LZ4 REQUIRED)
 find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)  # the command lines of rackdet and rackdetd (header-only)
 find_library(RACKDET_SYSTEMD_LIBRARY systemd)
 find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
 
@@ -94,7 +95,8 @@ rackdet_add_layer(config
 rackdet_add_layer(daemon NOT_INSTALLED
   SOURCES src/daemon/log.cc src/daemon/client.cc src/daemon/worker.cc src/daemon/notify.cc
     src/daemon/daemon.cc src/daemon/cli.cc src/daemon/detector_processor.cc
-  PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors)
+  PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors
+  PRIVATE CLI11::CLI11)
 if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
   target_link_libraries(rackdet_daemon PRIVATE ${RACKDET_SYSTEMD_LIBRARY})
   target_include_directories(rackdet_daemon SYSTEM PRIVATE ${RACKDET_SYSTEMD_INCLUDE_DIR})
@@ -108,13 +110,13 @@ rackdet_set_warnings(rackdetd)
 
 # --- rackdet: the tool's subcommands (src/cli), headers private.
 rackdet_add_layer(cli NOT_INSTALLED
-  SOURCES src/cli/args.cc src/cli/paths.cc src/cli/detector_options.cc src/cli/evaluation.cc
+  SOURCES src/cli/options.cc src/cli/paths.cc src/cli/detector_options.cc src/cli/evaluation.cc
     src/cli/simulate_command.cc src/cli/info_command.cc src/cli/render_command.cc
     src/cli/train_command.cc src/cli/reference_command.cc src/cli/replay_command.cc
     src/cli/eval_command.cc src/cli/bench_command.cc src/cli/convert_command.cc
     src/cli/emulate_command.cc src/cli/listen_command.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors rackdet_sim
-    rackdet_train rackdet_eval)
+    rackdet_train rackdet_eval CLI11::CLI11)
 target_compile_definitions(rackdet_cli PRIVATE
   RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RACKDET_BUILD_BINDIR="${PROJECT_BINARY_DIR}"

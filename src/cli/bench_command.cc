@@ -12,12 +12,12 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <memory>
 #include <ostream>
 #include <sstream>
 #include <string>
 #include <vector>
 
-#include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
@@ -28,11 +28,32 @@ namespace rackdet::cli {
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet bench LOG... [--methods haar,f-haar,f-haar-icp,proposed] [--max-scans N]\n"
-    "                     [--haar-scans N] [--repeat N] [--config FILE] [--models DIR] [--threads N]\n"
-    "Runs each method over the same scans in its own child process and prints Table I.\n"
-    "--haar-scans limits the (slow) Traditional Haar row to the first N scans of each log.\n";
+struct BenchOptions {
+  std::vector<std::string> logs;
+  std::string methods = "haar,f-haar,f-haar-icp,proposed";
+  long max_scans = 0;    ///< per log; 0: all
+  long haar_scans = 20;  ///< per log, for the Traditional Haar row
+  long repeat = 1;
+  DetectorFlags detector;
+};
+
+void AddOptions(CLI::App& app, BenchOptions* o) {
+  app.footer("Runs each method over the same scans in its own child process and prints Table I.");
+  app.add_option("LOG", o->logs, "the recordings, with truth lines")->required();
+  app.add_option("--methods", o->methods, "comma-separated methods, in the table's order")
+      ->type_name("LIST")
+      ->capture_default_str();
+  AddNumber(app, "--max-scans", &o->max_scans, "only the first N scans of each log, 0: all")
+      ->type_name("N");
+  AddNumber(app, "--haar-scans", &o->haar_scans,
+            "the (slow) Traditional Haar row on the first N scans of each log only")
+      ->type_name("N");
+  AddNumber(app, "--repeat", &o->repeat,
+            "run each method (but Traditional Haar) over the logs N times")
+      ->type_name("N")
+      ->check(AtLeast(1));
+  AddDetectorOptions(app, &o->detector);
+}
 
 struct MethodFigures {
   double scans = 0, wall_s = 0, cpu_s = 0;
@@ -184,26 +205,19 @@ std::string Num(const char* fmt, double v) {
   return b;
 }
 
-}  // namespace
-
-int RunBench(const Args& argv, std::ostream& out, std::ostream& err) {
-  std::set<std::string> options = DetectorOptionNames();
-  for (const char* o : {"methods", "max-scans", "haar-scans", "repeat"}) options.insert(o);
-  ArgParser args(options, {"help"});
-  if (!ParseLogCommand(args, argv, kUsage, out)) return 0;
-  const DetectorSetup setup = ReadDetectorSetup(args);
+int Bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
+  const DetectorSetup setup = ReadDetectorSetup(o.detector);
   std::vector<DetectionMethod> methods;
-  std::stringstream ss(args.Get("methods", "haar,f-haar,f-haar-icp,proposed"));
+  std::stringstream ss(o.methods);
   for (std::string name; std::getline(ss, name, ',');) {
     DetectionMethod m;
     if (!ParseMethod(name, &m)) throw UsageError("unknown method '" + name + "'");
     methods.push_back(m);
   }
-  const long max_scans = args.GetInt("max-scans", 0);
-  const long haar_scans = args.GetInt("haar-scans", 20);
-  const int repeat = static_cast<int>(args.GetInt("repeat", 1));
-  if (repeat < 1) throw UsageError("--repeat must be >= 1");
-  const std::vector<std::string> logs = args.positional();
+  const long max_scans = o.max_scans;
+  const long haar_scans = o.haar_scans;
+  const int repeat = static_cast<int>(o.repeat);
+  const std::vector<std::string>& logs = o.logs;
 
   out << "Table I on " << logs.size() << " log(s), " << setup.threads << " detector thread(s); each method in its own process.\n";
   out << "CPU % is process CPU time of Detect() over each scan's sensor period, averaged (100 % = one\n"
@@ -251,6 +265,14 @@ int RunBench(const Args& argv, std::ostream& out, std::ostream& err) {
         << Num("%.1f", (haar->cpu_s / haar->scans) / (proposed->cpu_s / proposed->scans)) << "x\n";
   }
   return 0;
+}
+
+}  // namespace
+
+Run AddBench(CLI::App& app) {
+  auto o = std::make_shared<BenchOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Bench(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

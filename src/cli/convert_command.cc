@@ -1,21 +1,34 @@
 // rackdet convert IN OUT.scanlog [--topic T]: any recording to the native scan log.
 #include <cstdio>
+#include <memory>
 #include <ostream>
 #include <string>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/formats/scan_log.h"
 
 namespace rackdet::cli {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet convert IN OUT.scanlog [--topic T]\n"
-    "  IN: a rackdet scan log, a ROS 1 bag or a CARMEN log (told by content, plain or gzip)\n"
-    "  OUT: the native scan log, gzip-compressed when it ends in .gz\n"
-    "  --topic T  the LaserScan topic of a bag (or the CARMEN record type, e.g. FLASER);\n"
-    "             required when IN has several sensors\n";
+struct ConvertOptions {
+  std::string in_path, out_path;
+  std::string topic;  ///< empty: IN must have one sensor
+};
+
+void AddOptions(CLI::App& app, ConvertOptions* o) {
+  app.add_option("IN", o->in_path,
+                 "a rackdet scan log, a ROS 1 bag or a CARMEN log (told by content, plain or gzip)")
+      ->required();
+  app.add_option("OUT", o->out_path,
+                 "the native scan log to write, gzip-compressed when it ends in .gz")
+      ->required()
+      ->type_name("OUT.scanlog");
+  app.add_option("--topic", o->topic,
+                 "the LaserScan topic of a bag (or the CARMEN record type, e.g. FLASER); required "
+                 "when IN has several sensors")
+      ->type_name("T");
+}
 
 std::string Names(const std::vector<SensorSpec>& sensors) {
   std::string s;
@@ -29,21 +42,10 @@ bool SameGeometry(const Scan& scan, const SensorSpec& spec) {
          scan.range_min == spec.range_min && scan.range_max == spec.range_max;
 }
 
-}  // namespace
-
-int RunConvert(const Args& args, std::ostream& out, std::ostream& err) {
-  ArgParser parser({"topic"}, {"help"});
-  parser.Parse(args);
-  if (parser.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  if (parser.positional().size() != 2) {
-    throw UsageError(std::string("expected IN and OUT\n") + kUsage);
-  }
-  const std::string in_path = parser.positional()[0];
-  const std::string out_path = parser.positional()[1];
-  const std::string topic = parser.Get("topic", "");
+int Convert(const ConvertOptions& o, std::ostream& out, std::ostream& err) {
+  const std::string& in_path = o.in_path;
+  const std::string& out_path = o.out_path;
+  const std::string& topic = o.topic;
 
   auto source = OpenAnyScanSource(in_path, topic);
   if (topic.empty() && source->sensors().size() > 1) {
@@ -103,6 +105,14 @@ int RunConvert(const Args& args, std::ostream& out, std::ostream& err) {
   if (dropped > 0) out << "; " << dropped << " scans with another geometry dropped";
   out << "\n";
   return 0;
+}
+
+}  // namespace
+
+Run AddConvert(CLI::App& app) {
+  auto o = std::make_shared<ConvertOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Convert(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

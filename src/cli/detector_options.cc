@@ -8,56 +8,72 @@
 
 namespace rackdet::cli {
 
-std::set<std::string> DetectorOptionNames() {
-  return {"config", "models", "racks", "threads", "method", "resolution", "heading-step-deg"};
-}
-
-bool ParseLogCommand(ArgParser& args, const Args& argv, const char* usage, std::ostream& out) {
-  args.Parse(argv);
-  if (args.Has("help")) {
-    out << usage;
-    return false;
+void AddDetectorOptions(CLI::App& app, DetectorFlags* flags) {
+  const std::string group = "Detector (over the [detector] section of --config, if given)";
+  const DetectorConfig defaults;
+  const auto with_default = [](const std::string& help, const std::string& value) {
+    return help + " (default " + value + ")";
+  };
+  std::vector<std::string> methods;
+  for (DetectionMethod m : {DetectionMethod::kProposed, DetectionMethod::kFHaarSingleIcp,
+                            DetectionMethod::kFHaar, DetectionMethod::kTraditionalHaar}) {
+    methods.push_back(MethodName(m));
   }
-  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + usage);
-  return true;
+  app.add_option("--config", flags->config,
+                 "a rackdetd configuration whose [detector] section is used")
+      ->type_name("FILE")
+      ->group(group);
+  app.add_option("--models", flags->models, kModelsDirHelp)->type_name("DIR")->group(group);
+  app.add_option("--racks", flags->racks,
+                 "comma-separated rack types (default: every one in the models)")
+      ->type_name("a,b")
+      ->group(group);
+  AddNumber(app, "--threads", &flags->threads,
+            with_default("detector threads", std::to_string(DetectorSetup{}.threads)))
+      ->type_name("N")
+      ->check(InRange(1, 64))
+      ->group(group);
+  app.add_option("--method", flags->method,
+                 with_default("the detection method", MethodName(defaults.method)))
+      ->type_name("M")
+      ->check(CLI::IsMember(methods))
+      ->group(group);
+  AddNumber(app, "--resolution", &flags->resolution,
+            with_default("raster cell size [m]", FormatNumber(defaults.raster.resolution)))
+      ->type_name("M")
+      ->check(Between(0.005, 0.5, false, false))
+      ->group(group);
+  AddNumber(app, "--heading-step-deg", &flags->heading_step_deg,
+            with_default("the 1st classifier's heading step [deg]",
+                         FormatNumber(RadToDeg(defaults.matcher.heading_step))))
+      ->type_name("D")
+      ->check(Between(0.1, 30, false, true))
+      ->group(group);
 }
 
-DetectorSetup ReadDetectorSetup(const ArgParser& args) {
+DetectorSetup ReadDetectorSetup(const DetectorFlags& flags) {
   DetectorSetup setup;
   setup.models_dir = DefaultModelsDir();
-  if (const auto path = args.Get("config")) {
+  if (const auto& path = flags.config) {
     const DaemonConfig daemon = LoadDaemonConfig(*path);
     setup.models_dir = daemon.detector.models_dir;
     setup.racks = daemon.detector.racks;
     setup.threads = daemon.detector.threads;
     setup.config = MakeDetectorConfig(daemon.detector.stages);
   }
-  setup.models_dir = args.Get("models", setup.models_dir);
-  if (const auto racks = args.Get("racks")) {
+  setup.models_dir = flags.models.value_or(setup.models_dir);
+  if (const auto& racks = flags.racks) {
     setup.racks.clear();
     std::stringstream ss(*racks);
     for (std::string r; std::getline(ss, r, ',');) {
       if (!r.empty()) setup.racks.push_back(r);
     }
   }
-  setup.threads = static_cast<int>(args.GetInt("threads", setup.threads));
-  if (setup.threads < 1 || setup.threads > 64) throw UsageError("--threads must be in 1..64");
-  if (const auto m = args.Get("method")) {
-    if (!ParseMethod(*m, &setup.config.method)) {
-      throw UsageError("--method must be one of haar, f-haar, f-haar-icp, proposed; got '" + *m + "'");
-    }
-  }
-  if (args.Get("resolution")) {
-    setup.config.raster.resolution = args.GetDouble("resolution", 0);
-    if (!(setup.config.raster.resolution > 0.005 && setup.config.raster.resolution < 0.5)) {
-      throw UsageError("--resolution must be in (0.005, 0.5) m");
-    }
-  }
-  if (args.Get("heading-step-deg")) {
-    const double deg = args.GetDouble("heading-step-deg", 0);
-    if (!(deg > 0.1 && deg <= 30)) throw UsageError("--heading-step-deg must be in (0.1, 30]");
-    setup.config.matcher.heading_step = DegToRad(deg);
-  }
+  // The ranges and the method's name are checked by the options' validators.
+  if (flags.threads) setup.threads = static_cast<int>(*flags.threads);
+  if (flags.method) ParseMethod(*flags.method, &setup.config.method);
+  if (flags.resolution) setup.config.raster.resolution = *flags.resolution;
+  if (flags.heading_step_deg) setup.config.matcher.heading_step = DegToRad(*flags.heading_step_deg);
   return setup;
 }
 

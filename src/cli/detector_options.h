@@ -4,18 +4,31 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <ostream>
-#include <set>
 #include <string>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/detect/detector.h"
 
 namespace rackdet::cli {
 
-/// Option names (without "--") that DetectorOptions reads; add them to a parser's set.
-std::set<std::string> DetectorOptionNames();
+/// The detector options as given; an absent one leaves the --config file's value (or the
+/// default) in place.
+struct DetectorFlags {
+  std::optional<std::string> config;       ///< a rackdetd.toml
+  std::optional<std::string> models;       ///< the models directory
+  std::optional<std::string> racks;        ///< comma-separated rack types
+  std::optional<long> threads;             ///< [1, 64]
+  std::optional<std::string> method;       ///< a ParseMethod name
+  std::optional<double> resolution;        ///< [m] raster cell, (0.005, 0.5)
+  std::optional<double> heading_step_deg;  ///< [deg] (0.1, 30]
+};
+
+/// Adds --config, --models, --racks, --threads, --method, --resolution, --heading-step-deg
+/// to `app` (in their own help group), read into *flags.
+void AddDetectorOptions(CLI::App& app, DetectorFlags* flags);
 
 struct DetectorSetup {
   std::string models_dir;
@@ -24,14 +37,9 @@ struct DetectorSetup {
   DetectorConfig config;
 };
 
-/// Parses a detector command's arguments into `args` (built with DetectorOptionNames() plus
-/// the command's own). Returns false when --help was given (the usage is then printed to
-/// `out`); throws UsageError when no log is given.
-bool ParseLogCommand(ArgParser& args, const Args& argv, const char* usage, std::ostream& out);
-
 /// From --config FILE (a rackdetd.toml), then --models, --racks a,b, --threads, --method,
-/// --resolution, --heading-step-deg on top. Throws UsageError / ConfigError with the reason.
-DetectorSetup ReadDetectorSetup(const ArgParser& args);
+/// --resolution, --heading-step-deg on top. Throws ConfigError with the reason.
+DetectorSetup ReadDetectorSetup(const DetectorFlags& flags);
 
 std::unique_ptr<Detector> MakeDetector(const DetectorSetup& setup);
 

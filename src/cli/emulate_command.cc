@@ -5,26 +5,48 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <string>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/formats/scan_log.h"
 #include "rackdet/sim/sensor_emulators.h"
 
 namespace rackdet::cli {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet emulate --protocol scip2|cola-a --log LOG [--port P] [--rate HZ] [--loop]\n"
-    "                       [--topic T]\n"
-    "  Serves the scans of LOG (a scan log, ROS 1 bag or CARMEN log) as a live sensor on\n"
-    "  127.0.0.1:P (default: the sensor's usual port, 10940 for scip2, 2112 for cola-a; 0 picks\n"
-    "  a free one), one client at a time, until the log ends (or forever with --loop) or\n"
-    "  SIGINT/SIGTERM.\n"
-    "  --rate HZ   scans per second (default: the log's scan period, else 10 Hz)\n"
-    "  --topic T   the LaserScan topic of a bag with several\n";
+struct EmulateOptions {
+  std::string protocol;
+  std::string log;
+  std::optional<long> port;    ///< none: the protocol's usual port
+  std::optional<double> rate;  ///< [Hz] none: the log's scan period, else 10 Hz
+  bool loop = false;
+  std::string topic;
+};
+
+void AddOptions(CLI::App& app, EmulateOptions* o) {
+  app.footer(
+      "Serves the scans of LOG (a scan log, ROS 1 bag or CARMEN log) as a live sensor on\n"
+      "127.0.0.1:P, one client at a time, until the log ends (or forever with --loop) or\n"
+      "SIGINT/SIGTERM.");
+  app.add_option("--protocol", o->protocol, "the sensor's protocol")
+      ->required()
+      ->check(CLI::IsMember({"scip2", "cola-a"}));
+  app.add_option("--log", o->log, "the recording to serve")->required()->type_name("LOG");
+  AddNumber(app, "--port", &o->port,
+            "the port (default: the sensor's usual one, 10940 for scip2, 2112 for cola-a; 0 picks "
+            "a free one)")
+      ->type_name("P")
+      ->check(InRange(0, 65535));
+  AddNumber(app, "--rate", &o->rate,
+            "scans per second (default: the log's scan period, else 10 Hz)")
+      ->type_name("HZ")
+      ->check(Above(0));
+  app.add_flag("--loop", o->loop, "start the log again at its end");
+  app.add_option("--topic", o->topic, "the LaserScan topic of a bag with several")->type_name("T");
+}
 
 // The log's scans, from the start again at its end when looping.
 class LogFeed {
@@ -52,40 +74,19 @@ class LogFeed {
   std::unique_ptr<ScanSource> source_;
 };
 
-}  // namespace
-
-int RunEmulate(const Args& args, std::ostream& out, std::ostream& err) {
-  ArgParser parser({"protocol", "port", "log", "rate", "topic"}, {"loop", "help"});
-  parser.Parse(args);
-  if (parser.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  const std::string protocol_name = parser.Get("protocol", "");
-  SensorProtocol protocol;
-  if (protocol_name == "scip2") {
-    protocol = SensorProtocol::kScip2;
-  } else if (protocol_name == "cola-a") {
-    protocol = SensorProtocol::kColaA;
-  } else {
-    throw UsageError("--protocol must be scip2 or cola-a\n" + std::string(kUsage));
-  }
-  const std::optional<std::string> log = parser.Get("log");
-  if (!log) throw UsageError("--log is required\n" + std::string(kUsage));
-  if (!parser.positional().empty())
-    throw UsageError("unexpected argument '" + parser.positional()[0] + "'");
-  const long port = parser.GetInt("port", protocol == SensorProtocol::kScip2 ? 10940 : 2112);
-  if (port < 0 || port > 65535) throw UsageError("--port must be 0..65535");
-  const double rate = parser.GetDouble("rate", 0.0);
-  if (parser.Has("rate") && !(rate > 0.0 && std::isfinite(rate)))
-    throw UsageError("--rate must be positive");
-  const bool loop = parser.Has("loop");
+int Emulate(const EmulateOptions& o, std::ostream& out, std::ostream& err) {
+  const std::string& protocol_name = o.protocol;
+  const SensorProtocol protocol =
+      protocol_name == "scip2" ? SensorProtocol::kScip2 : SensorProtocol::kColaA;
+  const long port = o.port.value_or(protocol == SensorProtocol::kScip2 ? 10940 : 2112);
+  const double rate = o.rate.value_or(0.0);
+  const bool loop = o.loop;
 
   // The geometry the sensor announces is the first scan's.
-  auto feed = std::make_shared<LogFeed>(*log, parser.Get("topic", ""), loop);
+  auto feed = std::make_shared<LogFeed>(o.log, o.topic, loop);
   std::optional<LogRecord> first = feed->First();
   if (!first) {
-    err << "rackdet emulate: " << *log << " holds no scans\n";
+    err << "rackdet emulate: " << o.log << " holds no scans\n";
     return 1;
   }
   SensorSpec spec;
@@ -122,7 +123,7 @@ int RunEmulate(const Args& args, std::ostream& out, std::ostream& err) {
     };
     SensorEmulator emulator(options, spec, std::move(scans));
     out << "rackdet emulate: " << protocol_name << " sensor on 127.0.0.1:" << emulator.port()
-        << ", " << spec.beam_count << " beams at " << options.rate_hz << " Hz from " << *log
+        << ", " << spec.beam_count << " beams at " << options.rate_hz << " Hz from " << o.log
         << (loop ? " (looping)" : "") << "\n"
         << "  try: rackdetd --input " << protocol_name << "://127.0.0.1:" << emulator.port()
         << "\n";
@@ -149,6 +150,14 @@ int RunEmulate(const Args& args, std::ostream& out, std::ostream& err) {
   }
   pthread_sigmask(SIG_SETMASK, &previous, nullptr);
   return 0;
+}
+
+}  // namespace
+
+Run AddEmulate(CLI::App& app) {
+  auto o = std::make_shared<EmulateOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Emulate(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

@@ -7,9 +7,10 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
+#include <optional>
 #include <ostream>
 
-#include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
@@ -22,13 +23,37 @@ namespace rackdet::cli {
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet eval LOG... [--json FILE] [--plots DIR] [--misses FILE] [--no-oracle] [--max-scans N]\n"
-    "                    [--config FILE] [--models DIR] [--racks a,b] [--threads N] [--method M]\n"
-    "Compares the detector's output with the logs' truth lines.\n"
-    "--misses FILE writes one JSON line per missed rack (\"kind\": \"missed\": scene, scan index,\n"
-    "truth pose, the pipeline stage that lost it) and per false detection (\"kind\": \"false\");\n"
-    "draw one with `rackdet render LOG --scan I --detect`.\n";
+struct EvalOptions {
+  std::vector<std::string> logs;
+  std::optional<std::string> json_path, plots_dir, misses_path;
+  bool no_oracle = false;
+  long max_scans = 0;  ///< per log; 0: all
+  std::string topic;   ///< empty: every sensor
+  DetectorFlags detector;
+};
+
+void AddOptions(CLI::App& app, EvalOptions* o) {
+  app.footer(
+      "Compares the detector's output with the logs' truth lines.\n"
+      "--misses FILE writes one JSON line per missed rack (\"kind\": \"missed\": scene, scan\n"
+      "index, truth pose, the pipeline stage that lost it) and per false detection (\"kind\":\n"
+      "\"false\"); draw one with `rackdet render LOG --scan I --detect`.");
+  app.add_option("LOG", o->logs, "the recordings, with truth lines")->required();
+  app.add_option("--json", o->json_path, "also write the figures, PR and ROC curves as JSON")
+      ->type_name("FILE");
+  app.add_option("--plots", o->plots_dir, "write the cascade's PR and ROC plots (pr.svg, roc.svg)")
+      ->type_name("DIR");
+  app.add_option("--misses", o->misses_path,
+                 "write the missed racks and false detections, JSON Lines")
+      ->type_name("FILE");
+  app.add_flag("--no-oracle", o->no_oracle, "leave out the oracle's pose error floor");
+  AddNumber(app, "--max-scans", &o->max_scans, "only the first N scans of each log, 0: all")
+      ->type_name("N");
+  app.add_option("--topic", o->topic,
+                 "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
+      ->type_name("T");
+  AddDetectorOptions(app, &o->detector);
+}
 
 std::string Fmt(const char* fmt, double v) {
   if (!std::isfinite(v)) return "-";
@@ -107,22 +132,16 @@ void WriteCurveJson(daemon::JsonWriter& w, const std::vector<std::pair<double, d
   w.EndArray();
 }
 
-}  // namespace
-
-int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
-  std::set<std::string> options = DetectorOptionNames();
-  for (const char* o : {"json", "plots", "misses", "max-scans", "topic"}) options.insert(o);
-  ArgParser args(options, {"help", "no-oracle"});
-  if (!ParseLogCommand(args, argv, kUsage, out)) return 0;
-  const DetectorSetup setup = ReadDetectorSetup(args);
+int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
+  const DetectorSetup setup = ReadDetectorSetup(o.detector);
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
-  const bool oracle = !args.Has("no-oracle");
-  const long max_scans = args.GetInt("max-scans", 0);
+  const bool oracle = !o.no_oracle;
+  const long max_scans = o.max_scans;
   Evaluation eval(detector->models(), MatchConfig{}, oracle);
   std::uint64_t skipped = 0;
-  for (const std::string& path : args.positional()) {
-    const auto source = OpenAnyScanSource(path, args.Get("topic", ""));
+  for (const std::string& path : o.logs) {
+    const auto source = OpenAnyScanSource(path, o.topic);
     const std::string scene = SceneName(path);
     long n = 0;
     while (auto rec = source->Next()) {
@@ -189,7 +208,7 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
   out << line;
   if (skipped > 0) out << "\n" << skipped << " malformed record(s) skipped\n";
 
-  if (const auto json_path = args.Get("json")) {
+  if (const auto& json_path = o.json_path) {
     daemon::JsonWriter w;
     w.BeginObject();
     w.Key("method").String(MethodName(setup.config.method));
@@ -221,7 +240,7 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
     f << w.str() << '\n';
     if (!f) throw std::runtime_error(*json_path + ": cannot write");
   }
-  if (const auto misses_path = args.Get("misses")) {
+  if (const auto& misses_path = o.misses_path) {
     std::ofstream f(*misses_path);
     const auto pose = [](daemon::JsonWriter& w, const char* key, const Pose2& p) {
       w.Key(key).BeginObject().Key("x").Number(p.x).Key("y").Number(p.y).Key("yaw").Number(p.yaw).EndObject();
@@ -260,7 +279,7 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
     }
     if (!f) throw std::runtime_error(*misses_path + ": cannot write");
   }
-  if (const auto dir = args.Get("plots")) {
+  if (const auto& dir = o.plots_dir) {
     std::filesystem::create_directories(*dir);
     WriteSvgFile(*dir + "/pr.svg", RenderLinePlotSvg("Cascade precision-recall on merged ROIs", "recall",
                                                      "precision", {{"cascade", pr}}));
@@ -271,6 +290,14 @@ int RunEval(const Args& argv, std::ostream& out, std::ostream& err) {
   }
   (void)err;
   return 0;
+}
+
+}  // namespace
+
+Run AddEval(CLI::App& app) {
+  auto o = std::make_shared<EvalOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Eval(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

@@ -2,26 +2,34 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <memory>
 #include <ostream>
 #include <string>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/formats/scan_log.h"
 #include "rackdet/formats/scan_source.h"
 
 namespace rackdet::cli {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet info LOG... [--topic T]\n"
-    "\n"
-    "Prints, per recording (native scan log plain or gzip, ROS bag, CARMEN log): the format,\n"
-    "each sensor (name, field of view, beams, angular step, range limits, rate), the scan\n"
-    "count and duration, the truth racks by type, and the fraction of beams without a valid\n"
-    "range (no echo: inf or beyond range_max; error: nan or below range_min).\n"
-    "\n"
-    "  --topic T   a ROS bag's LaserScan topic or a CARMEN laser record type (default: all)\n";
+struct InfoOptions {
+  std::vector<std::string> logs;
+  std::string topic;  ///< empty: every sensor
+};
+
+void AddOptions(CLI::App& app, InfoOptions* o) {
+  app.footer(
+      "Prints, per recording (native scan log plain or gzip, ROS bag, CARMEN log): the format,\n"
+      "each sensor (name, field of view, beams, angular step, range limits, rate), the scan\n"
+      "count and duration, the truth racks by type, and the fraction of beams without a valid\n"
+      "range (no echo: inf or beyond range_max; error: nan or below range_min).");
+  app.add_option("LOG", o->logs, "the recordings")->required();
+  app.add_option("--topic", o->topic,
+                 "a ROS bag's LaserScan topic or a CARMEN laser record type (default: all)")
+      ->type_name("T");
+}
 
 std::string Fmt(const char* format, double v) {
   char buf[64];
@@ -122,28 +130,26 @@ void Describe(const std::string& path, const std::string& topic, std::ostream& o
   if (source->skipped() > 0) out << "  skipped     " << source->skipped() << " malformed records\n";
 }
 
-}  // namespace
-
-int RunInfo(const Args& args, std::ostream& out, std::ostream& err) {
-  ArgParser parser({"topic"}, {"help"});
-  parser.Parse(args);
-  if (parser.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  if (parser.positional().empty()) throw UsageError("expected at least one LOG\n" + std::string(kUsage));
-  const std::string topic = parser.Get("topic", "");
+int Info(const InfoOptions& o, std::ostream& out, std::ostream& err) {
   int rc = 0;
-  for (std::size_t i = 0; i < parser.positional().size(); ++i) {
+  for (std::size_t i = 0; i < o.logs.size(); ++i) {
     if (i > 0) out << "\n";
     try {
-      Describe(parser.positional()[i], topic, out);
+      Describe(o.logs[i], o.topic, out);
     } catch (const std::exception& e) {
       err << "rackdet info: " << e.what() << "\n";
       rc = 1;
     }
   }
   return rc;
+}
+
+}  // namespace
+
+Run AddInfo(CLI::App& app) {
+  auto o = std::make_shared<InfoOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Info(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

@@ -9,11 +9,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <memory>
+#include <optional>
 #include <ostream>
 #include <string>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/core/types.h"
 #include "rackdet/protocol/json.h"
 
@@ -85,24 +87,31 @@ std::string Pretty(const JsonValue& m) {
   return "[" + type + "] " + w.str();
 }
 
-}  // namespace
+struct ListenOptions {
+  std::string socket = kDefaultSocket;
+  long count = 0;  ///< detection messages before exiting; 0: until the daemon stops
+  bool json = false;
+  std::optional<double> timeout;  ///< [s] without a message before failing; none: forever
+};
 
-int RunListen(const Args& args, std::ostream& out, std::ostream& err) {
-  ArgParser parser({"socket", "count", "timeout"}, {"json", "help"});
-  parser.Parse(args);
-  if (parser.Has("help")) {
-    out << "usage: rackdet listen [--socket PATH] [--count N] [--json] [--timeout S]\n"
-           "  --socket PATH  rackdetd's socket (default " << kDefaultSocket << ")\n"
-           "  --count N      exit after N detection messages (default: until the daemon stops)\n"
-           "  --json         print the raw JSON lines (every message type)\n"
-           "  --timeout S    fail if nothing arrives for S seconds (default: wait forever)\n";
-    return 0;
-  }
-  const std::string path = parser.Get("socket", kDefaultSocket);
-  const long count = parser.GetInt("count", 0);
-  const double timeout_s = parser.GetDouble("timeout", -1.0);
-  const bool json = parser.Has("json");
-  if (count < 0) throw UsageError("--count must be >= 0");
+void AddOptions(CLI::App& app, ListenOptions* o) {
+  app.add_option("--socket", o->socket, "rackdetd's socket")
+      ->type_name("PATH")
+      ->capture_default_str();
+  AddNumber(app, "--count", &o->count, "exit after N detection messages, 0: until the daemon stops")
+      ->type_name("N")
+      ->check(AtLeast(0));
+  app.add_flag("--json", o->json, "print the raw JSON lines (every message type)");
+  AddNumber(app, "--timeout", &o->timeout,
+            "fail if nothing arrives for S seconds (default: wait forever)")
+      ->type_name("S");
+}
+
+int Listen(const ListenOptions& o, std::ostream& out, std::ostream& err) {
+  const std::string& path = o.socket;
+  const long count = o.count;
+  const double timeout_s = o.timeout.value_or(-1.0);
+  const bool json = o.json;
 
   sockaddr_un addr{};
   addr.sun_family = AF_UNIX;
@@ -162,6 +171,14 @@ int RunListen(const Args& args, std::ostream& out, std::ostream& err) {
   }
   ::close(fd);
   return rc;
+}
+
+}  // namespace
+
+Run AddListen(CLI::App& app) {
+  auto o = std::make_shared<ListenOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Listen(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

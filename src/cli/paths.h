@@ -12,4 +12,9 @@ namespace rackdet::cli {
 /// reports that.
 std::string DefaultModelsDir();
 
+/// The --help text of a --models option whose default is DefaultModelsDir().
+inline constexpr const char* kModelsDirHelp =
+    "rack models directory (default: $RACKDET_MODELS_DIR, else the source tree's models/ for a "
+    "program in its build tree, else the installed ones)";
+
 }  // namespace rackdet::cli

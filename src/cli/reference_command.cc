@@ -1,12 +1,13 @@
 // rackdet reference --rack R.rack --out R.refs: the multi-reference ICP's reference views of a
 // rack type, ray cast from its model (reference_views.h), plus the full-outline reference.
 #include <cstdio>
+#include <memory>
 #include <ostream>
 #include <sstream>
 #include <string>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/formats/model_io.h"
 #include "rackdet/formats/reference_io.h"
 #include "rackdet/train/reference_views.h"
@@ -14,23 +15,36 @@
 namespace rackdet::cli {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet reference --rack R.rack --out R.refs [--views a,b,...] [--spacing M]\n"
-    "                         [--distance M] [--occlusion] [--no-outline]\n"
-    "\n"
-    "Ray casts a rack model into the reference views of the multi-reference ICP (paper Fig. 4)\n"
-    "and writes them as a rackdet-refs file: one view per region around the rack (front,\n"
-    "front-left, front-right, left, right, under, back, back-left, back-right), each the leg\n"
-    "faces visible from its viewpoint sampled every --spacing metres with their normals, then\n"
-    "the full outline (every face), the single reference of the F-Haar + single ICP baseline.\n"
-    "\n"
-    "  --rack R.rack    the rack model (required)\n"
-    "  --out R.refs     the file to write (required)\n"
-    "  --views LIST     comma-separated subset of the views, in that order (default: all nine)\n"
-    "  --spacing M      sample spacing along the surfaces [m] (default 0.001)\n"
-    "  --distance M     how far outside the legs the viewpoints stand [m] (default 1.5)\n"
-    "  --occlusion      let legs hide each other (default: each leg is cast alone)\n"
-    "  --no-outline     leave out the full-outline reference\n";
+struct ReferenceOptions {
+  std::string rack_path, out_path;
+  std::string views;  ///< comma-separated; empty: all nine
+  ReferenceViewConfig config;
+  bool no_outline = false;
+};
+
+void AddOptions(CLI::App& app, ReferenceOptions* o) {
+  app.footer(
+      "Ray casts a rack model into the reference views of the multi-reference ICP (paper Fig. 4)\n"
+      "and writes them as a rackdet-refs file: one view per region around the rack (front,\n"
+      "front-left, front-right, left, right, under, back, back-left, back-right), each the leg\n"
+      "faces visible from its viewpoint sampled every --spacing metres with their normals, then\n"
+      "the full outline (every face), the single reference of the F-Haar + single ICP baseline.");
+  app.add_option("--rack", o->rack_path, "the rack model")->required()->type_name("R.rack");
+  app.add_option("--out", o->out_path, "the file to write")->required()->type_name("R.refs");
+  app.add_option("--views", o->views,
+                 "comma-separated subset of the views, in that order (default: all nine)")
+      ->type_name("LIST");
+  AddNumber(app, "--spacing", &o->config.point_spacing, "sample spacing along the surfaces [m]")
+      ->type_name("M")
+      ->check(Between(0, 0.05, false, true));
+  AddNumber(app, "--distance", &o->config.view_distance,
+            "how far outside the legs the viewpoints stand [m]")
+      ->type_name("M")
+      ->check(Above(0));
+  app.add_flag("--occlusion", o->config.inter_leg_occlusion,
+               "let legs hide each other (default: each leg is cast alone)");
+  app.add_flag("--no-outline", o->no_outline, "leave out the full-outline reference");
+}
 
 std::vector<std::string> SplitCommas(const std::string& text) {
   std::vector<std::string> out;
@@ -42,37 +56,11 @@ std::vector<std::string> SplitCommas(const std::string& text) {
   return out;
 }
 
-}  // namespace
-
-int RunReference(const Args& args, std::ostream& out, std::ostream& err) {
-  ArgParser parser({"rack", "out", "views", "spacing", "distance"},
-                   {"occlusion", "no-outline", "help"});
-  ReferenceViewConfig config;
-  std::string rack_path, out_path;
-  std::vector<std::string> wanted;
-  try {
-    parser.Parse(args);
-    if (parser.Has("help")) {
-      out << kUsage;
-      return 0;
-    }
-    if (!parser.positional().empty()) throw UsageError("unexpected '" + parser.positional()[0] + "'");
-    rack_path = parser.Get("rack", "");
-    out_path = parser.Get("out", "");
-    if (rack_path.empty()) throw UsageError("--rack is required");
-    if (out_path.empty()) throw UsageError("--out is required");
-    config.point_spacing = parser.GetDouble("spacing", config.point_spacing);
-    config.view_distance = parser.GetDouble("distance", config.view_distance);
-    if (!(config.point_spacing > 0.0) || config.point_spacing > 0.05) {
-      throw UsageError("--spacing must be in (0, 0.05] m");
-    }
-    if (!(config.view_distance > 0.0)) throw UsageError("--distance must be > 0");
-    config.inter_leg_occlusion = parser.Has("occlusion");
-    wanted = SplitCommas(parser.Get("views", ""));
-  } catch (const UsageError& e) {
-    err << "rackdet reference: " << e.what() << "\n\n" << kUsage;
-    return 2;
-  }
+int Reference(const ReferenceOptions& o, std::ostream& out, std::ostream& err) {
+  ReferenceViewConfig config = o.config;
+  const std::string& rack_path = o.rack_path;
+  const std::string& out_path = o.out_path;
+  const std::vector<std::string> wanted = SplitCommas(o.views);
 
   try {
     const RackModel rack = LoadRackModel(rack_path);
@@ -96,7 +84,7 @@ int RunReference(const Args& args, std::ostream& out, std::ostream& err) {
     ReferenceSet set;
     set.rack = rack.name;
     set.views = BuildReferenceViews(rack, config);
-    if (!parser.Has("no-outline")) set.views.push_back(BuildOutlineReference(rack, config.point_spacing));
+    if (!o.no_outline) set.views.push_back(BuildOutlineReference(rack, config.point_spacing));
 
     char spacing[32];
     std::snprintf(spacing, sizeof spacing, "%g", config.point_spacing);
@@ -117,6 +105,14 @@ int RunReference(const Args& args, std::ostream& out, std::ostream& err) {
     return 1;
   }
   return 0;
+}
+
+}  // namespace
+
+Run AddReference(CLI::App& app) {
+  auto o = std::make_shared<ReferenceOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Reference(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

@@ -10,7 +10,6 @@
 #include <system_error>
 #include <vector>
 
-#include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/paths.h"
@@ -22,30 +21,54 @@
 namespace rackdet::cli {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet render LOG --scan I --out FILE.svg [options]\n"
-    "       rackdet render LOG --all-dir DIR [--every N] [options]\n"
-    "\n"
-    "Draws a scan (0-based index I in the recording) with its truth racks as SVG: sensor\n"
-    "frame, x forward drawn up, y left drawn left. --all-dir writes every N-th scan's\n"
-    "picture into DIR as scan_000000.svg, scan_000001.svg, ... (the index in the log).\n"
-    "\n"
-    "  --scan I       the scan to draw\n"
-    "  --out FILE     the SVG file to write (with --scan)\n"
-    "  --all-dir DIR  draw a sequence into DIR (created if missing)\n"
-    "  --every N      with --all-dir: every N-th scan (default 1)\n"
-    "  --models DIR   rack models (*.rack; default: $RACKDET_MODELS_DIR, the source tree's\n"
-    "                 models/, or the installed ones)\n"
-    "  --extent M     half-width of the view [m] (default: fit the scan and racks)\n"
-    "  --size PX      side of the picture [px] (default 800)\n"
-    "  --topic T      a ROS bag's LaserScan topic / CARMEN laser type (default: all)\n"
-    "  --detect       run the detector and draw its detections (red) and the ROIs the\n"
-    "                 cascade judged; with --config/--racks/--method as for replay\n";
-
 struct RenderOptions {
+  std::string log;
+  std::optional<long> scan;  ///< the one scan to draw (with out_path)
+  std::optional<std::string> out_path;
+  std::optional<std::string> all_dir;  ///< or every `every`-th scan into this directory
+  long every = 1;
   double half_extent = 0.0;  ///< [m] 0: fit
-  int size_px = 800;
+  long size_px = 800;
+  std::string topic;  ///< empty: every sensor
+  bool detect = false;
+  DetectorFlags detector;  ///< --models also names the models drawn
 };
+
+void AddOptions(CLI::App& app, RenderOptions* o) {
+  app.footer(
+      "rackdet render LOG --scan I --out FILE.svg [OPTIONS]\n"
+      "rackdet render LOG --all-dir DIR [--every N] [OPTIONS]\n"
+      "Draws a scan (0-based index I in the recording) with its truth racks as SVG: sensor\n"
+      "frame, x forward drawn up, y left drawn left. --all-dir writes every N-th scan's\n"
+      "picture into DIR as scan_000000.svg, scan_000001.svg, ... (the index in the log).");
+  app.add_option("LOG", o->log, "the recording")->required();
+  CLI::Option* scan =
+      AddNumber(app, "--scan", &o->scan, "the scan to draw")->type_name("I")->check(AtLeast(0));
+  CLI::Option* out = app.add_option("--out", o->out_path, "the SVG file to write (with --scan)")
+                         ->type_name("FILE");
+  CLI::Option* all_dir =
+      app.add_option("--all-dir", o->all_dir, "draw a sequence into DIR (created if missing)")
+          ->type_name("DIR");
+  CLI::Option* every = AddNumber(app, "--every", &o->every, "with --all-dir: every N-th scan")
+                           ->type_name("N")
+                           ->check(AtLeast(1));
+  scan->needs(out)->excludes(all_dir);
+  out->excludes(all_dir);
+  every->excludes(scan);
+  AddNumber(app, "--extent", &o->half_extent,
+            "half-width of the view [m], 0: fit the scan and racks")
+      ->type_name("M")
+      ->check(AtLeast(0));
+  AddNumber(app, "--size", &o->size_px, "side of the picture [px]")
+      ->type_name("PX")
+      ->check(InRange(200, 10000));
+  app.add_option("--topic", o->topic,
+                 "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
+      ->type_name("T");
+  app.add_flag("--detect", o->detect,
+               "run the detector and draw its detections (red) and the ROIs the cascade judged");
+  AddDetectorOptions(app, &o->detector);
+}
 
 /// Truth rack types without a model, reported once at the end.
 using MissingModels = std::set<std::string>;
@@ -61,7 +84,7 @@ ScanPicture BuildScanPicture(const LogRecord& rec, std::uint64_t index, const st
                   "  t=" + stamp + " s  " + rec.sensor;
   picture.points = ScanToPoints(rec.scan);
   picture.half_extent_m = options.half_extent;
-  picture.size_px = options.size_px;
+  picture.size_px = static_cast<int>(options.size_px);
   if (!rec.scan.ranges.empty()) {
     const double a0 = rec.scan.angle_min;
     const double a1 = rec.scan.Angle(rec.scan.ranges.size() - 1);
@@ -88,8 +111,8 @@ ScanPicture BuildScanPicture(const LogRecord& rec, std::uint64_t index, const st
   return picture;
 }
 
-std::vector<RackModel> LoadModels(const ArgParser& parser, std::ostream& err) {
-  if (const auto dir = parser.Get("models")) return LoadRackModelsDir(*dir);
+std::vector<RackModel> LoadModels(const std::optional<std::string>& models_dir, std::ostream& err) {
+  if (models_dir) return LoadRackModelsDir(*models_dir);
   const std::string dir = DefaultModelsDir();
   std::error_code ec;
   if (!std::filesystem::is_directory(dir, ec)) {
@@ -99,54 +122,28 @@ std::vector<RackModel> LoadModels(const ArgParser& parser, std::ostream& err) {
   return LoadRackModelsDir(dir);
 }
 
-}  // namespace
+int Render(const RenderOptions& o, std::ostream& out, std::ostream& err) {
+  // --scan needs --out and excludes --all-dir (the options say so); one of them is needed.
+  const bool one = o.scan.has_value(), all = o.all_dir.has_value();
+  if (!one && !all) throw UsageError("give either --scan I (with --out FILE) or --all-dir DIR");
+  const long wanted = o.scan.value_or(0);
+  const long every = o.every;
 
-int RunRender(const Args& args, std::ostream& out, std::ostream& err) {
-  std::set<std::string> option_names = {"scan", "out", "all-dir", "every", "models", "extent", "size", "topic"};
-  for (const std::string& o : DetectorOptionNames()) option_names.insert(o);
-  ArgParser parser(option_names, {"help", "detect"});
-  parser.Parse(args);
-  if (parser.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  if (parser.positional().size() != 1) {
-    throw UsageError("expected exactly one LOG, got " + std::to_string(parser.positional().size()) + "\n" +
-                     kUsage);
-  }
-  const bool one = parser.Has("scan"), all = parser.Has("all-dir");
-  if (one == all) throw UsageError("give either --scan I (with --out FILE) or --all-dir DIR\n" + std::string(kUsage));
-  if (one && !parser.Has("out")) throw UsageError("--scan needs --out FILE.svg");
-  if (all && parser.Has("out")) throw UsageError("--out goes with --scan; --all-dir names its own files");
-  if (one && parser.Has("every")) throw UsageError("--every goes with --all-dir");
-  const long wanted = parser.GetInt("scan", 0);
-  if (wanted < 0) throw UsageError("--scan must be >= 0");
-  const long every = parser.GetInt("every", 1);
-  if (every < 1) throw UsageError("--every must be >= 1");
-  RenderOptions options;
-  options.half_extent = parser.GetDouble("extent", 0.0);
-  if (!(options.half_extent >= 0.0) || !std::isfinite(options.half_extent)) {
-    throw UsageError("--extent must be a distance >= 0 (0: fit)");
-  }
-  const long size = parser.GetInt("size", 800);
-  if (size < 200 || size > 10000) throw UsageError("--size must be 200 .. 10000 px");
-  options.size_px = static_cast<int>(size);
-
-  const std::string log = parser.positional()[0];
-  const std::vector<RackModel> models = LoadModels(parser, err);
-  auto source = OpenAnyScanSource(log, parser.Get("topic", ""));
+  const std::string& log = o.log;
+  const std::vector<RackModel> models = LoadModels(o.detector.models, err);
+  auto source = OpenAnyScanSource(log, o.topic);
   MissingModels missing;
   std::unique_ptr<Detector> detector;
   std::unique_ptr<ThreadPool> pool;
-  if (parser.Has("detect")) {
-    const DetectorSetup setup = ReadDetectorSetup(parser);
+  if (o.detect) {
+    const DetectorSetup setup = ReadDetectorSetup(o.detector);
     detector = MakeDetector(setup);
     pool = std::make_unique<ThreadPool>(setup.threads);
   }
 
   std::string dir;
   if (all) {
-    dir = *parser.Get("all-dir");
+    dir = *o.all_dir;
     std::error_code ec;
     std::filesystem::create_directories(dir, ec);
     if (ec) throw std::runtime_error(dir + ": cannot create: " + ec.message());
@@ -159,9 +156,10 @@ int RunRender(const Args& args, std::ostream& out, std::ostream& err) {
     if (all && i % static_cast<std::uint64_t>(every) != 0) continue;
     std::optional<DetectionResult> result;
     if (detector) result = detector->Detect(rec->scan, *pool);
-    const ScanPicture picture = BuildScanPicture(*rec, i, log, models, options, &missing, result ? &*result : nullptr);
+    const ScanPicture picture =
+        BuildScanPicture(*rec, i, log, models, o, &missing, result ? &*result : nullptr);
     if (one) {
-      WriteSvgFile(*parser.Get("out"), RenderScanSvg(picture));
+      WriteSvgFile(*o.out_path, RenderScanSvg(picture));
       found = true;
       break;  // the rest of the log is not read
     }
@@ -179,11 +177,19 @@ int RunRender(const Args& args, std::ostream& out, std::ostream& err) {
           << " (0-based)\n";
       return 1;
     }
-    out << "wrote " << *parser.Get("out") << "\n";
+    out << "wrote " << *o.out_path << "\n";
   } else {
     out << "wrote " << written << " pictures to " << dir << "\n";
   }
   return 0;
+}
+
+}  // namespace
+
+Run AddRender(CLI::App& app) {
+  auto o = std::make_shared<RenderOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Render(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

@@ -3,9 +3,9 @@
 //   {"stamp": s, "detections": [{"rack": "rack-a", "x": m, "y": m, "yaw": rad, "score": n, ...}]}
 // Poses are T_sensor_rack, in the sensor frame (the frame of the logs' truth lines).
 #include <iostream>
+#include <memory>
 #include <ostream>
 
-#include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "rackdet/core/thread_pool.h"
@@ -17,11 +17,22 @@ namespace rackdet::cli {
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet replay LOG... [--config FILE] [--models DIR] [--racks a,b] [--threads N]\n"
-    "                      [--method proposed|f-haar-icp|f-haar|haar] [--topic T]\n"
-    "Runs the detector over each scan of each log (native scan log, ROS bag, CARMEN log)\n"
-    "and prints one JSON object per scan, in input order, to standard output.\n";
+struct ReplayOptions {
+  std::vector<std::string> logs;
+  std::string topic;  ///< empty: every sensor
+  DetectorFlags detector;
+};
+
+void AddOptions(CLI::App& app, ReplayOptions* o) {
+  app.footer(
+      "Runs the detector over each scan of each log (native scan log, ROS bag, CARMEN log)\n"
+      "and prints one JSON object per scan, in input order, to standard output.");
+  app.add_option("LOG", o->logs, "the recordings")->required();
+  app.add_option("--topic", o->topic,
+                 "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
+      ->type_name("T");
+  AddDetectorOptions(app, &o->detector);
+}
 
 void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t index,
                    const LogRecord& rec, const DetectionResult& result) {
@@ -39,19 +50,13 @@ void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t
   w.EndObject();
 }
 
-}  // namespace
-
-int RunReplay(const Args& argv, std::ostream& out, std::ostream& err) {
-  std::set<std::string> options = DetectorOptionNames();
-  options.insert("topic");
-  ArgParser args(options, {"help"});
-  if (!ParseLogCommand(args, argv, kUsage, out)) return 0;
-  const DetectorSetup setup = ReadDetectorSetup(args);
+int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
+  const DetectorSetup setup = ReadDetectorSetup(o.detector);
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
-  const std::string topic = args.Get("topic", "");
+  const std::string& topic = o.topic;
   std::uint64_t skipped = 0;
-  for (const std::string& path : args.positional()) {
+  for (const std::string& path : o.logs) {
     const auto source = OpenAnyScanSource(path, topic);
     std::size_t index = 0;
     while (auto rec = source->Next()) {
@@ -65,6 +70,14 @@ int RunReplay(const Args& argv, std::ostream& out, std::ostream& err) {
   out.flush();
   if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
   return 0;
+}
+
+}  // namespace
+
+Run AddReplay(CLI::App& app) {
+  auto o = std::make_shared<ReplayOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args&, std::ostream& out, std::ostream& err) { return Replay(*o, out, err); };
 }
 
 }  // namespace rackdet::cli

@@ -1,12 +1,13 @@
 // rackdet simulate: a scenario's simulated scans, with ground truth, into a scan log. The
 // same arguments give the same file byte for byte.
-#include <cstdlib>
+#include <memory>
+#include <optional>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "cli/paths.h"
 #include "rackdet/formats/model_io.h"
 #include "rackdet/formats/scan_log.h"
@@ -16,46 +17,75 @@ namespace rackdet::cli {
 
 namespace {
 
-constexpr const char* kUsage =
-    "usage: rackdet simulate --scenario NAME --out FILE [--sensor NAME] [--seed N] [--scans K]\n"
-    "                        [--rack NAME] [--models DIR] [noise options]\n"
-    "Simulates a 2-D LiDAR in a scenario and writes a scan log with truth lines (gzip when\n"
-    "FILE ends in .gz). The same arguments give the same file byte for byte.\n"
-    "\n"
-    "  --scenario NAME   dock-approach | under-rack | aisle | clutter-negative\n"
-    "  --sensor NAME     tim571 (default) | ust10lx | r2000 |\n"
-    "                    custom:<fov_deg>,<step_deg>,<beams>,<range_min_m>,<range_max_m>,<hz>\n"
-    "  --seed N          random seed (default 1)\n"
-    "  --scans K         number of scans (default 300)\n"
-    "  --rack NAME       the target rack type for dock-approach / under-rack (default rack-a)\n"
-    "  --models DIR      rack models directory (default: the source tree's models/)\n"
-    "noise options:\n"
-    "  --no-noise               exact ranges (overrides the options below)\n"
-    "  --noise-sigma M          constant Gaussian range sigma [m] (default 0.010)\n"
-    "  --noise-prop F           extra sigma per metre of range (default 0.002 = 0.2 %)\n"
-    "  --dropout P              probability of a lost beam (default 0.003)\n"
-    "  --spurious P             probability of a spurious short return (default 0.001)\n"
-    "  --mixed-pixels P         probability of a mixed pixel at a depth edge (default 0.3)\n"
-    "  --angle-jitter-deg D     sigma of each beam's direction [deg] (default 0.0115)\n"
-    "  --range-resolution M     range step [m] (default 0.001; 0 = exact)\n";
-
-std::uint64_t ParseSeed(const std::string& text) {
-  char* end = nullptr;
-  const unsigned long long v = std::strtoull(text.c_str(), &end, 10);
-  if (text.empty() || text[0] == '-' || *end != '\0') {
-    throw UsageError("--seed expects a non-negative integer, got '" + text + "'");
-  }
-  return static_cast<std::uint64_t>(v);
+/// The sensor preset or custom:... description, checked by ParseSensor.
+CLI::Validator SensorValidator() {
+  return CLI::Validator(
+      [](std::string& text) {
+        try {
+          ParseSensor(text);
+          return std::string();
+        } catch (const std::invalid_argument& e) {
+          return std::string(e.what());
+        }
+      },
+      "");
 }
 
-double NonNegative(const ArgParser& args, const std::string& name, double fallback, double max) {
-  const double v = args.GetDouble(name, fallback);
-  if (!(v >= 0.0 && v <= max)) {
-    std::ostringstream os;
-    os << "--" << name << " must be in [0, " << max << "], got " << v;
-    throw UsageError(os.str());
-  }
-  return v;
+struct SimulateOptions {
+  std::string scenario;
+  std::string out_path;
+  std::string sensor = "tim571";
+  std::uint64_t seed = 1;
+  long scans = 300;
+  std::string rack = "rack-a";
+  std::optional<std::string> models;  ///< none: DefaultModelsDir()
+  NoiseModel noise;                   ///< angle_jitter is angle_jitter_deg's
+  double angle_jitter_deg = RadToDeg(NoiseModel{}.angle_jitter);
+  bool no_noise = false;
+};
+
+void AddOptions(CLI::App& app, SimulateOptions* o) {
+  app.footer(
+      "Simulates a 2-D LiDAR in a scenario and writes a scan log with truth lines (gzip when\n"
+      "FILE ends in .gz). The same arguments give the same file byte for byte.");
+  app.add_option("--scenario", o->scenario, "the scene and the sensor's path through it")
+      ->required()
+      ->type_name("NAME")
+      ->check(CLI::IsMember(ScenarioNames()));
+  app.add_option("--out", o->out_path, "the scan log to write")->required()->type_name("FILE");
+  app.add_option("--sensor", o->sensor,
+                 "tim571 | ust10lx | r2000 | custom:<fov_deg>,<step_deg>,<beams>,<range_min_m>,"
+                 "<range_max_m>,<hz>")
+      ->type_name("NAME")
+      ->capture_default_str()
+      ->check(SensorValidator());
+  AddNumber(app, "--seed", &o->seed, "random seed");
+  AddNumber(app, "--scans", &o->scans, "number of scans")
+      ->type_name("K")
+      ->check(InRange(1, 1000000));
+  app.add_option("--rack", o->rack, "the target rack type for dock-approach / under-rack")
+      ->type_name("NAME")
+      ->capture_default_str();
+  app.add_option("--models", o->models, kModelsDirHelp)->type_name("DIR");
+
+  const std::string noise = "Noise";
+  app.add_flag("--no-noise", o->no_noise, "exact ranges (overrides the options below)")
+      ->group(noise);
+  const auto add = [&](const char* name, double* value, const char* metavar, double max,
+                       const char* help) {
+    AddNumber(app, name, value, help)->type_name(metavar)->check(InRange(0.0, max))->group(noise);
+  };
+  add("--noise-sigma", &o->noise.range_sigma, "M", 10.0, "constant Gaussian range sigma [m]");
+  add("--noise-prop", &o->noise.range_sigma_proportional, "F", 1.0,
+      "extra sigma per metre of range [-]");
+  add("--dropout", &o->noise.dropout_probability, "P", 1.0, "probability of a lost beam");
+  add("--spurious", &o->noise.spurious_probability, "P", 1.0,
+      "probability of a spurious short return");
+  add("--mixed-pixels", &o->noise.mixed_pixel_probability, "P", 1.0,
+      "probability of a mixed pixel at a depth edge");
+  add("--angle-jitter-deg", &o->angle_jitter_deg, "D", 10.0,
+      "sigma of each beam's direction [deg]");
+  add("--range-resolution", &o->noise.range_resolution, "M", 1.0, "range step [m], 0: exact");
 }
 
 std::string Join(const std::vector<std::string>& names) {
@@ -64,56 +94,21 @@ std::string Join(const std::vector<std::string>& names) {
   return s;
 }
 
-}  // namespace
-
-int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
-  ArgParser args(
-      {"scenario", "sensor", "seed", "scans", "out", "rack", "models", "noise-sigma", "noise-prop",
-       "dropout", "spurious", "mixed-pixels", "angle-jitter-deg", "range-resolution"},
-      {"no-noise", "help"});
-  args.Parse(argv);
-  if (args.Has("help")) {
-    out << kUsage;
-    return 0;
-  }
-  if (!args.positional().empty())
-    throw UsageError("unexpected argument '" + args.positional()[0] + "'");
-  const auto scenario = args.Get("scenario");
-  if (!scenario) throw UsageError("--scenario is required (" + Join(ScenarioNames()) + ")");
-  bool known = false;
-  for (const auto& n : ScenarioNames()) known = known || n == *scenario;
-  if (!known)
-    throw UsageError("unknown scenario '" + *scenario + "' (" + Join(ScenarioNames()) + ")");
-  const auto out_path = args.Get("out");
-  if (!out_path || out_path->empty()) throw UsageError("--out FILE is required");
-
+int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std::ostream& err) {
+  if (o.out_path.empty()) throw UsageError("--out FILE is required");
   ScenarioConfig config;
-  config.scenario = *scenario;
-  try {
-    config.sensor = ParseSensor(args.Get("sensor", "tim571"));
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--sensor: ") + e.what());
-  }
-  config.seed = ParseSeed(args.Get("seed", "1"));
-  const long scans = args.GetInt("scans", 300);
-  if (scans < 1 || scans > 1000000) throw UsageError("--scans must be in [1, 1000000]");
-  config.scans = static_cast<int>(scans);
-  config.target_rack = args.Get("rack", "rack-a");
+  config.scenario = o.scenario;
+  config.sensor = ParseSensor(o.sensor);
+  config.seed = o.seed;
+  config.scans = static_cast<int>(o.scans);
+  config.target_rack = o.rack;
 
   NoiseModel& noise = config.noise;
-  noise.range_sigma = NonNegative(args, "noise-sigma", noise.range_sigma, 10.0);
-  noise.range_sigma_proportional =
-      NonNegative(args, "noise-prop", noise.range_sigma_proportional, 1.0);
-  noise.dropout_probability = NonNegative(args, "dropout", noise.dropout_probability, 1.0);
-  noise.spurious_probability = NonNegative(args, "spurious", noise.spurious_probability, 1.0);
-  noise.mixed_pixel_probability =
-      NonNegative(args, "mixed-pixels", noise.mixed_pixel_probability, 1.0);
-  noise.angle_jitter =
-      DegToRad(NonNegative(args, "angle-jitter-deg", RadToDeg(noise.angle_jitter), 10.0));
-  noise.range_resolution = NonNegative(args, "range-resolution", noise.range_resolution, 1.0);
-  if (args.Has("no-noise")) noise = NoiseModel::None();
+  noise = o.noise;
+  noise.angle_jitter = DegToRad(o.angle_jitter_deg);
+  if (o.no_noise) noise = NoiseModel::None();
 
-  const std::string models_dir = args.Get("models", DefaultModelsDir());
+  const std::string models_dir = o.models.value_or(DefaultModelsDir());
   config.racks = LoadRackModelsDir(models_dir);  // throws with the file and line
   if (config.racks.empty()) {
     err << "rackdet simulate: no *.rack models in " << models_dir << "\n";
@@ -126,7 +121,7 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
                      Join(rack_names) + ")");
   }
 
-  ScanLogWriter writer(*out_path, config.sensor);
+  ScanLogWriter writer(o.out_path, config.sensor);
   // The command line without the output name, so that the same settings give the same
   // bytes wherever the file is written.
   std::string command = "rackdet simulate";
@@ -160,9 +155,19 @@ int RunSimulate(const Args& argv, std::ostream& out, std::ostream& err) {
   });
   writer.Close();
   out << "rackdet simulate: " << scans_written << " scans of " << config.scenario << " ("
-      << config.sensor.name << ", seed " << config.seed << ") to " << *out_path << ", "
+      << config.sensor.name << ", seed " << config.seed << ") to " << o.out_path << ", "
       << truth_lines << " truth lines in " << with_truth << " scans\n";
   return 0;
+}
+
+}  // namespace
+
+Run AddSimulate(CLI::App& app) {
+  auto o = std::make_shared<SimulateOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args& args, std::ostream& out, std::ostream& err) {
+    return Simulate(*o, args, out, err);
+  };
 }
 
 }  // namespace rackdet::cli

@@ -28,12 +28,13 @@
 #include <filesystem>
 #include <iomanip>
 #include <map>
+#include <memory>
 #include <ostream>
 #include <random>
 #include <sstream>
 
-#include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/options.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/detect/detector.h"
 #include "rackdet/detect/haar_cascade.h"
@@ -370,26 +371,6 @@ double SecondsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-void PrintUsage(std::ostream& os) {
-  os << "usage: rackdet train --rack NAME --out FILE [options]\n"
-        "  --rack NAME                rack type to train (models DIR/NAME.rack)\n"
-        "  --models DIR               rack models directory (default: models)\n"
-        "  --out FILE                 cascade file to write\n"
-        "  --seed N                   training seed, >= 1000 (default 1000)\n"
-        "  --positives N              positive windows, both orientations counted (default 3000)\n"
-        "  --negatives-per-stage N    bootstrapped negatives per stage (default 5000)\n"
-        "  --stages N                 stage limit (default 12)\n"
-        "  --hit-rate X               stage hit-rate target (default 0.998)\n"
-        "  --false-alarm X            stage false-alarm target (default 0.5)\n"
-        "  --target-false-alarm X     overall false-alarm target (default 1e-4)\n"
-        "  --max-weak N               weak classifiers per stage at most (default 60)\n"
-        "  --features-per-round N     random features tried per boosting round (default 1500)\n"
-        "  --max-draws N              negative draws per stage at most (default 200000)\n"
-        "  --held-out N               held-out positives (negatives: 5x) (default 1000)\n"
-        "  --sensors LIST             comma-separated presets (default tim571,ust10lx,r2000)\n"
-        "  --threads N                worker threads (default 2)\n";
-}
-
 std::vector<std::string> SplitCommas(const std::string& s) {
   std::vector<std::string> out;
   std::stringstream ss(s);
@@ -399,47 +380,96 @@ std::vector<std::string> SplitCommas(const std::string& s) {
   return out;
 }
 
-}  // namespace
+/// A comma-separated list of sensor presets, at least one.
+CLI::Validator SensorPresets() {
+  return CLI::Validator(
+      [](std::string& text) {
+        const std::vector<std::string> names = SplitCommas(text);
+        if (names.empty()) return std::string("names no sensor preset");
+        for (const std::string& s : names) {
+          if (!SensorPreset(s)) return "unknown sensor preset '" + s + "'";
+        }
+        return std::string();
+      },
+      "");
+}
 
-int RunTrain(const Args& args, std::ostream& out, std::ostream& /*err*/) {
-  ArgParser p({"rack", "models", "out", "seed", "positives", "negatives-per-stage", "stages", "hit-rate",
-               "false-alarm", "target-false-alarm", "max-weak", "features-per-round", "max-draws", "held-out",
-               "sensors", "threads"},
-              {"help"});
-  p.Parse(args);
-  if (p.Has("help")) {
-    PrintUsage(out);
-    return 0;
-  }
-  if (!p.Get("rack") || !p.Get("out")) throw UsageError("--rack and --out are required (see --help)");
-  if (!p.positional().empty()) throw UsageError("unexpected argument '" + p.positional()[0] + "'");
-  const std::string rack_name = *p.Get("rack");
-  const std::string models_dir = p.Get("models", "models");
-  const std::string out_path = *p.Get("out");
-  const long seed = p.GetInt("seed", 1000);
-  if (seed < 1000) throw UsageError("--seed must be >= 1000 (seeds 1..999 are kept for evaluation data)");
-  const long positives_n = p.GetInt("positives", 3000);
-  const long held_out_n = p.GetInt("held-out", 1000);
-  const long threads = p.GetInt("threads", 2);
-  if (positives_n < 10 || held_out_n < 0 || threads < 1 || threads > 64) {
-    throw UsageError("--positives must be >= 10, --held-out >= 0, --threads in [1, 64]");
-  }
-  std::vector<std::string> sensors = SplitCommas(p.Get("sensors", "tim571,ust10lx,r2000"));
-  for (const std::string& s : sensors) {
-    if (!SensorPreset(s)) throw UsageError("unknown sensor preset '" + s + "'");
-  }
-  if (sensors.empty()) throw UsageError("--sensors is empty");
+struct TrainOptions {
+  std::string rack;
+  std::string models_dir = "models";
+  std::string out_path;
+  long seed = 1000;
+  long positives = 3000;
+  long negatives_per_stage = 5000;
+  long stages = 12;
+  double hit_rate = 0.998;
+  double false_alarm = CascadeTrainerConfig{}.stage_false_alarm;
+  double target_false_alarm = CascadeTrainerConfig{}.target_false_alarm;
+  long max_weak = CascadeTrainerConfig{}.max_weak_per_stage;
+  long features_per_round = CascadeTrainerConfig{}.features_per_round;
+  long max_draws = 200000;
+  long held_out = 1000;
+  std::string sensors = "tim571,ust10lx,r2000";
+  long threads = 2;
+};
+
+void AddOptions(CLI::App& app, TrainOptions* o) {
+  app.add_option("--rack", o->rack, "rack type to train (models DIR/NAME.rack)")
+      ->required()
+      ->type_name("NAME");
+  app.add_option("--models", o->models_dir, "rack models directory")
+      ->type_name("DIR")
+      ->capture_default_str();
+  app.add_option("--out", o->out_path, "cascade file to write")->required()->type_name("FILE");
+  AddNumber(app, "--seed", &o->seed, "training seed (1..999 are kept for evaluation data)")
+      ->type_name("N")
+      ->check(AtLeast(1000));
+  AddNumber(app, "--positives", &o->positives, "positive windows, both orientations counted")
+      ->type_name("N")
+      ->check(AtLeast(10));
+  AddNumber(app, "--negatives-per-stage", &o->negatives_per_stage,
+            "bootstrapped negatives per stage")
+      ->type_name("N");
+  AddNumber(app, "--stages", &o->stages, "stage limit")->type_name("N");
+  AddNumber(app, "--hit-rate", &o->hit_rate, "stage hit-rate target")->type_name("X");
+  AddNumber(app, "--false-alarm", &o->false_alarm, "stage false-alarm target")->type_name("X");
+  AddNumber(app, "--target-false-alarm", &o->target_false_alarm, "overall false-alarm target")
+      ->type_name("X");
+  AddNumber(app, "--max-weak", &o->max_weak, "weak classifiers per stage at most")->type_name("N");
+  AddNumber(app, "--features-per-round", &o->features_per_round,
+            "random features tried per boosting round")
+      ->type_name("N");
+  AddNumber(app, "--max-draws", &o->max_draws, "negative draws per stage at most")->type_name("N");
+  AddNumber(app, "--held-out", &o->held_out, "held-out positives (negatives: 5x)")
+      ->type_name("N")
+      ->check(AtLeast(0));
+  app.add_option("--sensors", o->sensors, "comma-separated sensor presets")
+      ->type_name("LIST")
+      ->capture_default_str()
+      ->check(SensorPresets());
+  AddNumber(app, "--threads", &o->threads, "worker threads")->type_name("N")->check(InRange(1, 64));
+}
+
+int Train(const TrainOptions& o, const Args& args, std::ostream& out) {
+  const std::string& rack_name = o.rack;
+  const std::string& models_dir = o.models_dir;
+  const std::string& out_path = o.out_path;
+  const long seed = o.seed;
+  const long positives_n = o.positives;
+  const long held_out_n = o.held_out;
+  const long threads = o.threads;
+  const std::vector<std::string> sensors = SplitCommas(o.sensors);
 
   CascadeTrainerConfig config;
   config.seed = static_cast<std::uint64_t>(seed);
-  config.max_stages = static_cast<int>(p.GetInt("stages", 12));
-  config.stage_hit_rate = p.GetDouble("hit-rate", 0.998);
-  config.stage_false_alarm = p.GetDouble("false-alarm", config.stage_false_alarm);
-  config.target_false_alarm = p.GetDouble("target-false-alarm", config.target_false_alarm);
-  config.max_weak_per_stage = static_cast<int>(p.GetInt("max-weak", config.max_weak_per_stage));
-  config.features_per_round = static_cast<int>(p.GetInt("features-per-round", config.features_per_round));
-  config.negatives_per_stage = static_cast<int>(p.GetInt("negatives-per-stage", 5000));
-  config.max_negative_draws_per_stage = p.GetInt("max-draws", 200000);
+  config.max_stages = static_cast<int>(o.stages);
+  config.stage_hit_rate = o.hit_rate;
+  config.stage_false_alarm = o.false_alarm;
+  config.target_false_alarm = o.target_false_alarm;
+  config.max_weak_per_stage = static_cast<int>(o.max_weak);
+  config.features_per_round = static_cast<int>(o.features_per_round);
+  config.negatives_per_stage = static_cast<int>(o.negatives_per_stage);
+  config.max_negative_draws_per_stage = o.max_draws;
   config.resolution = DetectorConfig{}.raster.resolution;
   config.rack = rack_name;
 
@@ -521,12 +551,13 @@ int RunTrain(const Args& args, std::ostream& out, std::ostream& /*err*/) {
   header << "Haar cascade of rack type '" << rack_name << "', written by rackdet train (see models/README.md).\n"
          << "command: rackdet train";
   for (const std::string& a : args) header << " " << a;
-  header << "\nseed " << seed << " (streams: 1 positives, 2 negatives, 3-4 held out); " << positives.size()
-         << " positives; sensors " << p.Get("sensors", "tim571,ust10lx,r2000") << "\n"
-         << "stage hit-rate " << config.stage_hit_rate << ", stage false-alarm " << config.stage_false_alarm
-         << ", target false-alarm " << config.target_false_alarm << ", max weak " << config.max_weak_per_stage
-         << ", features per round " << config.features_per_round << ", negatives per stage "
-         << config.negatives_per_stage << "\n"
+  header << "\nseed " << seed << " (streams: 1 positives, 2 negatives, 3-4 held out); "
+         << positives.size() << " positives; sensors " << o.sensors << "\n"
+         << "stage hit-rate " << config.stage_hit_rate << ", stage false-alarm "
+         << config.stage_false_alarm << ", target false-alarm " << config.target_false_alarm
+         << ", max weak " << config.max_weak_per_stage << ", features per round "
+         << config.features_per_round << ", negatives per stage " << config.negatives_per_stage
+         << "\n"
          << summary.str();
   SaveHaarCascade(out_path, result.cascade, header.str());
 
@@ -536,6 +567,14 @@ int RunTrain(const Args& args, std::ostream& out, std::ostream& /*err*/) {
       << ")\n"
       << "wrote " << out_path << "\n";
   return 0;
+}
+
+}  // namespace
+
+Run AddTrain(CLI::App& app) {
+  auto o = std::make_shared<TrainOptions>();
+  AddOptions(app, o.get());
+  return [o](const Args& args, std::ostream& out, std::ostream&) { return Train(*o, args, out); };
 }
 
 }  // namespace rackdet::cli

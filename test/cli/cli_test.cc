@@ -17,6 +17,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -173,6 +174,73 @@ TEST(CliTest, VersionAndHelp) {
   EXPECT_TRUE(Contains(h.out, "render")) << h;
 }
 
+TEST(CliTest, NoCommandOrAnUnknownOneListsTheCommandsAndExits2) {
+  const CliResult r = RunCli({});
+  EXPECT_EQ(r.exit_code, 2) << r;
+  EXPECT_TRUE(Contains(r.err, "replay")) << r;
+  EXPECT_EQ(r.out, "");
+  const CliResult o = RunCli({"--bogus"});
+  EXPECT_EQ(o.exit_code, 2) << o;
+  EXPECT_TRUE(Contains(o.err, "unknown command '--bogus'")) << o;
+  // --version belongs to rackdet, not to its commands.
+  const CliResult v = RunCli({"info", "--version"});
+  EXPECT_EQ(v.exit_code, 2) << v;
+}
+
+// Every command's --help (or -h) exits 0 and lists each of its options and arguments.
+TEST(CliTest, EveryCommandsHelpListsAllItsOptions) {
+  const std::vector<std::string> detector = {"--config", "--models", "--racks", "--threads",
+                                             "--method", "--resolution", "--heading-step-deg"};
+  std::map<std::string, std::vector<std::string>> options = {
+      {"simulate",
+       {"--scenario", "--out", "--sensor", "--seed", "--scans", "--rack", "--models", "--no-noise",
+        "--noise-sigma", "--noise-prop", "--dropout", "--spurious", "--mixed-pixels", "--angle-jitter-deg",
+        "--range-resolution"}},
+      {"info", {"LOG...", "--topic"}},
+      {"render", {"LOG", "--scan", "--out", "--all-dir", "--every", "--extent", "--size", "--topic", "--detect"}},
+      {"replay", {"LOG...", "--topic"}},
+      {"eval", {"LOG...", "--json", "--plots", "--misses", "--no-oracle", "--max-scans", "--topic"}},
+      {"bench", {"LOG...", "--methods", "--max-scans", "--haar-scans", "--repeat"}},
+      {"train",
+       {"--rack", "--models", "--out", "--seed", "--positives", "--negatives-per-stage", "--stages", "--hit-rate",
+        "--false-alarm", "--target-false-alarm", "--max-weak", "--features-per-round", "--max-draws", "--held-out",
+        "--sensors", "--threads"}},
+      {"reference", {"--rack", "--out", "--views", "--spacing", "--distance", "--occlusion", "--no-outline"}},
+      {"convert", {"IN", "OUT", "--topic"}},
+      {"emulate", {"--protocol", "--log", "--port", "--rate", "--loop", "--topic"}},
+      {"listen", {"--socket", "--count", "--json", "--timeout"}},
+  };
+  for (const char* command : {"render", "replay", "eval", "bench"}) {
+    options[command].insert(options[command].end(), detector.begin(), detector.end());
+  }
+  for (const auto& [command, names] : options) {
+    for (const char* help : {"--help", "-h"}) {
+      const CliResult r = RunCli({command, help});
+      EXPECT_EQ(r.exit_code, 0) << r;
+      EXPECT_TRUE(Contains(r.out, "Usage: rackdet " + command)) << r;
+      for (const std::string& name : names) {
+        EXPECT_TRUE(Contains(r.out, "\n  " + name + " ")) << name << " missing from\n" << r;
+      }
+    }
+  }
+}
+
+TEST(CliTest, HelpShowsEachOptionsDefaultAndRange) {
+  const CliResult s = RunCli({"simulate", "--help"});
+  ASSERT_EQ(s.exit_code, 0) << s;
+  for (const char* line : {"--scans K [1, 1000000]", "number of scans (default 300)", "--seed UINT",
+                           "random seed (default 1)", "--noise-sigma M [0, 10]", "(default 0.01)",
+                           "--scenario NAME {dock-approach,under-rack,aisle,clutter-negative}"}) {
+    EXPECT_TRUE(Contains(s.out, line)) << line << " missing from\n" << s;
+  }
+  const CliResult r = RunCli({"replay", "--help"});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  for (const char* line : {"--threads N [1, 64]", "detector threads (default 1)", "--resolution M (0.005, 0.5)",
+                           "--heading-step-deg D (0.1, 30]", "--method M {proposed,f-haar-icp,f-haar,haar}"}) {
+    EXPECT_TRUE(Contains(r.out, line)) << line << " missing from\n" << r;
+  }
+}
+
 // --- info --------------------------------------------------------------------------------
 
 TEST(CliInfoTest, PrintsSensorCountsTruthAndInvalidBeams) {
@@ -212,10 +280,10 @@ TEST(CliInfoTest, SeveralFilesGzipAndNoTruth) {
 TEST(CliInfoTest, NoArgumentsIsAUsageError) {
   const CliResult r = RunCli({"info"});
   EXPECT_EQ(r.exit_code, 2) << r;
-  EXPECT_TRUE(Contains(r.err, "expected at least one LOG")) << r;
+  EXPECT_TRUE(Contains(r.err, "LOG is required")) << r;
   const CliResult o = RunCli({"info", "x.log", "--bogus"});
   EXPECT_EQ(o.exit_code, 2) << o;
-  EXPECT_TRUE(Contains(o.err, "unknown option --bogus")) << o;
+  EXPECT_TRUE(Contains(o.err, "not expected: --bogus")) << o;
 }
 
 TEST(CliInfoTest, BadFilesFailWithFileAndLineButOthersAreStillShown) {
@@ -320,18 +388,24 @@ TEST(CliRenderTest, BadArgumentsExit2WithAMessage) {
     std::string message;
   };
   const std::vector<Case> cases = {
-      {{"render"}, "expected exactly one LOG"},
-      {{"render", log, log, "--scan", "0", "--out", svg}, "expected exactly one LOG"},
+      {{"render"}, "LOG is required"},
+      {{"render", log, log, "--scan", "0", "--out", svg}, "not expected: " + log},
       {{"render", log}, "give either --scan I"},
-      {{"render", log, "--scan", "0"}, "--scan needs --out"},
-      {{"render", log, "--scan", "0", "--out", svg, "--all-dir", dir.string()}, "give either --scan I"},
-      {{"render", log, "--scan", "one", "--out", svg}, "--scan expects an integer, got 'one'"},
-      {{"render", log, "--scan", "-1", "--out", svg}, "--scan must be >= 0"},
-      {{"render", log, "--all-dir", dir.string(), "--every", "0"}, "--every must be >= 1"},
-      {{"render", log, "--scan", "0", "--out", svg, "--extent", "-2"}, "--extent must be"},
-      {{"render", log, "--scan", "0", "--out", svg, "--size", "10"}, "--size must be"},
-      {{"render", log, "--scan", "0", "--out", svg, "--colour", "red"}, "unknown option --colour"},
-      {{"render", log, "--scan"}, "option --scan needs a value"},
+      {{"render", log, "--scan", "0"}, "--scan requires --out"},
+      {{"render", log, "--scan", "0", "--out", svg, "--all-dir", dir.string()}, "excludes --all-dir"},
+      {{"render", log, "--all-dir", dir.string(), "--out", svg}, "--out excludes --all-dir"},
+      {{"render", log, "--scan", "0", "--out", svg, "--every", "2"}, "excludes --every"},
+      {{"render", log, "--scan", "one", "--out", svg}, "--scan: expects an integer, got 'one'"},
+      {{"render", log, "--scan", "1.5", "--out", svg}, "--scan: expects an integer, got '1.5'"},
+      {{"render", log, "--scan", "-1", "--out", svg}, "--scan: must be >= 0, got -1"},
+      {{"render", log, "--all-dir", dir.string(), "--every", "0"}, "--every: must be >= 1"},
+      {{"render", log, "--scan", "0", "--out", svg, "--extent", "-2"}, "--extent: must be >= 0"},
+      {{"render", log, "--scan", "0", "--out", svg, "--extent", "inf"}, "--extent: must be >= 0"},
+      {{"render", log, "--scan", "0", "--out", svg, "--size", "10"}, "--size: must be in [200, 10000]"},
+      {{"render", log, "--scan", "0", "--out", svg, "--colour", "red"}, "--colour"},
+      {{"render", log, "--scan"}, "--scan: 1 required"},
+      // The detector's options are checked even without --detect.
+      {{"render", log, "--scan", "0", "--out", svg, "--threads", "0"}, "--threads: must be in [1, 64]"},
   };
   for (const Case& c : cases) {
     const CliResult r = RunCli(c.args);
@@ -339,6 +413,19 @@ TEST(CliRenderTest, BadArgumentsExit2WithAMessage) {
     EXPECT_TRUE(Contains(r.err, c.message)) << "expected '" << c.message << "' in\n" << r;
   }
   EXPECT_FALSE(fs::exists(svg)) << "a usage error must not write a picture";
+}
+
+TEST(CliRenderTest, NumbersAreDecimalAndTheLastOfARepeatedOptionWins) {
+  const fs::path dir = TestDir();
+  const std::string log = WriteSmallLog(dir, "small.log");
+  const std::string svg = (dir / "x.svg").string();
+  // 010 is ten, not octal eight.
+  const CliResult r = RunCli({"render", log, "--scan", "010", "--out", svg, "--models", kModels});
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_TRUE(Contains(r.err, "there is no scan 10 (0-based)")) << r;
+  const CliResult last = RunCli({"render", log, "--scan", "7", "--scan", "1", "--out", svg, "--models", kModels});
+  ASSERT_EQ(last.exit_code, 0) << last;
+  EXPECT_TRUE(Contains(Slurp(svg), "small.log  scan 1  t=10.100 s")) << "the last --scan";
 }
 
 TEST(CliRenderTest, HelpListsTheOptions) {
@@ -392,6 +479,10 @@ TEST(CliReplayTest, SameSeedSameFileAndDeterministicReplay) {
     ASSERT_EQ(r.exit_code, 0) << r;
   }
   EXPECT_EQ(Slurp(a), Slurp(b));
+  // The header records the command line as given, without --out.
+  EXPECT_TRUE(Contains(Slurp(a), "\n# rackdet simulate --scenario dock-approach --sensor ust10lx --seed 9 --scans 4 "
+                                 "--models " + kModels + "\n"))
+      << Slurp(a).substr(0, 300);
   const CliResult one = RunCli({"replay", a, "--models", kModels, "--threads", "1"});
   const CliResult four = RunCli({"replay", a, "--models", kModels, "--threads", "4"});
   ASSERT_EQ(one.exit_code, 0) << one;
@@ -466,6 +557,26 @@ TEST(CliEvalTest, MissesFileSaysWhichStageLostEachRack) {
   EXPECT_TRUE(Contains(lines[0], "\"stage\":\"interior\"")) << lines[0];
   EXPECT_TRUE(Contains(lines[1], "{\"kind\":\"false\",\"scene\":\"misses\",\"scan\":2,")) << lines[1];
   EXPECT_TRUE(Contains(lines[1], "\"detected\":\"rack-a\"")) << lines[1];
+}
+
+TEST(CliReferenceTest, OutOfRangeValuesAreUsageErrors) {
+  const fs::path dir = TestDir();
+  const std::string out = (dir / "r.refs").string();
+  const std::string rack = kModels + "/rack-a.rack";
+  for (const auto& [option, value, message] :
+       std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"--spacing", "0", "--spacing: must be in (0, 0.05], got 0"},
+           {"--spacing", "0.06", "--spacing: must be in (0, 0.05], got 0.06"},
+           {"--distance", "0", "--distance: must be > 0, got 0"},
+           {"--distance", "inf", "--distance: must be > 0, got inf"}}) {
+    const CliResult r = RunCli({"reference", "--rack", rack, "--out", out, option, value});
+    EXPECT_EQ(r.exit_code, 2) << r;
+    EXPECT_TRUE(Contains(r.err, message)) << "expected '" << message << "' in\n" << r;
+  }
+  EXPECT_FALSE(fs::exists(out));
+  const CliResult missing = RunCli({"reference", "--rack", rack});
+  EXPECT_EQ(missing.exit_code, 2) << missing;
+  EXPECT_TRUE(Contains(missing.err, "--out is required")) << missing;
 }
 
 TEST(CliConvertTest, ConvertsARealBagTopicToTheNativeFormat) {
