@@ -52,8 +52,10 @@ inline constexpr int kExitConfig = 78;
 int RunDaemon(DaemonSetup setup, Logger& log);
 
 /// The rackdetd command line: --config, --input, --socket, --log-level, --check-config,
-/// --version, --help. Returns the exit code.
-int DaemonMain(int argc, char** argv, const ProcessorFactory& make_processor, const InputFactory& make_input,
-               const std::string& version);
+/// --version, --help. Returns the exit code (2 for a usage error). `version` is the one the
+/// hello message carries; --version adds `revision` (the git commit) when it is not empty.
+int DaemonMain(int argc, char** argv, const ProcessorFactory& make_processor,
+               const InputFactory& make_input, const std::string& version,
+               const std::string& revision = "");
 
 }  // namespace rackdet::daemon

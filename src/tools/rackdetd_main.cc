@@ -1,7 +1,4 @@
 // rackdetd: the rack-detection daemon. Only wires the real detector and inputs into the loop.
-#include <cstdio>
-#include <cstring>
-
 #include "daemon/daemon.h"
 #include "daemon/detector_processor.h"
 #include "rackdet/sensors/sensor_input.h"
@@ -10,12 +7,7 @@
 
 int main(int argc, char** argv) {
   // The hello message carries the bare version; --version adds the commit it was built from.
-  for (int i = 1; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--version") == 0) {
-      std::printf("rackdetd %s (git %s, protocol 1)\n", RACKDET_VERSION_STRING, rackdet::GitRevision());
-      return 0;
-    }
-  }
-  return rackdet::daemon::DaemonMain(argc, argv, rackdet::daemon::MakeDetectorProcessor, rackdet::MakeSensorInput,
-                                     RACKDET_VERSION_STRING);
+  return rackdet::daemon::DaemonMain(argc, argv, rackdet::daemon::MakeDetectorProcessor,
+                                     rackdet::MakeSensorInput, RACKDET_VERSION_STRING,
+                                     rackdet::GitRevision());
 }

@@ -628,6 +628,31 @@ TEST_F(DaemonTest, NotifiesSystemdReadyStatusAndWatchdog) {
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
 
+// Usage errors exit 2 (the unit restarts on them, unlike on 78, a bad configuration).
+TEST_F(DaemonTest, CommandLineUsageErrorsExit2HelpAndVersionExit0) {
+  const std::vector<std::vector<std::string>> bad = {
+      {"--bogus"}, {"stray"}, {"--config"}, {"--log-level", "loud"}, {"--socket"}};
+  for (std::size_t i = 0; i < bad.size(); ++i) {
+    const std::string log = dir_ / ("usage" + std::to_string(i) + ".log");
+    DaemonProcess p(RACKDET_DAEMON_BINARY, bad[i], log);
+    EXPECT_EQ(p.WaitExit(), std::optional<int>(2)) << bad[i][0] << "\n" << ReadFile(log);
+    EXPECT_NE(ReadFile(log).find("rackdetd: "), std::string::npos) << ReadFile(log);
+  }
+  DaemonProcess help(RACKDET_DAEMON_BINARY, {"--help"}, dir_ / "help.log");
+  EXPECT_EQ(help.WaitExit(), std::optional<int>(0));
+  const std::string text = ReadFile(dir_ / "help.log");
+  for (const char* option : {"--config FILE", "--input URI", "--socket PATH", "--log-level LEVEL",
+                             "--check-config FILE", "--version", "{error,warning,info,debug}"}) {
+    EXPECT_NE(text.find(option), std::string::npos) << option << " missing from\n" << text;
+  }
+  DaemonProcess version(RACKDET_DAEMON_BINARY, {"--version"}, dir_ / "version.log");
+  EXPECT_EQ(version.WaitExit(), std::optional<int>(0));
+  const std::string v = ReadFile(dir_ / "version.log");
+  EXPECT_EQ(v.rfind("rackdetd ", 0), 0u) << v;
+  EXPECT_NE(v.find(" (git "), std::string::npos) << v;
+  EXPECT_NE(v.find(", protocol 1)\n"), std::string::npos) << v;
+}
+
 TEST_F(DaemonTest, CheckConfigAcceptsTheShippedExample) {
   const std::string shipped = std::string(RACKDET_SOURCE_DIR) + "/config/rackdetd.toml";
   DaemonProcess p(RACKDET_DAEMON_BINARY, {"--check-config", shipped}, log_);
