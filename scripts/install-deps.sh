@@ -19,10 +19,11 @@ multiarch_libs=(
   libgtest-dev libgmock-dev liblz4-dev libsystemd-dev libtomlplusplus-dev
   zlib1g-dev libbz2-dev
 )
+# libcli11-dev (header-only, Architecture: all) serves the armhf build as well.
 host_pkgs=(
   build-essential cmake ninja-build pkg-config git file dpkg-dev
   clang libclang-rt-14-dev
-  libeigen3-dev libflann-dev libbenchmark-dev
+  libeigen3-dev libflann-dev libbenchmark-dev libcli11-dev
   socat python3 systemd
 )
 
