@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <iterator>
 #include <sstream>
+#include <string>
 #include <utility>
 #include <variant>
 
@@ -13,18 +14,53 @@
 
 namespace rackdet::cli {
 
-std::set<std::string> DetectorOptionNames() {
-  return {"config", "models", "racks", "threads", "method", "resolution", "heading-step-deg"};
-}
-
-bool ParseLogCommand(ArgParser& args, const Args& argv, const char* usage, std::ostream& out) {
-  args.Parse(argv);
-  if (args.Has("help")) {
-    out << usage;
-    return false;
+void AddDetectorOptions(CLI::App& app, DetectorFlags* flags) {
+  const std::string group = "Detector (over the [detector] section of --config, if given)";
+  const DetectorConfig defaults;
+  const auto with_default = [](const std::string& help, const std::string& value) {
+    return help + " (default " + value + ")";
+  };
+  // The limits are the file keys' (detector_params.h), shown in the help and checked on
+  // parsing; MakeDetectorSetup checks them again for callers that fill DetectorFlags.
+  const auto limits = [](const char* key) {
+    const DetectorParam& p = *FindDetectorParam(key);
+    return Between(p.min, p.max, !p.min_open, true);
+  };
+  std::vector<std::string> methods;
+  for (DetectionMethod m : {DetectionMethod::kProposed, DetectionMethod::kFHaarSingleIcp,
+                            DetectionMethod::kFHaar, DetectionMethod::kTraditionalHaar}) {
+    methods.push_back(MethodName(m));
   }
-  if (args.positional().empty()) throw UsageError(std::string("no log given\n") + usage);
-  return true;
+  app.add_option("--config", flags->config,
+                 "a rackdetd configuration whose [detector] section is used")
+      ->type_name("FILE")
+      ->group(group);
+  app.add_option("--models", flags->models, kModelsDirHelp)->type_name("DIR")->group(group);
+  app.add_option("--racks", flags->racks,
+                 "comma-separated rack types (default: every one in the models)")
+      ->type_name("a,b")
+      ->group(group);
+  AddNumber(app, "--threads", &flags->threads,
+            with_default("detector threads", std::to_string(DetectorSetup{}.threads)))
+      ->type_name("N")
+      ->check(InRange(1, kMaxDetectorThreads))
+      ->group(group);
+  app.add_option("--method", flags->method,
+                 with_default("the detection method", MethodName(defaults.method)))
+      ->type_name("M")
+      ->check(CLI::IsMember(methods))
+      ->group(group);
+  AddNumber(app, "--resolution", &flags->resolution,
+            with_default("raster cell size [m]", FormatNumber(defaults.raster.resolution)))
+      ->type_name("M")
+      ->check(limits("detector.raster.resolution"))
+      ->group(group);
+  AddNumber(app, "--heading-step-deg", &flags->heading_step_deg,
+            with_default("the 1st classifier's heading step [deg]",
+                         FormatNumber(RadToDeg(defaults.matcher.heading_step))))
+      ->type_name("D")
+      ->check(limits("detector.matcher.heading_step_deg"))
+      ->group(group);
 }
 
 DetectorSetup MakeDetectorSetup(const DetectorFlags& flags) {
@@ -86,18 +122,6 @@ DetectorSetup MakeDetectorSetup(const DetectorFlags& flags) {
     throw UsageError(flag + ": " + conflict->reason);
   }
   return setup;
-}
-
-DetectorSetup ReadDetectorSetup(const ArgParser& args) {
-  DetectorFlags flags;
-  flags.config = args.Get("config");
-  flags.models = args.Get("models");
-  flags.racks = args.Get("racks");
-  if (args.Get("threads")) flags.threads = args.GetInt("threads", 0);
-  flags.method = args.Get("method");
-  if (args.Get("resolution")) flags.resolution = args.GetDouble("resolution", 0);
-  if (args.Get("heading-step-deg")) flags.heading_step_deg = args.GetDouble("heading-step-deg", 0);
-  return MakeDetectorSetup(flags);
 }
 
 std::unique_ptr<Detector> MakeDetector(const DetectorSetup& setup) {

@@ -10,7 +10,7 @@
 
 #include <gtest/gtest.h>
 
-#include "cli/args.h"
+#include "cli/options.h"
 #include "cli/detector_options.h"
 #include "cli/paths.h"
 #include "rackdet/config/config.h"
