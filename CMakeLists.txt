@@ -186,6 +186,10 @@ if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
       benchmark::benchmark)
     target_include_directories(rackdet_stage_bench PRIVATE ${PROJECT_SOURCE_DIR}/test)
     target_compile_definitions(rackdet_stage_bench PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    # The socket messages: EncodeDetection per scan, ParseRequest per client line.
+    add_executable(rackdet_protocol_bench test/bench/protocol_bench.cc)
+    target_link_libraries(rackdet_protocol_bench PRIVATE rackdet_protocol benchmark::benchmark)
+    rackdet_set_warnings(rackdet_protocol_bench)
   endif()
 endif()
 
