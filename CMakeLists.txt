@@ -42,6 +42,7 @@ find_package(ZLIB REQUIRED)
 find_package(BZip2 REQUIRED)
 find_package(LZ4 REQUIRED)
 find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 find_library(RACKDET_SYSTEMD_LIBRARY systemd)
 find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
 
@@ -83,8 +84,11 @@ rackdet_add_layer(eval
   SOURCES src/eval/metrics.cc src/eval/oracle_fit.cc src/eval/svg.cc
   PUBLIC rackdet_detect)
 rackdet_add_layer(protocol
-  SOURCES src/protocol/json.cc src/protocol/protocol.cc
-  PUBLIC rackdet_detect)
+  SOURCES src/protocol/json.cc src/protocol/json_reader.cc src/protocol/protocol.cc
+  PUBLIC rackdet_detect
+  # Header-only and used by json_reader.cc alone (no public header includes it): nothing to
+  # link, so the installed package does not depend on it.
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 rackdet_add_layer(config
   SOURCES src/config/config.cc
   PUBLIC rackdet_sensors rackdet_detect
@@ -186,9 +190,11 @@ if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
       benchmark::benchmark)
     target_include_directories(rackdet_stage_bench PRIVATE ${PROJECT_SOURCE_DIR}/test)
     target_compile_definitions(rackdet_stage_bench PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    # The socket messages: EncodeDetection per scan, ParseRequest per client line.
+    # The socket messages: EncodeDetection per scan (and nlohmann-json's dump beside it),
+    # ParseRequest per client line.
     add_executable(rackdet_protocol_bench test/bench/protocol_bench.cc)
-    target_link_libraries(rackdet_protocol_bench PRIVATE rackdet_protocol benchmark::benchmark)
+    target_link_libraries(rackdet_protocol_bench PRIVATE rackdet_protocol benchmark::benchmark
+      nlohmann_json::nlohmann_json)
     rackdet_set_warnings(rackdet_protocol_bench)
   endif()
 endif()

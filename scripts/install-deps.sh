@@ -23,6 +23,7 @@ host_pkgs=(
   build-essential cmake ninja-build pkg-config git file dpkg-dev
   clang libclang-rt-14-dev
   libeigen3-dev libflann-dev libbenchmark-dev
+  nlohmann-json3-dev  # header-only, Architecture: all: serves the armhf build too
   socat python3 systemd
 )
 

@@ -1,11 +1,14 @@
 // The socket protocol's hot path: the detection message rackdetd writes for every scan
 // (EncodeDetection), and the request lines it reads from clients (ParseRequest). Fields are
 // realistic (doubles of full precision, as the detector produces them), so the number
-// formatting is measured, not shortcuts for round values.
+// formatting is measured, not shortcuts for round values. The same message built as an
+// nlohmann::ordered_json and dumped is measured beside ours (README, "Daemon": why the
+// writer is still ours).
 #include <benchmark/benchmark.h>
 
 #include <cstddef>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 
@@ -68,6 +71,68 @@ void BM_EncodeDetection(benchmark::State& state) {
 }
 BENCHMARK(BM_EncodeDetection)->Arg(0)->Arg(2)->Arg(3);
 
+nlohmann::ordered_json PoseJson(const rackdet::Pose2& p) {
+  return {{"x", p.x}, {"y", p.y}, {"yaw", p.yaw}};
+}
+
+/// EncodeDetection's message through nlohmann-json: the same keys in the same order.
+std::string EncodeDetectionNlohmann(const proto::DetectionMessage& m) {
+  using Json = nlohmann::ordered_json;
+  Json j;
+  j["type"] = "detection";
+  j["seq"] = m.seq;
+  j["stamp"] = m.stamp;
+  j["latency_ms"] = m.latency_ms;
+  j["processing_ms"] = m.processing_ms;
+  Json& detections = j["detections"] = Json::array();
+  if (m.result) {
+    for (const rackdet::Detection& d : m.result->detections) {
+      Json e;
+      e["rack"] = d.rack;
+      e["x"] = d.T_sensor_rack.x;
+      e["y"] = d.T_sensor_rack.y;
+      e["yaw"] = d.T_sensor_rack.yaw;
+      e["score"] = d.score;
+      e["match_score"] = d.match_score;
+      e["fit_error"] = d.fit_error;
+      e["converged"] = d.converged;
+      e["reference"] = d.reference_name;
+      e["icp_iterations"] = d.icp_iterations;
+      e["inliers"] = d.inliers;
+      e["leg_fit"] = d.leg_fit;
+      const rackdet::Pose2 T_base_rack = m.T_base_sensor * d.T_sensor_rack;
+      e["base"] = PoseJson(T_base_rack);
+      e["robot_in_rack"] = PoseJson(T_base_rack.Inverse());
+      detections.push_back(std::move(e));
+    }
+    j["pipeline"] = {{"candidates", m.result->candidates},
+                     {"rois", m.result->rois.size()},
+                     {"accepted", m.result->accepted}};
+  }
+  // replace: as our writer, U+FFFD for ill-formed UTF-8 (the default throws).
+  std::string s = j.dump(-1, ' ', false, Json::error_handler_t::replace);
+  s += '\n';
+  return s;
+}
+
+/// arg: detections in the scan. The label says whether the bytes equal EncodeDetection's.
+void BM_EncodeDetectionNlohmann(benchmark::State& state) {
+  const rackdet::DetectionResult result = MakeResult(static_cast<int>(state.range(0)));
+  const proto::DetectionMessage m = MakeMessage(result);
+  std::size_t bytes = 0;
+  for (auto _ : state) {
+    const std::string s = EncodeDetectionNlohmann(m);
+    bytes += s.size();
+    benchmark::DoNotOptimize(s.data());
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(bytes));
+  const std::string ours = proto::EncodeDetection(m);
+  const std::string theirs = EncodeDetectionNlohmann(m);
+  state.SetLabel(std::to_string(theirs.size()) + " bytes, " +
+                 (theirs == ours ? "identical" : "differs from EncodeDetection"));
+}
+BENCHMARK(BM_EncodeDetectionNlohmann)->Arg(0)->Arg(2)->Arg(3);
+
 /// Number formatting alone: the pose doubles a detection message carries most of.
 void BM_AppendJsonNumber(benchmark::State& state) {
   std::mt19937_64 rng(22);
@@ -87,7 +152,8 @@ BENCHMARK(BM_AppendJsonNumber);
 const char* const kSetTarget =
     R"({"request":"set_target","id":17,"rack":"rack-b","prior":{"x":1.482,"y":-0.215,"yaw":0.0731},)"
     R"("frame":"base","radius":0.3,"yaw_window":0.25})";
-const char* const kSubscribe = R"({"request":"subscribe","id":"client-7","types":["detection","status"]})";
+const char* const kSubscribe =
+    R"({"request":"subscribe","id":"client-7","types":["detection","status"]})";
 
 /// arg 0: set_target, 1: subscribe.
 void BM_ParseRequest(benchmark::State& state) {

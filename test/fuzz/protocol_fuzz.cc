@@ -1,8 +1,10 @@
 // libFuzzer target: the socket request parser. Each line of the input is a request, as the
 // daemon reads them (ParseRequest, then the reply it would send, which must be valid JSON
 // that reads back); the whole input also goes to ParseJson, and a parsed value must write
-// out and read back to the same text. ParseRequest and ParseJson report errors as values,
-// so any exception is a finding too (the daemon's loop does not expect one).
+// out and read back to the same text. The whole input is also written as a string, which
+// must read back (the writer replaces what is not UTF-8, the reader rejects it) and, read
+// back, write out the same. ParseRequest and ParseJson report errors as values, so any
+// exception is a finding too (the daemon's loop does not expect one).
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
@@ -38,6 +40,19 @@ std::string Write(const proto::JsonValue& v) {
   return w.Take();
 }
 
+/// The input as a message string: the writer must make UTF-8 of any bytes, and leave
+/// what already is (so what it wrote writes again unchanged).
+void CheckString(std::string_view text) {
+  std::string once;
+  proto::AppendJsonString(once, text);
+  const proto::JsonParseResult back = proto::ParseJson(once);
+  if (!back.value || !back.value->is_string())
+    rackdet::fuzz::Finding("json: a written string that does not read back");
+  std::string again;
+  proto::AppendJsonString(again, back.value->as_string());
+  if (again != once) rackdet::fuzz::Finding("json: a written string changes when written again");
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
@@ -47,6 +62,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     ParseLine(text.substr(begin, end - begin));
     begin = end + 1;
   }
+  CheckString(text);
   const proto::JsonParseResult parsed = proto::ParseJson(text);
   if (parsed.value) {
     const std::string once = Write(*parsed.value);

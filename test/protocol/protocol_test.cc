@@ -58,6 +58,49 @@ TEST(JsonTest, ErrorOffsetPointsAtTheProblem) {
   EXPECT_EQ(r.offset, 12u) << r.error;
 }
 
+TEST(JsonTest, RejectsIllFormedUtf8AndAByteOrderMark) {
+  // Overlong '/', a surrogate, a truncated sequence, past U+10FFFF, a lone continuation
+  // byte, a Latin-1 byte; then a key that is not UTF-8, and a BOM.
+  for (const char* bad :
+       {"\"\xC0\xAF\"", "\"\xED\xA0\x80\"", "\"\xE2\x82\"", "\"\xF4\x90\x80\x80\"", "\"\x80\"",
+        "\"h\xF6rsaal\"", "{\"\xFF\":1}", "\xEF\xBB\xBF{}"}) {
+    const JsonParseResult r = ParseJson(bad);
+    EXPECT_FALSE(r.value.has_value()) << "accepted: " << bad;
+    EXPECT_FALSE(r.error.empty()) << bad;
+  }
+  EXPECT_EQ(ParseJson("\"ab\xE2\x82\"").offset, 5u) << "the byte that breaks the sequence";
+  EXPECT_EQ(MustParse("\"\xF4\x8F\xBF\xBF\"").as_string(), "\xF4\x8F\xBF\xBF");  // U+10FFFF
+}
+
+TEST(JsonTest, ErrorOffsetsOfDuplicateKeysDepthAndRange) {
+  JsonParseResult r = ParseJson(R"({"b":1, "a\"":2, "a\"":3})");
+  ASSERT_FALSE(r.value);
+  EXPECT_EQ(r.offset, 17u) << "the second key: " << r.error;
+  EXPECT_NE(r.error.find("duplicate key"), std::string::npos) << r.error;
+  r = ParseJson("[[ [1]]]", 2);
+  ASSERT_FALSE(r.value);
+  EXPECT_EQ(r.offset, 3u) << "the bracket past the limit: " << r.error;
+  r = ParseJson("[1, -1e400]");
+  ASSERT_FALSE(r.value);
+  EXPECT_EQ(r.offset, 4u) << r.error;
+  r = ParseJson("[1 true]");
+  ASSERT_FALSE(r.value);
+  EXPECT_EQ(r.offset, 3u) << "the unexpected token's first byte: " << r.error;
+  for (const char* text : {"", "{", "[1,", "\"abc", "-"}) {
+    r = ParseJson(text);
+    ASSERT_FALSE(r.value) << text;
+    EXPECT_EQ(r.offset, std::string(text).size()) << "at the end: " << text << ": " << r.error;
+  }
+}
+
+TEST(JsonTest, IntegersReadAsTheNearestDouble) {
+  EXPECT_TRUE(std::signbit(MustParse("-0").as_number()));
+  // 2^53 + 1 rounds to even.
+  EXPECT_EQ(MustParse("-9007199254740993").as_number(), -9007199254740992.0);
+  EXPECT_EQ(MustParse("18446744073709551615").as_number(), 18446744073709551616.0);
+  EXPECT_EQ(MustParse("123456789012345678901234567890").as_number(), 1.2345678901234568e29);
+}
+
 TEST(JsonTest, DoublesRoundTripExactly) {
   std::mt19937_64 rng(42);
   std::uniform_real_distribution<double> mantissa(-1.0, 1.0);
@@ -85,6 +128,48 @@ TEST(JsonTest, WriterEscapesAndSeparates) {
   EXPECT_EQ(w.str(), R"({"s":"a\"b\\c\n\u0001","n":-3,"arr":[true,null,{}]})");
   const JsonValue v = MustParse(w.str());
   EXPECT_EQ(v.Find("s")->as_string(), "a\"b\\c\n\x01");
+}
+
+TEST(JsonTest, WriterReplacesIllFormedUtf8) {
+  struct Case {
+    const char* in;
+    const char* out;
+  };
+  const std::string r = "\xEF\xBF\xBD";  // U+FFFD
+  for (const Case& c :
+       {Case{"x\xC3\xA9\xF0\x9F\x98\x80", "x\xC3\xA9\xF0\x9F\x98\x80"},  // valid: unchanged
+        Case{"h\xF6rsaal", "h\xEF\xBF\xBDrsaal"},                        // Latin-1
+        Case{"a\xC3", "a\xEF\xBF\xBD"},                                  // truncated at the end
+        Case{"\xE2\x82(", "\xEF\xBF\xBD("},            // one U+FFFD per maximal prefix
+        Case{"\xC0\xAF", "\xEF\xBF\xBD\xEF\xBF\xBD"},  // overlong
+        Case{"\xED\xA0\x80", "\xEF\xBF\xBD\xEF\xBF\xBD\xEF\xBF\xBD"},  // surrogate
+        Case{"\xF4\x90\x80\x80", "\xEF\xBF\xBD\xEF\xBF\xBD\xEF\xBF\xBD\xEF\xBF\xBD"}}) {
+    std::string s;
+    AppendJsonString(s, c.in);
+    EXPECT_EQ(s, "\"" + std::string(c.out) + "\"") << c.in;
+    EXPECT_EQ(MustParse(s).as_string(), c.out) << "reads back";
+  }
+  JsonWriter w;
+  w.BeginObject().Key("k\xFF").String("\xFFv").EndObject();
+  EXPECT_EQ(w.str(), "{\"k" + r + "\":\"" + r + "v\"}");
+}
+
+TEST(ProtocolTest, MessagesAreUtf8WhateverTheirStrings) {
+  // A replayed file's name in Latin-1, as the daemon once sent it raw.
+  HelloInfo h;
+  h.input = "replay /data/h\xF6rsaal-\xE9t\xE9.log";
+  h.racks = {"rack-\xFF"};
+  const std::string hello = EncodeHello(h);
+  const JsonValue v = MustParse(hello);  // the reader rejects ill-formed UTF-8
+  EXPECT_EQ(v.Find("sensor")->Find("input")->as_string(),
+            "replay /data/h\xEF\xBF\xBDrsaal-\xEF\xBF\xBDt\xEF\xBF\xBD.log");
+  const std::string status =
+      EncodeStatus("input_end", [&](JsonWriter& w) { w.Key("input").String("/logs/\xC3(.bag"); });
+  EXPECT_EQ(MustParse(status).Find("input")->as_string(), "/logs/\xEF\xBF\xBD(.bag");
+  // nlohmann's error message quotes the byte that is not UTF-8.
+  const RequestParse bad = ParseRequest("{\"request\":\"st\xE4ts\"}");
+  ASSERT_FALSE(bad.request);
+  EXPECT_TRUE(MustParse(EncodeErrorReply(bad.name, bad.id, bad.error)).is_object());
 }
 
 TEST(ProtocolTest, DetectionCarriesSensorBaseAndRobotInRackPoses) {

@@ -1,5 +1,7 @@
-// A minimal strict JSON reader (RFC 8259) for the daemon's requests, and a writer for its
+// A strict JSON reader (RFC 8259) for the daemon's requests, and a writer for its
 // messages. Requests are small flat objects, so values are plain trees; numbers are doubles.
+// The reader is nlohmann-json's parser (an implementation detail: this header does not
+// include it); the writer is our own, for its number format (README, "Daemon").
 //
 // Contract: stateless apart from the values themselves; safe to use from any thread.
 #pragma once
@@ -60,11 +62,14 @@ struct JsonParseResult {
 };
 
 /// Parses exactly one JSON value (surrounding whitespace allowed, nothing else). Strict:
-/// no comments, no trailing commas, no NaN/Infinity, no duplicate keys, no control characters
-/// in strings, valid UTF-16 escapes. Nesting deeper than `max_depth` is an error.
+/// no comments, no trailing commas, no NaN/Infinity, no numbers beyond double range, no
+/// duplicate keys, no control characters in strings, valid UTF-16 escapes, well-formed
+/// UTF-8, no byte order mark. Nesting deeper than `max_depth` is an error. On an error,
+/// `offset` is the byte where the text stopped being valid (at most text.size()).
 JsonParseResult ParseJson(std::string_view text, int max_depth = 32);
 
 /// Builds one JSON text. Commas are placed automatically; the caller balances Begin/End.
+/// Strings (and keys) are written as AppendJsonString does.
 /// Doubles are written in the shortest form that reads back to the same value (so a
 /// client's parse agrees bit for bit); non-finite doubles are written as null.
 class JsonWriter {
@@ -94,7 +99,8 @@ class JsonWriter {
   bool after_key_ = false;
 };
 
-/// Appends `s` as a quoted, escaped JSON string.
+/// Appends `s` as a quoted, escaped JSON string. Bytes that are not well-formed UTF-8 are
+/// replaced, each maximal ill-formed sequence by one U+FFFD: every message stays UTF-8.
 void AppendJsonString(std::string& out, std::string_view s);
 /// Appends the shortest round-trip representation of a finite double, or null.
 void AppendJsonNumber(std::string& out, double d);
