@@ -67,7 +67,9 @@ std::string DescribeError(const Json::exception& ex) {
 class TreeBuilder {
  public:
   TreeBuilder(std::string_view text, const std::size_t* fetched, int max_depth)
-      : text_(text), fetched_(fetched), max_depth_(max_depth) {}
+      : text_(text), fetched_(fetched), max_depth_(max_depth) {
+    open_.reserve(8);  // requests nest two deep
+  }
 
   bool null() { return Add(JsonValue::Null()); }
   bool boolean(bool b) { return Add(JsonValue::Bool(b)); }
@@ -91,11 +93,13 @@ class TreeBuilder {
   bool end_array() { return Close(JsonValue::Array(std::move(open_.back().items))); }
 
   bool key(std::string& k) {
-    Frame& f = open_.back();
-    if (f.members.count(k)) {
-      return Fail(OpeningQuote(*fetched_ - 1), "duplicate key \"" + k + "\" (keys must be unique)");
+    // The member is made now, its value filled in when it is read: one lookup per key.
+    const auto [it, added] = open_.back().members.try_emplace(std::move(k));
+    if (!added) {
+      return Fail(OpeningQuote(*fetched_ - 1),
+                  "duplicate key \"" + it->first + "\" (keys must be unique)");
     }
-    f.key = std::move(k);
+    open_.back().member = &it->second;
     return true;
   }
 
@@ -136,7 +140,7 @@ class TreeBuilder {
  private:
   struct Frame {
     bool is_object = false;
-    std::string key;                           ///< objects: the key of the value to come
+    JsonValue* member = nullptr;               ///< objects: where the value to come goes
     std::map<std::string, JsonValue> members;  ///< objects
     std::vector<JsonValue> items;              ///< arrays
   };
@@ -160,7 +164,7 @@ class TreeBuilder {
     if (open_.empty()) {
       root_ = std::move(v);
     } else if (Frame& f = open_.back(); f.is_object) {
-      f.members.emplace(std::move(f.key), std::move(v));
+      *f.member = std::move(v);
     } else {
       f.items.push_back(std::move(v));
     }
