@@ -222,6 +222,14 @@ JsonParseResult ParseJson(std::string_view text, int max_depth) {
   const bool ok =
       Json::sax_parse(begin, end, &builder, nlohmann::json::input_format_t::json, /*strict=*/true,
                       /*ignore_comments=*/false);
+  // nlohmann's lexer takes a NUL byte for the end of the input, so "{}\0..." would pass. No
+  // valid JSON text holds one (outside strings it is no token, inside one a control
+  // character): a text accepted with one ended at it.
+  if (ok) {
+    if (const std::size_t nul = text.find('\0'); nul != std::string_view::npos) {
+      builder.Fail(nul, "end of input after the value, not a NUL byte");
+    }
+  }
   return builder.Result(ok);
 }
 

@@ -43,6 +43,13 @@ TEST(JsonTest, RejectsWhatStrictJsonForbids) {
     EXPECT_FALSE(r.value.has_value()) << "accepted: " << bad;
     EXPECT_FALSE(r.error.empty()) << bad;
   }
+  // A NUL byte after the value, alone, or in a string.
+  for (const std::string& bad : {std::string("{\"a\":1}\0", 8), std::string("1\0 ", 3),
+                                 std::string("\0", 1), std::string("\"a\0\"", 4)}) {
+    const JsonParseResult r = ParseJson(bad);
+    EXPECT_FALSE(r.value.has_value()) << "accepted a NUL at " << bad.find('\0');
+    EXPECT_EQ(r.offset, bad.find('\0')) << r.error;
+  }
 }
 
 TEST(JsonTest, DepthIsLimited) {
