@@ -2,7 +2,7 @@
 // (EncodeDetection), and the request lines it reads from clients (ParseRequest). Fields are
 // realistic (doubles of full precision, as the detector produces them), so the number
 // formatting is measured, not shortcuts for round values. The same message built as an
-// nlohmann::ordered_json and dumped is measured beside ours (README, "Daemon": why the
+// nlohmann::ordered_json and dumped is measured beside ours (README, "Socket JSON": why the
 // writer is still ours).
 #include <benchmark/benchmark.h>
 

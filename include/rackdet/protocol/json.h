@@ -1,7 +1,7 @@
 // A strict JSON reader (RFC 8259) for the daemon's requests, and a writer for its
 // messages. Requests are small flat objects, so values are plain trees; numbers are doubles.
 // The reader is nlohmann-json's parser (an implementation detail: this header does not
-// include it); the writer is our own, for its number format (README, "Daemon").
+// include it); the writer is our own, for its number format (README, "Socket JSON").
 //
 // Contract: stateless apart from the values themselves; safe to use from any thread.
 #pragma once
