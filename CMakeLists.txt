@@ -57,7 +57,8 @@ rackdet_add_layer(core
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE FLANN::headers)
 rackdet_add_layer(detect
-  SOURCES src/detect/raster.cc src/detect/template_matcher.cc src/detect/roi_merge.cc
+  SOURCES src/detect/raster.cc src/detect/template_matcher.cc src/detect/template_matcher_dense.cc
+    src/detect/internal/match_search.cc src/detect/internal/hit_grids.cc src/detect/roi_merge.cc
     src/detect/haar_cascade.cc src/detect/reference_view.cc src/detect/icp.cc
     src/detect/leg_fit.cc src/detect/detector.cc
   PUBLIC rackdet_core)
@@ -134,7 +135,7 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS scan thread_pool kdtree)
     rackdet_add_gtest(${stage}_test SOURCES test/core/${stage}_test.cc LIBS rackdet_core ${_offline})
   endforeach()
-  foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit detector)
+  foreach(stage IN ITEMS raster template_matcher template_matcher_search roi_merge haar_cascade icp leg_fit detector)
     rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
   foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source)

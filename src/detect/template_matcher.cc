@@ -1,11 +1,7 @@
-// The 1st classifier (eq. (5), Fig. 2): see template_matcher.h for the score and its options.
-//
-// Fast path: the image is dilated once per call by the hit tolerance into a padded byte
-// array (1 = a hit counts here). For one heading the bytes at t + d_i are summed over the
-// template points i for every origin t of a row at once: N contiguous uint8 row additions
-// per heading (16 lanes per SSE2 / NEON instruction; hits <= 255), no doubles, no
-// per-cell branches. Only the rare cells reaching the hit threshold are looked at further
-// (free points, search window, alignment, local maxima).
+// The 1st classifier (eq. (5), Fig. 2): see template_matcher.h for the score and its
+// options. The template bank, the scoring of one pose, the obvious exhaustive search, and
+// Match's entry points; the branch and bound itself is internal/match_search.cc, the
+// previous dense search template_matcher_dense.cc.
 #include "rackdet/detect/template_matcher.h"
 
 #include <algorithm>
@@ -14,72 +10,16 @@
 #include <map>
 #include <stdexcept>
 
+#include "detect/internal/match_search.h"
+#include "detect/internal/template_matcher_internal.h"
 #include "rackdet/core/thread_pool.h"
 
 namespace rackdet {
-namespace {
 
-constexpr int kMaxTemplatePoints = 255;  // hits are summed in uint8
+namespace internal {
 
-int RoundToCell(double v, double resolution) {
-  return static_cast<int>(std::floor(v / resolution + 0.5));
-}
-
-/// The image dilated by the tolerance, with `pad` free cells around it so that every
-/// template point of every origin in the image reads inside the array.
-struct DilatedImage {
-  int pad = 0;
-  int width = 0;   ///< padded
-  int height = 0;  ///< padded
-  std::vector<std::uint8_t> cells;    ///< 1 within the tolerance of an occupied cell
-  std::vector<std::uint8_t> raw;      ///< the binary image itself, padded alike
-  std::vector<std::uint8_t> row_any;  ///< 1 if the padded row has any such cell
-};
-
-DilatedImage Dilate(const BinaryImage& image, int pad, int tolerance) {
-  DilatedImage d;
-  d.pad = pad;
-  d.width = image.width + 2 * pad;
-  d.height = image.height + 2 * pad;
-  d.cells.assign(static_cast<std::size_t>(d.width) * d.height, 0);
-  d.row_any.assign(static_cast<std::size_t>(d.height), 0);
-  d.raw.assign(d.cells.size(), 0);
-  for (int row = 0; row < image.height; ++row) {
-    const std::uint8_t* src = &image.data[static_cast<std::size_t>(row) * image.width];
-    bool any = false;
-    for (int col = 0; col < image.width; ++col) {
-      if (src[col] == 0) continue;
-      any = true;
-      d.raw[static_cast<std::size_t>(row + pad) * d.width + col + pad] = 1;
-      for (int y = row - tolerance; y <= row + tolerance; ++y) {
-        std::uint8_t* dst = &d.cells[static_cast<std::size_t>(y + pad) * d.width + col + pad];
-        for (int x = -tolerance; x <= tolerance; ++x) dst[x] = 1;
-      }
-    }
-    if (any) {
-      for (int r = row - tolerance; r <= row + tolerance; ++r) d.row_any[static_cast<std::size_t>(r + pad)] = 1;
-    }
-  }
-  return d;
-}
-
-/// The cells searched: a bounding box of image cells and, with a prior, a disc.
-struct Window {
-  int col_min = 0, col_max = -1, row_min = 0, row_max = -1;
-  bool disc = false;
-  double x = 0.0, y = 0.0, radius_sq = 0.0;
-
-  bool Contains(const BinaryImage& image, int col, int row) const {
-    if (col < col_min || col > col_max || row < row_min || row > row_max) return false;
-    if (!disc) return true;
-    const Point2 c = image.CellCenter(col, row);
-    const double ex = c.x() - x, ey = c.y() - y;
-    return ex * ex + ey * ey <= radius_sq;
-  }
-};
-
-Window MakeWindow(const BinaryImage& image, const SearchHint* hint) {
-  Window w;
+SearchWindow MakeSearchWindow(const BinaryImage& image, const SearchHint* hint) {
+  SearchWindow w;
   w.col_max = image.width - 1;
   w.row_max = image.height - 1;
   if (hint == nullptr || !hint->T_sensor_rack) return w;
@@ -98,84 +38,10 @@ Window MakeWindow(const BinaryImage& image, const SearchHint* hint) {
   return w;
 }
 
-/// A pose that passed the thresholds, before the per-heading local maximum.
-struct Passed {
-  int index;  ///< row * width + col
-  double score;
-};
-
-/// Keeps the poses that are the best within `radius` cells (ties: the lowest index wins,
-/// as in Candidate::operator<). `best` is an all-NaN image-sized scratch, left all-NaN.
-std::vector<Passed> LocalMaxima(const std::vector<Passed>& passed, int radius, int width,
-                                int height, std::vector<double>* best) {
-  if (radius <= 0) return passed;
-  for (const Passed& p : passed) (*best)[static_cast<std::size_t>(p.index)] = p.score;
-  std::vector<Passed> kept;
-  for (const Passed& p : passed) {
-    const int col = p.index % width, row = p.index / width;
-    bool is_max = true;
-    for (int r = std::max(0, row - radius); is_max && r <= std::min(height - 1, row + radius);
-         ++r) {
-      for (int c = std::max(0, col - radius); c <= std::min(width - 1, col + radius); ++c) {
-        const int index = r * width + c;
-        const double s = (*best)[static_cast<std::size_t>(index)];
-        if (s > p.score || (s == p.score && index < p.index)) {  // NaN compares false
-          is_max = false;
-          break;
-        }
-      }
-    }
-    if (is_max) kept.push_back(p);
-  }
-  for (const Passed& p : passed) {
-    (*best)[static_cast<std::size_t>(p.index)] = std::numeric_limits<double>::quiet_NaN();
-  }
-  return kept;
-}
-
-/// The alignment A of header's "alignment bonus" for the origin cell whose centre is
-/// `origin` [cells] from the sensor; occupied(x, y) tells whether the cell (x, y) cells
-/// from the origin cell is occupied. One function for the fast and the slow path, so both
-/// compute the same doubles.
-template <typename Occupied>
-double Alignment(const HeadingTemplate& h, int tolerance, const Point2& origin, Occupied occupied) {
-  const int window = tolerance + 1;  // a leg's cells spill over the tolerance; see them all
-  const double scale = 1.0 / ((tolerance + 1.0) * std::sqrt(2.0));
-  double sum = 0.0;
-  for (const CellOffset& o : h.points) {
-    // Where the sensor (at (0, 0)) sees this point: for a leg, its face nearest to it.
-    double gx = o.fx, gy = o.fy;
-    if (o.near_face > 0.0) {
-      const double px = origin.x() + gx, py = origin.y() + gy;
-      const double norm = std::sqrt(px * px + py * py);
-      if (norm > o.near_face) {
-        gx -= o.near_face * px / norm;
-        gy -= o.near_face * py / norm;
-      }
-    }
-    // Compared with the centroid of the occupied cells around it: a sub-cell estimate of
-    // where the leg was seen (the nearest cell alone biases the heading by a cell's play).
-    int sx = 0, sy = 0, n = 0;
-    for (int y = o.dy - window; y <= o.dy + window; ++y) {
-      for (int x = o.dx - window; x <= o.dx + window; ++x) {
-        if (!occupied(x, y)) continue;
-        sx += x;
-        sy += y;
-        ++n;
-      }
-    }
-    if (n == 0) continue;
-    const double ex = static_cast<double>(sx) / n - gx, ey = static_cast<double>(sy) / n - gy;
-    sum += std::max(0.0, 1.0 - std::sqrt(ex * ex + ey * ey) * scale);
-  }
-  return sum / static_cast<double>(h.points.size());
-}
-
-bool Contains(const std::vector<CellOffset>& offsets, const CellOffset& o) {
-  for (const CellOffset& x : offsets) {
-    if (x.SameCell(o)) return true;
-  }
-  return false;
+bool HeadingInWindow(const TemplateMatcher& m, int k, const SearchHint* hint) {
+  if (hint == nullptr || !hint->T_sensor_rack) return true;
+  const double d = AngleDiff(m.heading(k).yaw, hint->T_sensor_rack->yaw, m.yaw_period());
+  return std::fabs(d) <= hint->yaw_window + 1e-12;
 }
 
 void CheckResolution(const BinaryImage& image, const RasterConfig& raster) {
@@ -184,6 +50,38 @@ void CheckResolution(const BinaryImage& image, const RasterConfig& raster) {
                                 std::to_string(image.resolution) + " m differs from the " +
                                 std::to_string(raster.resolution) + " m of its template bank");
   }
+}
+
+Candidate MakeCandidate(const TemplateMatcher& m, const BinaryImage& image, int col, int row, int k,
+                        double score) {
+  Candidate c;
+  c.rack_index = m.rack_index();
+  c.col = col;
+  c.row = row;
+  const Point2 centre = image.CellCenter(col, row);
+  c.T_sensor_rack = Pose2(centre.x(), centre.y(), WrapAngle(m.heading(k).yaw));
+  c.score = score;
+  c.heading_index = k;
+  return c;
+}
+
+}  // namespace internal
+
+namespace {
+
+using internal::CheckResolution;
+using internal::HeadingInWindow;
+using internal::kMaxTemplatePoints;
+
+int RoundToCell(double v, double resolution) {
+  return static_cast<int>(std::floor(v / resolution + 0.5));
+}
+
+bool Contains(const std::vector<CellOffset>& offsets, const CellOffset& o) {
+  for (const CellOffset& x : offsets) {
+    if (x.SameCell(o)) return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -287,26 +185,7 @@ TemplateMatcher::TemplateMatcher(const RackModel& rack, int rack_index,
 }
 
 double TemplateMatcher::ScoreOf(int points, int hits, double alignment, int free_hits) const {
-  // Eq. (5) with B^(q_i) = 1, plus the (optional) penalty and alignment terms.
-  return config_.alpha * points - config_.beta * (points - hits) - config_.free_penalty * free_hits +
-         config_.alignment_bonus * alignment;
-}
-
-double TemplateMatcher::AlignmentOf(const BinaryImage& image, int col, int row, const HeadingTemplate& h) const {
-  if (config_.alignment_bonus == 0.0) return 0.0;
-  return Alignment(h, config_.hit_tolerance_cells, image.CellCenter(col, row) / image.resolution,
-                   [&](int x, int y) { return image.Contains(col + x, row + y) && image.at(col + x, row + y) != 0; });
-}
-
-double TemplateMatcher::MinScore(const HeadingTemplate& h) const {
-  const int n = static_cast<int>(h.points.size());
-  return config_.alpha * n - config_.beta * (n - h.min_hits);
-}
-
-bool TemplateMatcher::HeadingInWindow(int k, const SearchHint* hint) const {
-  if (hint == nullptr || !hint->T_sensor_rack) return true;
-  const double d = AngleDiff(bank_[static_cast<std::size_t>(k)].yaw, hint->T_sensor_rack->yaw, yaw_period_);
-  return std::fabs(d) <= hint->yaw_window + 1e-12;
+  return internal::Eq5Score(config_, points, hits, alignment, free_hits);
 }
 
 MatchScore TemplateMatcher::Evaluate(const BinaryImage& image, int col, int row, int heading_index) const {
@@ -325,126 +204,52 @@ MatchScore TemplateMatcher::Evaluate(const BinaryImage& image, int col, int row,
   m.points = static_cast<int>(h.points.size());
   for (const CellOffset& o : h.points) m.hits += hit_at(col + o.dx, row + o.dy) ? 1 : 0;
   for (const CellOffset& o : h.free_points) m.free_hits += hit_at(col + o.dx, row + o.dy) ? 1 : 0;
-  m.alignment = AlignmentOf(image, col, row, h);
+  m.alignment = internal::AlignmentOnImage(*this, image, col, row, h);
   m.score = ScoreOf(m.points, m.hits, m.alignment, m.free_hits);
-  m.candidate = m.hits >= h.min_hits && m.score >= MinScore(h);
+  m.candidate = m.hits >= h.min_hits && m.score >= internal::Eq5MinScore(config_, h);
   return m;
+}
+
+TemplateMatcher::Scratch::Scratch() : impl_(std::make_unique<internal::MatchScratch>()) {}
+TemplateMatcher::Scratch::~Scratch() = default;
+TemplateMatcher::Scratch::Scratch(Scratch&&) noexcept = default;
+TemplateMatcher::Scratch& TemplateMatcher::Scratch::operator=(Scratch&&) noexcept = default;
+
+bool TemplateMatcher::Searchable(const BinaryImage& image, const SearchHint* hint) const {
+  if (hint != nullptr && !hint->rack.empty() && hint->rack != rack_name_) return false;
+  if (image.width <= 0 || image.height <= 0) return false;
+  CheckResolution(image, raster_);
+  return true;
 }
 
 std::vector<Candidate> TemplateMatcher::Match(const BinaryImage& image, ThreadPool& pool,
                                               const SearchHint* hint) const {
-  if (hint != nullptr && !hint->rack.empty() && hint->rack != rack_name_) return {};
-  if (image.width <= 0 || image.height <= 0) return {};
-  CheckResolution(image, raster_);
-  const int tol = config_.hit_tolerance_cells;
-  // The alignment looks up to tol + 1 cells around a template point.
-  const DilatedImage packed = Dilate(image, reach_ + tol + 1, tol);
-  const Window window = MakeWindow(image, hint);
-  if (window.col_min > window.col_max || window.row_min > window.row_max) return {};
+  std::vector<Candidate> out;
+  Match(image, pool, hint, &out);
+  return out;
+}
 
-  const int headings = heading_count();
-  std::vector<std::vector<Candidate>> slots(static_cast<std::size_t>(headings));
-  // A few chunks per thread, each with its own scratch; headings interleave over the
-  // chunks so that a heading window still spreads over threads. Each heading writes only
-  // slots[k], so the chunking never changes the result.
-  const int chunks = std::min(headings, pool.size() == 1 ? 1 : 4 * pool.size());
-  pool.ParallelFor(chunks, [&](int chunk) {
-    std::vector<std::uint8_t> acc(static_cast<std::size_t>(window.col_max - window.col_min + 1));
-    std::vector<double> best(image.data.size(), std::numeric_limits<double>::quiet_NaN());
-    std::vector<std::ptrdiff_t> offsets, free_offsets;
-    std::vector<Passed> passed;
-    for (int k = chunk; k < headings; k += chunks) {
-      if (!HeadingInWindow(k, hint)) continue;
-      const HeadingTemplate& h = bank_[static_cast<std::size_t>(k)];
-      offsets.clear();
-      free_offsets.clear();
-      for (const CellOffset& o : h.points) offsets.push_back(std::ptrdiff_t(o.dy) * packed.width + o.dx);
-      for (const CellOffset& o : h.free_points) free_offsets.push_back(std::ptrdiff_t(o.dy) * packed.width + o.dx);
-      const std::uint8_t threshold = static_cast<std::uint8_t>(h.min_hits);
-      const double min_score = MinScore(h);
-      const int n = static_cast<int>(h.points.size());
-      passed.clear();
-      for (int row = window.row_min; row <= window.row_max; ++row) {
-        // A row can only hold a candidate if enough template rows have any hit at all.
-        int rows_with_hits = 0;
-        for (const CellOffset& o : h.points) {
-          rows_with_hits += packed.row_any[static_cast<std::size_t>(row + packed.pad + o.dy)];
-        }
-        if (rows_with_hits < h.min_hits) continue;
-        // (Narrowing the columns to the rows' hit spans was tried: ~5 % slower in a room.)
-        const int col_lo = window.col_min;
-        const int len = window.col_max - window.col_min + 1;
-        const std::uint8_t* base = packed.cells.data() + std::ptrdiff_t(row + packed.pad) * packed.width +
-                                    packed.pad + col_lo;
-        std::uint8_t* a = acc.data();
-        {
-          const std::uint8_t* src = base + offsets[0];
-          for (int j = 0; j < len; ++j) a[j] = src[j];
-        }
-        for (std::size_t i = 1; i + 1 < offsets.size(); ++i) {
-          const std::uint8_t* src = base + offsets[i];
-          for (int j = 0; j < len; ++j) a[j] = static_cast<std::uint8_t>(a[j] + src[j]);
-        }
-        std::uint8_t row_max = a[0];
-        if (offsets.size() > 1) {
-          const std::uint8_t* src = base + offsets.back();
-          for (int j = 0; j < len; ++j) {
-            a[j] = static_cast<std::uint8_t>(a[j] + src[j]);
-            row_max = std::max(row_max, a[j]);
-          }
-        } else {
-          for (int j = 0; j < len; ++j) row_max = std::max(row_max, a[j]);
-        }
-        if (row_max < threshold) continue;
-        for (int j = 0; j < len; ++j) {
-          if (a[j] < threshold) continue;
-          const int col = col_lo + j;
-          if (!window.Contains(image, col, row)) continue;
-          int free_hits = 0;
-          for (const std::ptrdiff_t f : free_offsets) free_hits += base[j + f] != 0 ? 1 : 0;
-          // Skip the alignment where even a perfect one cannot reach the threshold.
-          if (ScoreOf(n, a[j], 1.0, free_hits) < min_score) continue;
-          double alignment = 0.0;
-          if (config_.alignment_bonus != 0.0) {
-            const std::uint8_t* raw = packed.raw.data() + (base - packed.cells.data()) + j;
-            alignment = Alignment(h, tol, image.CellCenter(col, row) / image.resolution,
-                                  [raw, w = packed.width](int x, int y) { return raw[y * w + x] != 0; });
-          }
-          const double score = ScoreOf(n, a[j], alignment, free_hits);
-          if (score >= min_score) passed.push_back({row * image.width + col, score});
-        }
-      }
-      std::vector<Candidate>& slot = slots[static_cast<std::size_t>(k)];
-      for (const Passed& p : LocalMaxima(passed, config_.nms_radius_cells, image.width, image.height, &best)) {
-        Candidate c;
-        c.rack_index = rack_index_;
-        c.col = p.index % image.width;
-        c.row = p.index / image.width;
-        const Point2 centre = image.CellCenter(c.col, c.row);
-        c.T_sensor_rack = Pose2(centre.x(), centre.y(), WrapAngle(h.yaw));
-        c.score = p.score;
-        c.heading_index = k;
-        slot.push_back(c);
-      }
-    }
-  });
-  // The sync point: gather the slots, order them, keep the best.
-  std::vector<Candidate> all;
-  for (const auto& slot : slots) all.insert(all.end(), slot.begin(), slot.end());
-  std::sort(all.begin(), all.end());
-  if (static_cast<int>(all.size()) > config_.max_candidates) all.resize(static_cast<std::size_t>(std::max(0, config_.max_candidates)));
-  return all;
+void TemplateMatcher::Match(const BinaryImage& image, ThreadPool& pool, const SearchHint* hint,
+                            std::vector<Candidate>* out, Scratch* scratch) const {
+  if (!Searchable(image, hint)) return;
+  if (scratch == nullptr) {
+    // The calling thread's own (see the class comment): shared by every matcher, so the
+    // rack types of a scan share its grids.
+    thread_local Scratch own;
+    scratch = &own;
+  }
+  // A moved-from scratch has lost its buffers.
+  if (scratch->impl_ == nullptr) scratch->impl_ = std::make_unique<internal::MatchScratch>();
+  internal::BranchAndBoundMatch(*this, image, pool, hint, scratch->impl_.get(), out);
 }
 
 std::vector<Candidate> TemplateMatcher::MatchExhaustive(const BinaryImage& image, const SearchHint* hint) const {
-  if (hint != nullptr && !hint->rack.empty() && hint->rack != rack_name_) return {};
-  if (image.width <= 0 || image.height <= 0) return {};
-  CheckResolution(image, raster_);
-  const Window window = MakeWindow(image, hint);
+  if (!Searchable(image, hint)) return {};
+  const internal::SearchWindow window = internal::MakeSearchWindow(image, hint);
   std::vector<Candidate> all;
   const int radius = config_.nms_radius_cells;
   for (int k = 0; k < heading_count(); ++k) {
-    if (!HeadingInWindow(k, hint)) continue;
+    if (!HeadingInWindow(*this, k, hint)) continue;
     const HeadingTemplate& h = bank_[static_cast<std::size_t>(k)];
     const int tol = config_.hit_tolerance_cells;
     std::map<std::pair<int, int>, double> scores;  // (row, col) -> score of a passing pose

@@ -43,6 +43,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -104,15 +105,45 @@ struct MatchScore {
   bool candidate = false;  ///< passes min_hits and the score threshold
 };
 
+namespace internal {
+struct MatchScratch;
+}  // namespace internal
+
 /// Owns the template bank of one rack type (built once in the constructor) and matches
 /// it against images of the raster it was built for.
 ///
-/// Threads: Match splits the headings over the pool; every heading writes its own slot
-/// and the gathered list is sorted by Candidate::operator< (a total order for one rack),
-/// so the result is identical for any number of threads. Match is const and may be called
-/// concurrently (it allocates its own scratch).
+/// Search: Match is an exact branch and bound over origins, heading by heading, on a
+/// max-pyramid of the hit image (src/detect/internal/match_search.cc): it returns what
+/// the dense search (MatchDense) and the pose-by-pose one (MatchExhaustive) return, bit
+/// for bit, at a small fraction of the cost.
+///
+/// Threads: Match splits the headings over the pool in chunks; every chunk writes its own
+/// slot and the gathered list is sorted by Candidate::operator< (a total order for one
+/// rack), so the result is identical for any number of threads. Match is const and may be
+/// called concurrently from several threads (with different pools).
+///
+/// Memory: Match works in a Scratch (the precomputed grids of the image, each chunk's
+/// buffers). The caller may pass one (one per calling thread); without one, Match uses the
+/// calling thread's own, a thread_local made on its first call and kept until the thread
+/// ends. One Scratch serves every matcher: the rack types of one scan then share the grids
+/// (they are rebuilt only for another image or tolerance). Either way, once the buffers
+/// have grown, Match allocates nothing but its returned vector, and nothing at all with
+/// the appending overload when *out has the room.
 class TemplateMatcher {
  public:
+  /// Reusable working memory of Match. Not thread-safe: one per thread calling Match.
+  class Scratch {
+   public:
+    Scratch();
+    ~Scratch();
+    Scratch(Scratch&&) noexcept;
+    Scratch& operator=(Scratch&&) noexcept;
+
+   private:
+    friend class TemplateMatcher;
+    std::unique_ptr<internal::MatchScratch> impl_;
+  };
+
   /// Throws std::invalid_argument for an unusable configuration (e.g. a rack without legs,
   /// alignment_bonus >= beta, more than 255 template points).
   TemplateMatcher(const RackModel& rack, int rack_index, const RasterConfig& raster,
@@ -129,6 +160,16 @@ class TemplateMatcher {
   std::vector<Candidate> Match(const BinaryImage& image, ThreadPool& pool,
                                const SearchHint* hint = nullptr) const;
 
+  /// The same candidates, appended to *out (what it held is kept, in front); in `scratch`,
+  /// or with nullptr in the calling thread's own.
+  void Match(const BinaryImage& image, ThreadPool& pool, const SearchHint* hint,
+             std::vector<Candidate>* out, Scratch* scratch = nullptr) const;
+
+  /// The same result by the previous dense search: every origin of every heading by row
+  /// correlation of the dilated image (for tests and benchmarks; allocates).
+  std::vector<Candidate> MatchDense(const BinaryImage& image, ThreadPool& pool,
+                                    const SearchHint* hint = nullptr) const;
+
   /// The same result by the obvious evaluation of every pose on the raw image (slow; for
   /// tests).
   std::vector<Candidate> MatchExhaustive(const BinaryImage& image,
@@ -141,14 +182,17 @@ class TemplateMatcher {
   double heading_step() const { return yaw_period_ / static_cast<double>(bank_.size()); }
   double yaw_period() const { return yaw_period_; }
   int rack_index() const { return rack_index_; }
+  const std::string& rack_name() const { return rack_name_; }
   const HeadingTemplate& heading(int k) const { return bank_[static_cast<std::size_t>(k)]; }
   const TemplateMatcherConfig& config() const { return config_; }
+  /// [cells] the largest |dx|, |dy| of any template or free point of any heading.
+  int reach() const { return reach_; }
 
  private:
+  /// False when nothing can match (another rack type, an empty image); throws on a wrong
+  /// resolution.
+  bool Searchable(const BinaryImage& image, const SearchHint* hint) const;
   double ScoreOf(int points, int hits, double alignment, int free_hits) const;
-  double AlignmentOf(const BinaryImage& image, int col, int row, const HeadingTemplate& h) const;
-  double MinScore(const HeadingTemplate& h) const;
-  bool HeadingInWindow(int k, const SearchHint* hint) const;
 
   std::string rack_name_;
   int rack_index_ = 0;
