@@ -97,7 +97,7 @@ rackdet_add_layer(daemon NOT_INSTALLED
     src/daemon/stats.cc src/daemon/poller.cc src/daemon/listen_socket.cc
     src/daemon/client_hub.cc src/daemon/scan_pipeline.cc src/daemon/requests.cc
     src/daemon/reload.cc src/daemon/event_loop.cc src/daemon/daemon.cc src/daemon/cli.cc
-    src/daemon/detector_processor.cc
+    src/daemon/detector_processor.cc src/daemon/startup_check.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors)
 if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
   target_link_libraries(rackdet_daemon PRIVATE ${RACKDET_SYSTEMD_LIBRARY})

@@ -217,7 +217,8 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
                       std::string(e.description()));
   }
   DaemonConfig config;
-  TableReader top(root, "", source, keys_set);
+  config.origin.file = source;
+  TableReader top(root, "", source, keys_set, &config.origin.places);
   if (const toml::table* t = top.Table("input")) {
     TableReader r = top.Sub(*t, "input");
     ReadInput(r, &config.input);
@@ -252,6 +253,19 @@ DaemonConfig LoadDaemonConfig(const std::string& path, std::set<std::string>* ke
   const auto slash = path.rfind('/');
   const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
   return ParseDaemonConfig(text.str(), path, dir, keys_set);
+}
+
+ConfigError ConfigOrigin::ErrorAt(const std::string& key, const std::string& reason) const {
+  // "detector.racks[1]" -> "detector.racks" -> "detector": the nearest place the file has.
+  std::string at = key;
+  while (!at.empty()) {
+    if (const auto it = places.find(at); it != places.end()) {
+      return ConfigError(file, it->second.line, it->second.column, reason);
+    }
+    const auto cut = at.find_last_of(".[");
+    at = cut == std::string::npos ? "" : at.substr(0, cut);
+  }
+  return ConfigError(file, 0, 0, reason);
 }
 
 bool operator==(const DetectorSection& a, const DetectorSection& b) {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "daemon/daemon.h"
+#include "daemon/startup_check.h"
 
 namespace rackdet::daemon {
 
@@ -79,18 +80,7 @@ int DaemonMain(int argc, char** argv, const ProcessorFactory& make_processor, co
     }
   }
 
-  if (!check_path.empty()) {
-    try {
-      const DaemonConfig c = LoadDaemonConfig(check_path);
-      std::printf("%s: valid (input %s, socket %s, %d detector threads)\n", check_path.c_str(),
-                  c.input.uri.empty() ? "(none: needs --input)" : c.input.uri.c_str(), c.output.socket.c_str(),
-                  c.detector.threads);
-      return 0;
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "%s\n", e.what());
-      return kExitConfig;
-    }
-  }
+  if (!check_path.empty()) return CheckConfigCommand(check_path, overrides, make_processor, make_input);
 
   DaemonSetup setup;
   if (!config_path.empty()) {

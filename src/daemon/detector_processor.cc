@@ -1,5 +1,11 @@
 #include "daemon/detector_processor.h"
 
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <sys/stat.h>
+
+#include "daemon/startup_check.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/detect/detector.h"
 #include "rackdet/formats/detector_io.h"
@@ -25,10 +31,38 @@ class DetectorProcessor : public ScanProcessor {
   ThreadPool pool_;
 };
 
+/// The models directory exists and holds the rack types asked for; the reasons name the key
+/// (ConfigValueError), so that start-up points at the value in the file.
+void CheckModels(const DetectorSection& d) {
+  struct stat st {};
+  if (::stat(d.models_dir.c_str(), &st) != 0) {
+    throw ConfigValueError("detector.models_dir", "'" + d.models_dir + "': " + std::strerror(errno));
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    throw ConfigValueError("detector.models_dir", "'" + d.models_dir + "' is not a directory");
+  }
+  const std::vector<std::string> available = AvailableRacks(d.models_dir);
+  if (available.empty()) {
+    throw ConfigValueError("detector.models_dir",
+                           "'" + d.models_dir +
+                               "' holds no rack type (each needs <rack>.rack, .cascade and .refs)");
+  }
+  for (std::size_t i = 0; i < d.racks.size(); ++i) {
+    if (std::find(available.begin(), available.end(), d.racks[i]) != available.end()) continue;
+    std::string known;
+    for (const auto& r : available) known += (known.empty() ? "" : ", ") + r;
+    throw ConfigValueError("detector.racks[" + std::to_string(i) + "]",
+                           "no rack type '" + d.racks[i] + "' in '" + d.models_dir +
+                               "' (it has " + known + ")");
+  }
+}
+
 }  // namespace
 
 std::unique_ptr<ScanProcessor> MakeDetectorProcessor(const DaemonConfig& config) {
-  // Every [detector] parameter, validated when the file was read.
+  CheckModels(config.detector);
+  // Every [detector] parameter, validated when the file was read. A model file that does
+  // not load throws here, naming the file.
   auto detector =
       LoadDetector(config.detector.models_dir, config.detector.racks, config.detector.config);
   return std::make_unique<DetectorProcessor>(std::move(detector), config.detector.threads);

@@ -9,7 +9,9 @@
 namespace rackdet::daemon {
 
 /// Loads the models of `config.detector` (models_dir, racks, stage parameters) and owns the
-/// ThreadPool of `config.detector.threads`. Throws std::exception with the reason.
+/// ThreadPool of `config.detector.threads`. Throws ConfigValueError (startup_check.h) for a
+/// models directory that is missing or empty and a rack type it lacks, std::exception with
+/// the reason for a model file that does not load.
 std::unique_ptr<ScanProcessor> MakeDetectorProcessor(const DaemonConfig& config);
 
 }  // namespace rackdet::daemon

@@ -7,6 +7,7 @@
 #include <sys/timerfd.h>
 #include <unistd.h>
 
+#include "daemon/startup_check.h"
 #include "rackdet/protocol/protocol.h"
 
 namespace rackdet::daemon {
@@ -33,7 +34,9 @@ EventLoop::EventLoop(DaemonSetup setup, Logger& log)
       requests_(config_, stats_, hub_, pipeline_, [this] { return Live(); }),
       reloader_(Reloader::Parts{
           setup_, config_, stats_, hub_, pipeline_, notifier_, log_,
-          [this](const InputConfig& input, std::string* error) { return MakeInput(input, error); },
+          [this](const DaemonConfig& config) {
+            return MakeCheckedInput(config, setup_.overrides, setup_.make_input, InputEvents());
+          },
           [this](std::unique_ptr<SensorInput> input) { next_input_ = std::move(input); },
           [this] { return Live(); }}) {}
 
@@ -70,12 +73,17 @@ int EventLoop::Start() {
   last_notify_ = last_counters_ = started_;
   sigset_t signals;
   PrepareProcess(&signals);
+  // The checks of --check-config, all before the socket exists: a configuration error
+  // stops start-up with kExitConfig, which systemd does not restart.
+  StartupParts parts;
   try {
-    pipeline_.Start(setup_.make_processor(config_));
-  } catch (const std::exception& e) {
-    log_.Error(std::string("cannot load the detector: ") + e.what());
-    return 1;
+    parts = CheckStartup(config_, setup_.overrides, setup_.make_processor, setup_.make_input,
+                         InputEvents());
+  } catch (const StartupError& e) {
+    log_.Error(e.what());
+    return kExitConfig;
   }
+  pipeline_.Start(std::move(parts.processor));
   if (!OpenLoopDescriptors(signals)) {
     log_.Error(Errno("epoll/signalfd/timerfd"));
     return 1;
@@ -84,13 +92,7 @@ int EventLoop::Start() {
     log_.Error(error);
     return 1;
   }
-  std::string error;
-  std::unique_ptr<SensorInput> input = MakeInput(config_.input, &error);
-  if (!input) {
-    log_.Error(error);
-    return kExitConfig;
-  }
-  StartInput(std::move(input));
+  StartInput(std::move(parts.input));
   std::string racks;
   for (const auto& r : pipeline_.racks()) racks += (racks.empty() ? "" : ", ") + r;
   log_.Info("rackdetd " + setup_.version + " listening on " + hub_.socket_path() + " (racks: " +
@@ -137,11 +139,7 @@ bool EventLoop::OpenLoopDescriptors(const sigset_t& signals) {
   return true;
 }
 
-std::unique_ptr<SensorInput> EventLoop::MakeInput(const InputConfig& input, std::string* error) {
-  if (input.uri.empty()) {
-    *error = "no input: set [input] uri in the configuration or pass --input URI";
-    return nullptr;
-  }
+SensorEvents EventLoop::InputEvents() {
   SensorEvents events;
   events.on_scan = [this](Scan&& scan) { HandleScan(std::move(scan)); };
   events.on_connection = [this](bool connected, const std::string& detail) {
@@ -151,12 +149,7 @@ std::unique_ptr<SensorInput> EventLoop::MakeInput(const InputConfig& input, std:
   events.on_end = [this] { input_ended_ = true; };
   events.on_restart = [this] { pipeline_.RestartStampOrder(); };
   events.on_stale = [this](double) { ++stats_.sensor_stale; };
-  try {
-    return setup_.make_input(input.uri, input.options, std::move(events));
-  } catch (const std::exception& e) {
-    *error = "input '" + input.uri + "': " + e.what();
-    return nullptr;
-  }
+  return events;
 }
 
 void EventLoop::StartInput(std::unique_ptr<SensorInput> input) {

@@ -49,9 +49,9 @@ class EventLoop {
   void PrepareProcess(sigset_t* signals);
   /// The epoll set, the signalfd for `signals`, the timer, the worker's eventfd.
   bool OpenLoopDescriptors(const sigset_t& signals);
-  /// The input for a configuration, not started (nothing happens until StartInput), or
-  /// null with the reason.
-  std::unique_ptr<SensorInput> MakeInput(const InputConfig& input, std::string* error);
+  /// The callbacks of an input, bound to this loop (the input is made by the checks of
+  /// startup_check.h, not started: nothing happens until StartInput).
+  SensorEvents InputEvents();
   void StartInput(std::unique_ptr<SensorInput> input);
   void SyncSensorFd();
 

@@ -3,6 +3,7 @@
 #include <exception>
 
 #include "daemon/listen_socket.h"
+#include "daemon/startup_check.h"
 #include "rackdet/protocol/protocol.h"
 
 namespace rackdet::daemon {
@@ -60,23 +61,16 @@ void Reloader::Reload() {
 bool Reloader::Prepare(Candidate* next, std::string* why) const {
   try {
     next->config = LoadDaemonConfig(p_.setup.config_path);
+    ApplyOverrides(p_.setup.overrides, &next->config);
+    CheckConfigFacts(next->config, p_.setup.overrides);
+    // The new input is made (its URI checked, a replay file opened) before anything changes.
+    if (!SameInput(next->config.input, p_.config.input)) next->input = p_.make_input(next->config);
+    if (next->config.detector != p_.config.detector) {
+      next->processor = MakeCheckedProcessor(next->config, p_.setup.make_processor);
+    }
   } catch (const std::exception& e) {
     *why = e.what();
     return false;
-  }
-  ApplyOverrides(p_.setup.overrides, &next->config);
-  // The new input is made (its URI checked, a replay file opened) before anything changes.
-  if (!SameInput(next->config.input, p_.config.input)) {
-    next->input = p_.make_input(next->config.input, why);
-    if (!next->input) return false;
-  }
-  if (next->config.detector != p_.config.detector) {
-    try {
-      next->processor = p_.setup.make_processor(next->config);
-    } catch (const std::exception& e) {
-      *why = std::string("cannot load the new detector: ") + e.what();
-      return false;
-    }
   }
   return true;
 }

@@ -1,7 +1,8 @@
 // SIGHUP: re-reads the configuration file and applies what changed without a restart. The
-// new configuration is taken whole or not at all: it is loaded, its new input made and its
-// new detector loaded before anything changes, and any failure keeps the running one (the
-// clients get a "reload" status either way). The socket's path is kept until a restart.
+// new configuration is taken whole or not at all: it is loaded and checked as start-up
+// checks it (startup_check.h: the group, a new input made, a new detector loaded) before
+// anything changes, and any failure keeps the running one (the clients get a "reload"
+// status either way, its error at file:line:column). The socket's path is kept until a restart.
 //
 // Contract: owned by the event loop and called on its thread only, from its signal event
 // (never inside an input callback: a new input is handed to the loop through
@@ -35,9 +36,9 @@ class Reloader {
     ScanPipeline& pipeline;
     SystemdNotifier& notifier;
     Logger& log;
-    /// Makes an input, not started, or null with the reason (the loop's MakeInput).
-    std::function<std::unique_ptr<SensorInput>(const InputConfig&, std::string* error)>
-        make_input;
+    /// Makes the input of a configuration, not started (MakeCheckedInput with the loop's
+    /// callbacks); throws StartupError with the reason.
+    std::function<std::unique_ptr<SensorInput>(const DaemonConfig&)> make_input;
     /// Hands a new input to the loop, which replaces the running one after the event.
     std::function<void(std::unique_ptr<SensorInput>)> replace_input;
     std::function<LiveState()> live;

@@ -3,6 +3,7 @@
 // buffers, staleness, reconnect with exponential backoff).
 #include "rackdet/sensors/sensor_input.h"
 
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <netdb.h>
 #include <netinet/in.h>
@@ -615,9 +616,30 @@ class ReplayInput final : public SensorInput {
   throw std::invalid_argument("input '" + uri + "': " + why);
 }
 
+/// A DNS name (RFC 1123 labels: letters, digits, inner hyphens, 1-63 each, 253 in all) or
+/// an IPv4 address: what may stand before ":PORT". Checked before the resolver is asked, so
+/// that "not a host" is a bad URI rather than a lookup that may wait for a name server.
+bool IsHostName(std::string_view host) {
+  if (host.empty() || host.size() > 253) return false;
+  std::size_t label = 0;
+  for (std::size_t i = 0; i < host.size(); ++i) {
+    const char c = host[i];
+    if (c == '.') {
+      if (label == 0 || host[i - 1] == '-') return false;
+      label = 0;
+      continue;
+    }
+    const bool alnum = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9');
+    if (!alnum && !(c == '-' && label > 0)) return false;
+    if (++label > 63) return false;
+  }
+  return label > 0 && host.back() != '-';
+}
+
 Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int default_port) {
   Endpoint ep;
   std::string_view host = rest, port;
+  bool port_given = false;  // a ':' after the host: then the port must follow it
   if (!rest.empty() && rest.front() == '[') {  // [v6]:port
     const std::size_t close_bracket = rest.find(']');
     if (close_bracket == std::string_view::npos) Bad(uri, "unterminated '[' in the host");
@@ -626,25 +648,34 @@ Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int defaul
     if (!after.empty()) {
       if (after.front() != ':') Bad(uri, "expected ':PORT' after the host");
       port = after.substr(1);
+      port_given = true;
     }
-  } else if (const std::size_t colon = rest.rfind(':'); colon != std::string_view::npos) {
-    host = rest.substr(0, colon);
-    port = rest.substr(colon + 1);
+    in6_addr v6{};
+    if (inet_pton(AF_INET6, std::string(host).c_str(), &v6) != 1) {
+      Bad(uri, "'" + std::string(host) + "' in [...] is not an IPv6 address");
+    }
+  } else {
+    if (const std::size_t colon = rest.rfind(':'); colon != std::string_view::npos) {
+      host = rest.substr(0, colon);
+      port = rest.substr(colon + 1);
+      port_given = true;
+    }
+    if (!host.empty() && !IsHostName(host)) {
+      Bad(uri, "'" + std::string(host) + "' is not a host name or IPv4 address (an IPv6 "
+                                         "address goes in brackets: [::1]:PORT)");
+    }
   }
   if (host.empty()) Bad(uri, "no host");
   ep.host = std::string(host);
   ep.port = default_port;
-  if (!port.empty()) {
-    try {
-      std::size_t used = 0;
-      ep.port = std::stoi(std::string(port), &used);
-      if (used != port.size()) throw std::invalid_argument("");
-    } catch (const std::exception&) {
-      Bad(uri, "port '" + std::string(port) + "' is not a number");
-    }
+  if (port_given && port.empty()) Bad(uri, "no port after ':'");
+  if (port_given) {
+    const bool digits = port.size() <= 5 && port.find_first_not_of("0123456789") == std::string_view::npos;
+    if (!digits) Bad(uri, "port '" + std::string(port) + "' is not a number in 1-65535");
+    ep.port = std::stoi(std::string(port));
   }
   if (ep.port <= 0 || ep.port > 65535)
-    Bad(uri, "port " + std::to_string(ep.port) + " out of range");
+    Bad(uri, "port " + std::to_string(ep.port) + " out of range (1-65535)");
   // Resolved once, here, at start-up: the loop never waits for a name server.
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;

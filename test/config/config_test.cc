@@ -176,6 +176,25 @@ TEST(ConfigTest, ShippedExampleIsValid) {
   EXPECT_EQ(c.output.mode, 0660u);
 }
 
+TEST(ConfigTest, TheOriginPlacesEachValueForTheChecksAfterParsing) {
+  const DaemonConfig c = ParseDaemonConfig(
+      "[input]\nuri = \"scip2://x\"\n[detector]\nracks = [\"a\",  \"b\"]\n[detector.raster]\n", "o.toml");
+  EXPECT_EQ(c.origin.file, "o.toml");
+  const auto at = [&](const std::string& key) {
+    const ConfigError e = c.origin.ErrorAt(key, "why");
+    return std::string(e.what());
+  };
+  EXPECT_EQ(at("input.uri"), "o.toml:2:7: why");
+  EXPECT_EQ(at("detector.racks[0]"), "o.toml:4:10: why");
+  EXPECT_EQ(at("detector.racks[1]"), "o.toml:4:16: why");
+  EXPECT_EQ(at("detector.racks"), "o.toml:4:9: why");
+  // A key the file does not set: its table, else the file.
+  EXPECT_EQ(at("detector.models_dir"), "o.toml:3:1: why");
+  EXPECT_EQ(at("detector.raster.resolution"), "o.toml:5:1: why");
+  EXPECT_EQ(at("output.group"), "o.toml:0:0: why");
+  EXPECT_TRUE(ParseDaemonConfig("", "e.toml").origin.places.empty());
+}
+
 TEST(ConfigTest, MissingFileIsAConfigError) {
   EXPECT_THROW(LoadDaemonConfig("/nonexistent/rackdetd.toml"), ConfigError);
 }

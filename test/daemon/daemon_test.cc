@@ -649,6 +649,98 @@ TEST_F(DaemonTest, CheckConfigNamesFileLineAndColumn) {
       << ReadFile(dir_ / "q.log");
 }
 
+/// A configuration of the real daemon with `input` and `detector`, the lines of those tables.
+std::string RealConfig(const std::string& socket, const std::string& input, const std::string& detector) {
+  return "[input]\n" + input + "\n[output]\nsocket = \"" + socket + "\"\n[detector]\n" + detector + "\n";
+}
+
+TEST_F(DaemonTest, CheckConfigRefusesWhatStartUpRefusesAtTheValue) {
+  const std::string source = RACKDET_SOURCE_DIR;
+  const std::string models = "models_dir = \"" + source + "/models\"";
+  const std::string log = source + "/data/scans/aisle-tim571.log.gz";
+  const std::string replay = "uri = \"replay:" + log + "\"";
+  fs::create_directory(dir_ / "empty");
+  // A models directory whose rack-a model is cut short.
+  fs::create_directory(dir_ / "broken");
+  for (const char* ext : {".rack", ".cascade", ".refs"}) {
+    fs::copy_file(source + "/models/rack-a" + ext, dir_ / (std::string("broken/rack-a") + ext));
+  }
+  fs::resize_file(dir_ / "broken/rack-a.cascade", 40);
+  struct Case {
+    std::string input, detector;
+    std::string where;  ///< ":line:column: key" expected after the file name
+    std::string reason;
+  };
+  const std::vector<Case> cases = {
+      {replay, "models_dir = \"" + dir_ / "none" + "\"", ":6:14: detector.models_dir", "No such file"},
+      {replay, "models_dir = \"empty\"", ":6:14: detector.models_dir", "holds no rack type"},
+      {replay, "models_dir = \"broken\"", ":6:14: detector.models_dir", "cannot load the detector"},
+      {replay, models + "\nracks = [\"rack-a\", \"rack-z\"]", ":7:20: detector.racks",
+       "no rack type 'rack-z'"},
+      {"uri = \"http://127.0.0.1/\"", models, ":2:7: input.uri", "unknown scheme"},
+      {"uri = \"scip2://127.0.0.1:99999\"", models, ":2:7: input.uri", "out of range"},
+      {"uri = \"scip2://127.0.0.1:\"", models, ":2:7: input.uri", "no port after ':'"},
+      {"uri = \"cola-a://not a host:2112\"", models, ":2:7: input.uri", "not a host name"},
+      {"uri = \"replay:none.log\"", models, ":2:7: input.uri", "none.log"},
+      {"uri = \"replay:" + log + "?rate=fast\"", models, ":2:7: input.uri", "rate must be"},
+      {"uri = \"replay:" + log + "?speed=2\"", models, ":2:7: input.uri", "unknown parameter 'speed'"},
+      {"", models, ":1:1: input.uri (not set: the default)", "no input"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const Case& k = cases[i];
+    const std::string file = dir_ / ("c" + std::to_string(i) + ".toml");
+    const std::string text = RealConfig(socket_, k.input, k.detector);
+    WriteFile(file, text);
+    const std::string check_log = dir_ / ("check" + std::to_string(i) + ".log");
+    DaemonProcess check(RACKDET_DAEMON_BINARY, {"--check-config", file}, check_log);
+    EXPECT_EQ(check.WaitExit(), std::optional<int>(78)) << text << ReadFile(check_log);
+    const std::string checked = ReadFile(check_log);
+    EXPECT_NE(checked.find(file + k.where), std::string::npos) << text << checked;
+    EXPECT_NE(checked.find(k.reason), std::string::npos) << checked;
+    // The daemon itself refuses the same file with the same message, before the socket.
+    const std::string start_log = dir_ / ("start" + std::to_string(i) + ".log");
+    DaemonProcess start(RACKDET_DAEMON_BINARY, {"--config", file}, start_log);
+    EXPECT_EQ(start.WaitExit(), std::optional<int>(78)) << ReadFile(start_log);
+    const std::string message = checked.substr(0, checked.find('\n'));
+    EXPECT_NE(ReadFile(start_log).find(message), std::string::npos) << ReadFile(start_log);
+    EXPECT_FALSE(fs::exists(socket_));
+  }
+  // The same file with a good input passes (the shipped example is checked below too).
+  const std::string good = dir_ / "good.toml";
+  WriteFile(good, RealConfig(socket_, replay, models));
+  DaemonProcess ok(RACKDET_DAEMON_BINARY, {"--check-config", good}, dir_ / "ok.log");
+  EXPECT_EQ(ok.WaitExit(), std::optional<int>(0)) << ReadFile(dir_ / "ok.log");
+  EXPECT_NE(ReadFile(dir_ / "ok.log").find("valid (input replay:" + log), std::string::npos)
+      << ReadFile(dir_ / "ok.log");
+}
+
+TEST_F(DaemonTest, ABadInputFlagIsAConfigurationErrorNamingTheFlag) {
+  const std::string source = RACKDET_SOURCE_DIR;
+  const std::string file = dir_ / "c.toml";
+  WriteFile(file, RealConfig(socket_, "", "models_dir = \"" + source + "/models\""));
+  for (const bool check : {true, false}) {
+    const std::string log = dir_ / (check ? "check.log" : "start.log");
+    DaemonProcess p(RACKDET_DAEMON_BINARY,
+                    {check ? "--check-config" : "--config", file, "--input", "scip2://127.0.0.1:"}, log);
+    EXPECT_EQ(p.WaitExit(), std::optional<int>(78)) << ReadFile(log);
+    EXPECT_NE(ReadFile(log).find("--input 'scip2://127.0.0.1:': no port after ':'"), std::string::npos)
+        << ReadFile(log);
+  }
+  DaemonProcess good(RACKDET_DAEMON_BINARY, {"--check-config", file, "--input", "scip2://127.0.0.1:10940"},
+                     dir_ / "good.log");
+  EXPECT_EQ(good.WaitExit(), std::optional<int>(0)) << ReadFile(dir_ / "good.log");
+}
+
+TEST_F(DaemonTest, AnUnknownGroupStopsStartUpAtTheKey) {
+  // With the fake detector: the group is checked before anything is opened.
+  auto d = Start(ConfigText("fake:50", "group = \"nosuchgroup-rackdet\"\n"));
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(78));
+  EXPECT_NE(ReadFile(log_).find(config_ + ":6:9: output.group: no group 'nosuchgroup-rackdet'"),
+            std::string::npos)
+      << ReadFile(log_);
+  EXPECT_FALSE(fs::exists(socket_));
+}
+
 TEST_F(DaemonTest, BadStartupConfigExitsWithConfigCode) {
   auto d = Start("[output]\nsocket = 5\n");
   EXPECT_EQ(d->WaitExit(), std::optional<int>(78));

@@ -171,10 +171,38 @@ TEST(SensorInputTest, ParsesTheThreeKindsOfUri) {
     EXPECT_THROW(MakeSensorInput(bad, {}, {}), std::invalid_argument) << bad;
   }
   EXPECT_ANY_THROW(MakeSensorInput("replay:/nonexistent/scans.log", {}, {}));
+  EXPECT_EQ(MakeSensorInput("scip2://localhost:1", {}, {})->Describe(), "scip2://localhost:1");
   SensorInputOptions backwards;
   backwards.reconnect_max_s = 0.1;
   backwards.reconnect_min_s = 1.0;
   EXPECT_THROW(MakeSensorInput("scip2://127.0.0.1", backwards, {}), std::invalid_argument);
+}
+
+TEST(SensorInputTest, HostAndPortAreCheckedBeforeAnyLookup) {
+  // Each is refused with the reason, without asking a name server.
+  const std::pair<const char*, const char*> cases[] = {
+      {"scip2://127.0.0.1:", "no port after ':'"},
+      {"cola-a://[::1]:", "no port after ':'"},
+      {"scip2://host:99999", "out of range (1-65535)"},
+      {"scip2://host:0", "out of range"},
+      {"scip2://host:-1", "not a number"},
+      {"scip2://host:+80", "not a number"},
+      {"cola-a://not a host:2112", "'not a host' is not a host name"},
+      {"cola-a://-sick.local:2112", "not a host name"},
+      {"cola-a://sick..local:2112", "not a host name"},
+      {"cola-a://sick_1:2112", "not a host name"},
+      {"scip2://::1:10940", "in brackets"},
+      {"scip2://[not-v6]:10940", "not an IPv6 address"},
+      {"http://127.0.0.1:80", "unknown scheme"},
+  };
+  for (const auto& [uri, reason] : cases) {
+    try {
+      MakeSensorInput(uri, {}, {});
+      ADD_FAILURE() << uri << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(reason), std::string::npos) << uri << ": " << e.what();
+    }
+  }
 }
 
 // ---- Both protocols, through the emulators

@@ -8,6 +8,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <set>
 #include <stdexcept>
@@ -77,14 +78,6 @@ struct LogConfig {
   LogLevel level = LogLevel::kInfo;
 };
 
-struct DaemonConfig {
-  InputConfig input;
-  OutputConfig output;
-  DetectorSection detector;
-  MountingConfig mounting;
-  LogConfig log;
-};
-
 /// A configuration error at a place in a file. what() is "file:line:column: reason" (line
 /// and column are 1-based; 0 when the error is not at one place, e.g. a missing file).
 class ConfigError : public std::runtime_error {
@@ -99,6 +92,34 @@ class ConfigError : public std::runtime_error {
   std::string file_;
   int line_, column_;
   std::string reason_;
+};
+
+/// A position in a configuration file: 1-based line and column (0: not at one place).
+struct SourcePlace {
+  int line = 0;
+  int column = 0;
+};
+
+/// Where a configuration came from, for the checks made after parsing (start-up's: the
+/// models directory, the group, the input) to report the value's file:line:column.
+struct ConfigOrigin {
+  std::string file;  ///< the file read; empty: none (the defaults)
+  /// Where each key the file sets has its value ("input.uri"; an array's elements as
+  /// "detector.racks[1]"), and each table its header ("detector").
+  std::map<std::string, SourcePlace> places;
+
+  /// A ConfigError at `key`'s value. A key the file does not set is reported at the
+  /// nearest enclosing table the file has, else at 0:0.
+  ConfigError ErrorAt(const std::string& key, const std::string& reason) const;
+};
+
+struct DaemonConfig {
+  InputConfig input;
+  OutputConfig output;
+  DetectorSection detector;
+  MountingConfig mounting;
+  LogConfig log;
+  ConfigOrigin origin;  ///< set by ParseDaemonConfig; not a setting
 };
 
 /// Parses TOML text. `source` names it in errors; relative paths (models_dir, a replay

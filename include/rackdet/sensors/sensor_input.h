@@ -76,8 +76,9 @@ class SensorInput {
 /// `cola-a://HOST:PORT`) and makes the input. Throws std::invalid_argument with the
 /// reason for a malformed or unknown URI (or impossible options).
 ///
-/// Live inputs: PORT defaults to 10940 (scip2) and 2112 (cola-a); HOST is resolved here,
-/// once (a numeric address never blocks; `[v6]` is accepted). SCIP 2.0 handshake: QT, VV,
+/// Live inputs: PORT (1-65535) defaults to 10940 (scip2) and 2112 (cola-a) when `:PORT` is
+/// left out (a ':' with no port after it is an error). HOST is a DNS name, an IPv4
+/// address or `[IPv6]`, checked, then resolved here, once (a numeric address never blocks). SCIP 2.0 handshake: QT, VV,
 /// PP (geometry), BM ("02", already on, is accepted), then MD over AMIN..AMAX, cluster 1.
 /// CoLa-A: `sEN LMDscandata 1`, then every `sSN LMDscandata`; an `sFA` reconnects.
 /// A connection with no scan for stale_timeout_s (connect_timeout_s + stale_timeout_s

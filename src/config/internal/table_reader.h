@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -21,14 +22,17 @@ namespace rackdet::config_internal {
 class TableReader {
  public:
   /// `name`: the table's qualified name ("" for the root); the keys read that are present
-  /// are added to *keys_set, qualified, when it is not null.
+  /// are added to *keys_set, qualified, when it is not null, and their values' positions
+  /// to *places (see ConfigOrigin::places) when that is not null.
   TableReader(const toml::table& table, std::string name, const std::string& source,
-              std::set<std::string>* keys_set)
-      : table_(table), name_(std::move(name)), source_(source), keys_set_(keys_set) {}
+              std::set<std::string>* keys_set,
+              std::map<std::string, SourcePlace>* places = nullptr)
+      : table_(table), name_(std::move(name)), source_(source), keys_set_(keys_set),
+        places_(places) {}
 
   /// A reader of the sub-table `key` of this one.
   TableReader Sub(const toml::table& table, const std::string& key) const {
-    return TableReader(table, Qualified(key), source_, keys_set_);
+    return TableReader(table, Qualified(key), source_, keys_set_, places_);
   }
 
   [[noreturn]] void FailAt(const toml::source_region& where, const std::string& reason) const {
@@ -39,7 +43,15 @@ class TableReader {
     known_.insert(key);
     const toml::node* n = table_.get(key);
     if (n && keys_set_) keys_set_->insert(Qualified(key));
+    if (n) Place(Qualified(key), *n);
     return n;
+  }
+
+  /// Remembers where `node`, the value of `qualified`, is.
+  void Place(const std::string& qualified, const toml::node& node) const {
+    if (!places_) return;
+    const toml::source_position& at = node.source().begin;
+    (*places_)[qualified] = SourcePlace{static_cast<int>(at.line), static_cast<int>(at.column)};
   }
 
   std::string Qualified(const std::string& key) const { return name_.empty() ? key : name_ + "." + key; }
@@ -96,6 +108,7 @@ class TableReader {
       for (const toml::node& el : *arr) {
         const auto* s = el.as_string();
         if (!s) FailAt(el.source(), Qualified(key) + ": expected an array of strings");
+        Place(Qualified(key) + "[" + std::to_string(values.size()) + "]", el);
         values.push_back(s->get());
       }
       std::size_t bad = 0;
@@ -130,6 +143,7 @@ class TableReader {
   std::string name_;
   const std::string& source_;
   std::set<std::string>* keys_set_;
+  std::map<std::string, SourcePlace>* places_;
   std::set<std::string> known_;
 };
 
