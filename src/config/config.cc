@@ -202,6 +202,8 @@ void ReadLog(TableReader& r, LogConfig* c) {
     if (!level) r.FailAt(n->source(), "log.level: expected error, warning, info or debug, got \"" + s->get() + "\"");
     c->level = *level;
   }
+  r.Int("burst", &c->burst, 0, 1000000);
+  r.Double("interval_s", &c->interval_s, Positive);
   r.RejectUnknown();
 }
 

@@ -63,11 +63,11 @@ void ClientHub::OnAccept() {
       if (errno == EMFILE || errno == ENFILE || errno == ENOBUFS || errno == ENOMEM) {
         // The connection waits in the backlog; the listening socket stays readable, so it is
         // left alone for a moment instead of spinning on it.
-        accept_error_log_.Report(log_, LogLevel::kWarning,
-                                 Errno("accept") + "; pausing new connections", MonotonicNow());
+        log_.Log(LogKind::kClientError, LogLevel::kWarning,
+                 Errno("accept") + "; pausing new connections", MonotonicNow());
         PauseAccepting(MonotonicNow());
       } else if (errno != EAGAIN && errno != EWOULDBLOCK) {
-        log_.Warning(Errno("accept"));
+        log_.Log(LogKind::kClientError, LogLevel::kWarning, Errno("accept"), MonotonicNow());
       }
       return;
     }
@@ -87,7 +87,8 @@ void ClientHub::Refuse(int fd, const std::string& why) {
       EncodeStatus("refused", [&](JsonWriter& w) { w.Key("reason").String(why); });
   (void)::send(fd, m.data(), m.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
   ::close(fd);
-  log_.Warning("refused a client: " + why);
+  log_.Log(LogKind::kClientRefused, LogLevel::kWarning, "refused a client: " + why,
+           MonotonicNow());
 }
 
 void ClientHub::Admit(int fd) {
@@ -98,14 +99,17 @@ void ClientHub::Admit(int fd) {
       static_cast<std::size_t>(config_.output.max_request_bytes));
   const std::uint32_t events = EPOLLIN | EPOLLRDHUP;
   if (!poller_.Add(fd, kTagClientBase + id, events)) {
-    log_.Warning(Errno("cannot watch a new client"));
+    log_.Log(LogKind::kClientError, LogLevel::kWarning, Errno("cannot watch a new client"),
+             MonotonicNow());
     return;  // the client's destructor closes it
   }
   client->epoll_events = events;
   ClientConnection& c = *client;
   clients_.emplace(id, std::move(client));
-  log_.Debug("client " + std::to_string(id) + " connected (" + std::to_string(clients_.size()) +
-             " now)");
+  log_.Log(LogKind::kClientConnection, LogLevel::kDebug,
+           "client " + std::to_string(id) + " connected (" + std::to_string(clients_.size()) +
+               " now)",
+           MonotonicNow());
   Send(c, std::make_shared<const std::string>(hello_(id)));
 }
 
@@ -129,7 +133,6 @@ void ClientHub::OnClient(std::uint64_t id, std::uint32_t events) {
 }
 
 void ClientHub::OnTick(double now) {
-  accept_error_log_.Flush(log_, now);
   if (accept_paused_ && now >= accept_resume_at_ && listen_fd_ >= 0) {
     accept_paused_ = false;
     poller_.Watch(listen_fd_, kTagListen, EPOLLIN);
@@ -215,8 +218,10 @@ void ClientHub::RemoveClient(std::uint64_t id, const std::string& why) {
   stats_.departed_client_drops += it->second->dropped();
   poller_.Remove(it->second->fd());
   clients_.erase(it);
-  log_.Debug("client " + std::to_string(id) + " " + why + " (" + std::to_string(clients_.size()) +
-             " left)");
+  log_.Log(LogKind::kClientConnection, LogLevel::kDebug,
+           "client " + std::to_string(id) + " " + why + " (" + std::to_string(clients_.size()) +
+               " left)",
+           MonotonicNow());
 }
 
 void ClientHub::RemoveFailedClients() {

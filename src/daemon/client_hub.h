@@ -53,7 +53,7 @@ class ClientHub {
   // --- the loop's events
   void OnAccept();
   void OnClient(std::uint64_t id, std::uint32_t events);
-  /// Periodic: the accept error summary, and accepting again after a pause.
+  /// Periodic: accepting again after a pause.
   void OnTick(double now);
   /// After the turn's events: serves the requests read but not served yet, then removes
   /// the clients that failed.
@@ -96,7 +96,6 @@ class ClientHub {
   const Logger& log_;
   HelloFn hello_;
   RequestFn on_request_;
-  RepeatedLog accept_error_log_;
 
   int listen_fd_ = -1;
   std::string socket_path_;

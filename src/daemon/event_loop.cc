@@ -64,12 +64,14 @@ int EventLoop::Run() {
     for (int i = 0; i < n; ++i) Dispatch(events[i]);
     AfterEvents();
   }
+  log_.FlushSuppressed(MonotonicNow(), /*force=*/true);
   log_.Info("stopped (" + shutdown_reason_ + "): " + StatusLine());
   return 0;
 }
 
 int EventLoop::Start() {
   started_ = MonotonicNow();
+  log_.set_rate_limit(config_.log.burst, config_.log.interval_s);
   last_notify_ = last_counters_ = started_;
   sigset_t signals;
   PrepareProcess(&signals);
@@ -213,8 +215,7 @@ void EventLoop::OnTimer() {
     SyncSensorFd();
   }
   notifier_.MaybeWatchdog(now);
-  input_error_log_.Flush(log_, now);
-  pipeline_.FlushLogs(now);
+  log_.FlushSuppressed(now);
   hub_.OnTick(now);
   if (now - last_notify_ >= kNotifyStatusS) {
     last_notify_ = now;
@@ -302,8 +303,13 @@ void EventLoop::HandleConnection(bool connected, const std::string& detail) {
   } else {
     ++stats_.sensor_losses;
   }
-  if (connected) log_.Info("sensor connected: " + detail);
-  else log_.Warning("sensor lost: " + detail);
+  if (connected) {
+    log_.Log(LogKind::kSensorConnection, LogLevel::kInfo, "sensor connected: " + detail,
+             MonotonicNow());
+  } else {
+    log_.Log(LogKind::kSensorConnection, LogLevel::kWarning, "sensor lost: " + detail,
+             MonotonicNow());
+  }
   if (input_) input_description_ = input_->Describe();
   hub_.Broadcast(EncodeStatus("sensor",
                               [&](JsonWriter& w) {
@@ -316,7 +322,7 @@ void EventLoop::HandleConnection(bool connected, const std::string& detail) {
 
 void EventLoop::HandleInputError(const std::string& error) {
   ++stats_.input_errors;
-  input_error_log_.Report(log_, LogLevel::kWarning, "input error: " + error, MonotonicNow());
+  log_.Log(LogKind::kInputError, LogLevel::kWarning, "input error: " + error, MonotonicNow());
 }
 
 void EventLoop::BeginShutdown(const std::string& reason) {

@@ -80,7 +80,6 @@ class EventLoop {
   DaemonConfig config_;  ///< the running configuration (replaced by a reload)
   Logger& log_;
   SystemdNotifier notifier_;
-  RepeatedLog input_error_log_;
   DaemonStats stats_;
 
   Poller poller_;

@@ -48,6 +48,65 @@ void Logger::Log(LogLevel level, const std::string& message) const {
   std::fflush(out_);
 }
 
+const char* LogKindName(LogKind kind) {
+  switch (kind) {
+    case LogKind::kInputError: return "input errors";
+    case LogKind::kScanRejected: return "scans not published";
+    case LogKind::kDetectionError: return "detection errors";
+    case LogKind::kSensorConnection: return "sensor connection changes";
+    case LogKind::kClientRefused: return "refused clients";
+    case LogKind::kClientError: return "client errors";
+    case LogKind::kClientConnection: return "client connections";
+    case LogKind::kCount: break;
+  }
+  return "messages";
+}
+
+void Logger::set_rate_limit(int burst, double interval_s) {
+  burst_ = burst;
+  interval_s_ = interval_s;
+}
+
+void Logger::Log(LogKind kind, LogLevel level, const std::string& message, double now) const {
+  if (!Enabled(level)) return;
+  if (burst_ <= 0) {
+    Log(level, message);
+    return;
+  }
+  Window& w = windows_[static_cast<std::size_t>(kind)];
+  if (w.active && now - w.start >= interval_s_) CloseWindow(kind, w, now);
+  if (!w.active) {
+    w = Window{};
+    w.active = true;
+    w.start = now;
+  }
+  if (w.written < burst_) {
+    ++w.written;
+    Log(level, message);
+  } else {
+    ++w.suppressed;
+    w.level = level;
+  }
+}
+
+void Logger::FlushSuppressed(double now, bool force) const {
+  for (std::size_t k = 0; k < windows_.size(); ++k) {
+    Window& w = windows_[k];
+    if (w.active && (force || now - w.start >= interval_s_)) {
+      CloseWindow(static_cast<LogKind>(k), w, now);
+    }
+  }
+}
+
+void Logger::CloseWindow(LogKind kind, Window& w, double now) const {
+  if (w.suppressed > 0) {
+    Log(w.level, std::string(LogKindName(kind)) + ": suppressed " + std::to_string(w.suppressed) +
+                     " similar messages in " + Fixed(now - w.start) + " s (more than [log] burst " +
+                     std::to_string(burst_) + " per interval_s " + Fixed(interval_s_) + " s)");
+  }
+  w = Window{};
+}
+
 void RepeatedLog::Report(const Logger& log, LogLevel level, const std::string& message, double now) {
   ++total_;
   if (active_ && message == last_) {

@@ -2,9 +2,17 @@
 // (JOURNAL_STREAM set) each line starts with the sd-daemon priority prefix "<N>" so that
 // journald files it at the right level; on a terminal it reads "rackdetd: warning: ...".
 //
-// Contract: used from the loop's thread only (the worker reports through the loop).
+// Messages that an outside party can make repeat without bound (a sensor sending garbage, a
+// client looping connect()) are logged by kind and rate-limited per kind, as journald limits
+// a unit: the first `burst` of a kind in an interval are written, the rest only counted, and
+// one summary line per interval gives the count ("refused clients: suppressed 4731 similar
+// messages in 30.0 s"). Kinds are limited independently; other messages are never limited.
+//
+// Contract: used from the loop's thread only (the worker reports through the loop). The
+// rate-limit state is mutable behind const methods: writing a line changes nothing else.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <cstdio>
 #include <string>
@@ -12,6 +20,20 @@
 #include "rackdet/config/config.h"
 
 namespace rackdet::daemon {
+
+/// The kinds of message that are rate-limited, each on its own.
+enum class LogKind {
+  kInputError,        ///< the input's garbage, bad checksums, malformed records
+  kScanRejected,      ///< scans not published: malformed, stamps going back
+  kDetectionError,    ///< the detector failed on a scan
+  kSensorConnection,  ///< the sensor connected or was lost (a flapping sensor)
+  kClientRefused,     ///< connections refused: too many clients, shutting down
+  kClientError,       ///< accept() and client set-up failures
+  kClientConnection,  ///< clients connecting and leaving (debug)
+  kCount
+};
+/// Its name in the summary lines, e.g. "refused clients".
+const char* LogKindName(LogKind kind);
 
 class Logger {
  public:
@@ -30,14 +52,39 @@ class Logger {
   void Info(const std::string& m) const { Log(LogLevel::kInfo, m); }
   void Debug(const std::string& m) const { Log(LogLevel::kDebug, m); }
 
+  /// [log] burst and interval_s (burst 0: no limit). Applies from the next interval.
+  void set_rate_limit(int burst, double interval_s);
+  /// A message of `kind` at `now` [s] (CLOCK_MONOTONIC): written if fewer than `burst` of
+  /// its kind were in the current interval, else counted for the summary. A message below
+  /// the level is neither written nor counted.
+  void Log(LogKind kind, LogLevel level, const std::string& message, double now) const;
+  /// Periodic: the summary of each kind whose interval has ended with messages suppressed.
+  /// `force` (at exit): of every kind with messages suppressed, ended or not.
+  void FlushSuppressed(double now, bool force = false) const;
+
  private:
+  /// One kind's current interval.
+  struct Window {
+    bool active = false;
+    double start = 0.0;  ///< [s]
+    int written = 0;
+    std::uint64_t suppressed = 0;
+    LogLevel level = LogLevel::kWarning;  ///< of the last message suppressed
+  };
+  void CloseWindow(LogKind kind, Window& w, double now) const;
+
   std::FILE* out_;
   LogLevel level_;
   bool journal_prefix_;
+  int burst_ = LogConfig{}.burst;
+  double interval_s_ = LogConfig{}.interval_s;
+  mutable std::array<Window, static_cast<std::size_t>(LogKind::kCount)> windows_{};
 };
 
 /// Folds a message that repeats (a sensor sending garbage at 40 Hz) into one line now and
 /// one summary line per `interval_s` with the count: "... (repeated 312 times in 10.0 s)".
+/// The daemon limits by kind instead (Logger::Log with a LogKind), which also bounds
+/// messages that differ each time.
 class RepeatedLog {
  public:
   explicit RepeatedLog(double interval_s = 10.0) : interval_s_(interval_s) {}

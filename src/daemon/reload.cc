@@ -109,6 +109,10 @@ std::vector<std::string> Reloader::Apply(Candidate&& candidate) {
     p_.log.set_level(next.log.level);
     changes.push_back(std::string("log level ") + LogLevelName(next.log.level));
   }
+  if (next.log.burst != now.log.burst || next.log.interval_s != now.log.interval_s) {
+    p_.log.set_rate_limit(next.log.burst, next.log.interval_s);
+    changes.push_back("log rate limit");
+  }
   if (next.output.status_interval_s != now.output.status_interval_s ||
       next.output.max_clients != now.output.max_clients ||
       next.input.exit_on_end != now.input.exit_on_end) {

@@ -49,7 +49,7 @@ void ScanPipeline::TakeScan(Scan&& scan) {
   const double now = MonotonicNow();
   if (const std::string why = MalformedScan(scan); !why.empty()) {
     ++stats_.scans_malformed;
-    scan_reject_log_.Report(log_, LogLevel::kWarning, "scan not published: " + why, now);
+    log_.Log(LogKind::kScanRejected, LogLevel::kWarning, "scan not published: " + why, now);
     return;
   }
   if (!InOrder(scan, now)) return;
@@ -71,13 +71,15 @@ bool ScanPipeline::InOrder(const Scan& scan, double now) {
   if (have_last_stamp_ && scan.stamp < last_stamp_) {
     if (++out_of_order_run_ < kOutOfOrderRebase) {
       ++stats_.scans_out_of_order;
-      scan_reject_log_.Report(log_, LogLevel::kWarning,
-                              "scan not published: its stamp is before the previous scan's", now);
+      log_.Log(LogKind::kScanRejected, LogLevel::kWarning,
+               "scan not published: its stamp is before the previous scan's", now);
       return false;
     }
-    log_.Warning("the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) +
-                 " s for " + std::to_string(kOutOfOrderRebase) +
-                 " scans in a row: taking them as the new time base");
+    log_.Log(LogKind::kScanRejected, LogLevel::kWarning,
+             "the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) + " s for " +
+                 std::to_string(kOutOfOrderRebase) +
+                 " scans in a row: taking them as the new time base",
+             now);
   }
   out_of_order_run_ = 0;
   have_last_stamp_ = true;
@@ -95,7 +97,9 @@ void ScanPipeline::PublishResults() {
     ++stats_.scans_processed;
     if (!done.error.empty()) {
       ++stats_.processor_errors;
-      log_.Error("detection failed on scan " + std::to_string(done.seq) + ": " + done.error);
+      log_.Log(LogKind::kDetectionError, LogLevel::kError,
+               "detection failed on scan " + std::to_string(done.seq) + ": " + done.error,
+               MonotonicNow());
     }
     DetectionMessage m;
     m.seq = done.seq;

@@ -46,8 +46,6 @@ class ScanPipeline {
   bool CancelPending() { return worker_->CancelPending(); }
   /// No scan waiting or in hand, no result untaken.
   bool idle() const { return worker_->idle(); }
-  /// Periodic: the summary of the rejected scans.
-  void FlushLogs(double now) { scan_reject_log_.Flush(log_, now); }
 
   /// From a client: logged and broadcast when it changes.
   void SetDetection(bool enabled);
@@ -72,7 +70,6 @@ class ScanPipeline {
   DaemonStats& stats_;
   ClientHub& hub_;
   const Logger& log_;
-  RepeatedLog scan_reject_log_;
 
   std::unique_ptr<DetectionWorker> worker_;
   std::vector<std::string> racks_;

@@ -77,6 +77,8 @@ yaw = 3.14159
 
 [log]
 level = "debug"
+burst = 3
+interval_s = 5
 )", "full.toml", "/etc/rackdet");
   EXPECT_EQ(c.input.uri, "replay:/etc/rackdet/logs/a.scanlog?rate=2");
   EXPECT_EQ(c.input.options.reconnect_min_s, 0.5);
@@ -100,6 +102,8 @@ level = "debug"
   EXPECT_EQ(c.mounting.T_base_sensor.y, -0.1);
   EXPECT_NEAR(c.mounting.T_base_sensor.yaw, 3.14159, 1e-12);
   EXPECT_EQ(c.log.level, LogLevel::kDebug);
+  EXPECT_EQ(c.log.burst, 3);
+  EXPECT_EQ(c.log.interval_s, 5.0);
 }
 
 TEST(ConfigTest, OctalIntegerModeAndAbsolutePathsStay) {
@@ -154,7 +158,9 @@ TEST(ConfigTest, ImpossibleValues) {
                         Case{"[detector.raster]\nresolution = 0\n", "[0.005, 0.5] m, got 0"},
                         Case{"[mounting]\nyaw = 90\n", "radians"},
                         Case{"[mounting]\nx = nan\n", "finite"},
-                        Case{"[log]\nlevel = \"loud\"\n", "expected error, warning"}}) {
+                        Case{"[log]\nlevel = \"loud\"\n", "expected error, warning"},
+                        Case{"[log]\nburst = -1\n", "must be in [0, 1000000]"},
+                        Case{"[log]\ninterval_s = 0\n", "must be > 0"}}) {
     const ConfigError e = ExpectError(c.text);
     EXPECT_NE(e.reason().find(c.reason), std::string::npos) << c.text << " -> " << e.what();
     EXPECT_GT(e.line(), 0) << c.text;
@@ -511,7 +517,9 @@ TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {
                           "mounting.x",
                           "mounting.y",
                           "mounting.yaw",
-                          "log.level"}) {
+                          "log.level",
+                          "log.burst",
+                          "log.interval_s"}) {
     EXPECT_TRUE(keys.count(key)) << key;
   }
   // The two keys it sets to run the demo from the source tree (explained at its top).
@@ -544,6 +552,8 @@ TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {
   EXPECT_EQ(example.mounting.T_base_sensor.y, empty.mounting.T_base_sensor.y);
   EXPECT_EQ(example.mounting.T_base_sensor.yaw, empty.mounting.T_base_sensor.yaw);
   EXPECT_EQ(example.log.level, empty.log.level);
+  EXPECT_EQ(example.log.burst, empty.log.burst);
+  EXPECT_EQ(example.log.interval_s, empty.log.interval_s);
   // A minimal file with just those two keys is the same detector section as the example.
   const DaemonConfig minimal = ParseDaemonConfig(
       "[input]\nuri = \"replay:../data/scans/dock-approach-rack-a-ust10lx.log.gz?loop=1\"\n"

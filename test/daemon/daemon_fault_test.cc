@@ -6,8 +6,10 @@
 // Each test asserts that the daemon survives, counts what happened in "stats", keeps serving
 // the healthy clients and never publishes a detection from an invalid scan. Waits are
 // generous (qemu); no assertion is on time.
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -17,6 +19,7 @@
 #include <limits>
 #include <random>
 #include <set>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -961,6 +964,170 @@ TEST(DaemonLogTest, ControlCharactersFromSensorsOrClientsCannotForgeLogLines) {
   const std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
   std::fclose(f);
   EXPECT_EQ(std::string(buf, n), "<4>sensor error 'sFA\\x0a<0>forged\\x0d\\x01\\x00end'\n");
+}
+
+/// What `f` holds, from its start.
+std::string Contents(std::FILE* f) {
+  std::rewind(f);
+  std::string out;
+  char buf[4096];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) out.append(buf, n);
+  return out;
+}
+
+/// Lines of `text` that contain `what`.
+int CountLines(const std::string& text, const std::string& what) {
+  int n = 0;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) n += line.find(what) != std::string::npos ? 1 : 0;
+  return n;
+}
+
+/// The N of every "KIND: suppressed N similar messages" line, summed.
+std::uint64_t SuppressedCount(const std::string& text, const std::string& kind) {
+  std::uint64_t sum = 0;
+  const std::string key = kind + ": suppressed ";
+  for (std::size_t at = text.find(key); at != std::string::npos; at = text.find(key, at + 1)) {
+    sum += std::stoull(text.substr(at + key.size()));
+  }
+  return sum;
+}
+
+TEST(DaemonLogTest, EachKindIsRateLimitedWithASummaryOfTheCount) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  daemon::Logger log(f, LogLevel::kInfo, /*journal_prefix=*/false);
+  log.set_rate_limit(3, 10.0);
+  using daemon::LogKind;
+  // 100 different input errors over 9.9 s, 5 refused clients at once, a debug line below
+  // the level: each kind on its own.
+  for (int i = 0; i < 100; ++i) {
+    log.Log(LogKind::kInputError, LogLevel::kWarning, "input error: garbage " + std::to_string(i),
+            0.099 * i);
+  }
+  for (int i = 0; i < 5; ++i) log.Log(LogKind::kClientRefused, LogLevel::kWarning, "refused", 1.0);
+  log.Log(LogKind::kClientConnection, LogLevel::kDebug, "client 1 connected", 1.0);
+  log.Warning("not limited");
+  log.FlushSuppressed(5.0);  // no interval has ended yet
+  std::string text = Contents(f);
+  EXPECT_EQ(CountLines(text, "input error: garbage "), 3) << text;
+  EXPECT_EQ(CountLines(text, "input error: garbage 2\n"), 0) << text;
+  EXPECT_EQ(CountLines(text, "suppressed"), 0) << text;
+  log.FlushSuppressed(10.5);  // the input errors' interval has ended, the refusals' not
+  log.Log(LogKind::kInputError, LogLevel::kWarning, "input error: after", 11.0);
+  log.FlushSuppressed(11.0, /*force=*/true);  // at exit: every pending count
+  text = Contents(f);
+  std::fclose(f);
+  EXPECT_EQ(text,
+            "rackdetd: warning: input error: garbage 0\n"
+            "rackdetd: warning: input error: garbage 1\n"
+            "rackdetd: warning: input error: garbage 2\n"
+            "rackdetd: warning: refused\n"
+            "rackdetd: warning: refused\n"
+            "rackdetd: warning: refused\n"
+            "rackdetd: warning: not limited\n"
+            "rackdetd: warning: input errors: suppressed 97 similar messages in 10.5 s (more than "
+            "[log] burst 3 per interval_s 10.0 s)\n"
+            "rackdetd: warning: input error: after\n"
+            "rackdetd: warning: refused clients: suppressed 2 similar messages in 10.0 s (more than "
+            "[log] burst 3 per interval_s 10.0 s)\n");
+}
+
+TEST(DaemonLogTest, BurstZeroIsNoLimit) {
+  std::FILE* f = std::tmpfile();
+  ASSERT_NE(f, nullptr);
+  daemon::Logger log(f, LogLevel::kInfo, /*journal_prefix=*/false);
+  log.set_rate_limit(0, 10.0);
+  for (int i = 0; i < 50; ++i) log.Log(daemon::LogKind::kInputError, LogLevel::kWarning, "e", 0.0);
+  log.FlushSuppressed(100.0, true);
+  const std::string text = Contents(f);
+  std::fclose(f);
+  EXPECT_EQ(CountLines(text, "warning: e"), 50);
+  EXPECT_EQ(CountLines(text, "suppressed"), 0);
+}
+
+TEST_F(DaemonFaultTest, AConnectFloodBeyondMaxClientsLogsABoundedNumberOfLines) {
+  // One interval for the whole test (an hour), so the count is exact whatever the speed.
+  auto d = Start(ConfigText("fake:20", "max_clients = 1\n[log]\nburst = 5\ninterval_s = 3600\n"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  constexpr int kFlood = 1000;
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, socket_.c_str(), sizeof addr.sun_path - 1);
+  for (int i = 0; i < kFlood; ++i) {
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0) << i;
+    ::close(fd);
+  }
+  std::optional<JsonValue> s;
+  for (int i = 0; i < 1000; ++i) {  // until every attempt has been accepted and refused
+    ASSERT_TRUE(s = Stats(c, "s" + std::to_string(i)));
+    if (Counter(*s, "clients_refused") >= kFlood) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(Counter(*s, "clients_refused"), static_cast<double>(kFlood));
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  const std::string text = ReadFile(log_);
+  const int written = CountLines(text, "refused a client: too many clients");
+  EXPECT_EQ(written, 5) << text;
+  EXPECT_EQ(CountLines(text, "refused clients: suppressed"), 1) << "one summary, at exit";
+  EXPECT_EQ(SuppressedCount(text, "refused clients"), static_cast<std::uint64_t>(kFlood - written));
+  EXPECT_LT(CountLines(text, ""), 30) << text;
+}
+
+TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) {
+  // A "sensor" that answers the connection with 1000 telegrams framed right (STX ... ETX)
+  // but holding printable garbage: each one is an input error.
+  const int listener = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(listener, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  ASSERT_EQ(::listen(listener, 4), 0);
+  socklen_t len = sizeof addr;
+  ::getsockname(listener, reinterpret_cast<sockaddr*>(&addr), &len);
+  constexpr int kFlood = 1000;
+  std::thread sensor([listener] {
+    const int fd = ::accept(listener, nullptr, nullptr);
+    if (fd < 0) return;
+    std::string garbage;
+    for (int i = 0; i < kFlood; ++i) garbage += "\x02sSN LMDscandata garbage " + std::to_string(i) + "\x03";
+    for (std::size_t off = 0; off < garbage.size();) {
+      const ssize_t n = ::send(fd, garbage.data() + off, garbage.size() - off, MSG_NOSIGNAL);
+      if (n <= 0) break;
+      off += static_cast<std::size_t>(n);
+    }
+    char sink[256];
+    while (::recv(fd, sink, sizeof sink, 0) > 0) {
+    }
+    ::close(fd);
+  });
+  const std::string uri = "cola-a://127.0.0.1:" + std::to_string(ntohs(addr.sin_port));
+  auto d = Start("[input]\nuri = \"" + uri + "\"\nstale_timeout_s = 600\nconnect_timeout_s = 600\n" +
+                 "[output]\nsocket = \"" + socket_ + "\"\nstatus_interval_s = 0\n" +
+                 "[log]\nburst = 10\ninterval_s = 3600\n");
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  std::optional<JsonValue> s;
+  for (int i = 0; i < 1000; ++i) {
+    ASSERT_TRUE(s = Stats(c, "s" + std::to_string(i)));
+    if (Counter(*s, "input_errors") >= kFlood) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(Counter(*s, "input_errors"), static_cast<double>(kFlood));
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  ::shutdown(listener, SHUT_RDWR);
+  ::close(listener);
+  sensor.join();
+  const std::string text = ReadFile(log_);
+  const int written = CountLines(text, "input error: ");
+  EXPECT_EQ(written, 10) << text;
+  EXPECT_EQ(SuppressedCount(text, "input errors"), static_cast<std::uint64_t>(kFlood - written)) << text;
+  EXPECT_LT(CountLines(text, ""), 30) << text;
 }
 
 }  // namespace

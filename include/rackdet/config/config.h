@@ -76,6 +76,11 @@ enum class LogLevel { kError = 0, kWarning = 1, kInfo = 2, kDebug = 3 };
 /// [log]
 struct LogConfig {
   LogLevel level = LogLevel::kInfo;
+  /// Rate limit of each kind of message (as journald's RateLimitBurst=): the first `burst`
+  /// of a kind per `interval_s` are written, then one summary with the count suppressed.
+  /// 0: no limit.
+  int burst = 10;
+  double interval_s = 30.0;  ///< [s]
 };
 
 /// A configuration error at a place in a file. what() is "file:line:column: reason" (line
