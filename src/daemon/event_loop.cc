@@ -151,6 +151,11 @@ SensorEvents EventLoop::InputEvents() {
   events.on_end = [this] { input_ended_ = true; };
   events.on_restart = [this] { pipeline_.RestartStampOrder(); };
   events.on_stale = [this](double) { ++stats_.sensor_stale; };
+  events.ready_for_scan = [this] {
+    const bool ready = phase_ != Phase::kRunning || pipeline_.ready_for_scan();
+    input_waiting_ = input_waiting_ || !ready;
+    return ready;
+  };
   return events;
 }
 
@@ -189,7 +194,7 @@ void EventLoop::Dispatch(const epoll_event& event) {
   const std::uint64_t tag = event.data.u64;
   if (tag == kTagSignal) OnSignal();
   else if (tag == kTagTimer) OnTimer();
-  else if (tag == kTagWorker) pipeline_.PublishResults();
+  else if (tag == kTagWorker) OnWorker();
   else if (tag == kTagListen) hub_.OnAccept();
   else if (tag == kTagSensor) OnSensor(event.events);
   else if (tag >= kTagClientBase) hub_.OnClient(tag - kTagClientBase, event.events);
@@ -227,6 +232,16 @@ void EventLoop::OnTimer() {
     hub_.Broadcast(
         EncodeStatus("counters", [this](JsonWriter& w) { stats_.WriteJson(w, Live()); }),
         kMessageStatus);
+  }
+}
+
+void EventLoop::OnWorker() {
+  pipeline_.PublishResults();
+  // A replay at rate=max waits for the worker: the scan it holds is taken now.
+  if (input_waiting_ && input_ && phase_ == Phase::kRunning) {
+    input_waiting_ = false;
+    input_->OnTick(MonotonicNow());
+    SyncSensorFd();
   }
 }
 

@@ -59,6 +59,8 @@ class EventLoop {
   void Dispatch(const epoll_event& event);
   void OnSignal();
   void OnTimer();
+  /// Results are ready: publish them, and resume an input waiting for the worker.
+  void OnWorker();
   void OnSensor(std::uint32_t events);
   void AfterEvents();
   /// A new input from Reload replaces the running one (outside any input callback).
@@ -95,6 +97,7 @@ class EventLoop {
   bool sensor_connected_ = false;
   bool input_ended_ = false;
   bool input_end_reported_ = false;
+  bool input_waiting_ = false;  ///< the input holds a scan until the worker is ready
   std::unique_ptr<SensorInput> next_input_;  ///< made by Reload, started after the event
 
   enum class Phase { kRunning, kFinishing, kFlushing, kDone };

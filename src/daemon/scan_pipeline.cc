@@ -129,7 +129,7 @@ void ScanPipeline::SetTarget(const SearchHint& hint) {
   target_ = hint;
   target_set_ = !hint.rack.empty() || hint.T_sensor_rack.has_value();
   if (!target_set_) target_ = SearchHint{};
-  if (worker_->CancelPending()) ++stats_.scans_dropped;  // the waiting scan had the old hint
+  worker_->SetPendingHint(target_);  // the waiting scan too is searched with the new target
   // Results already finished with the old hint go out before the reply, so that after it
   // at most one detection (the scan in hand) still has the old hint.
   PublishResults();

@@ -46,13 +46,16 @@ class ScanPipeline {
   bool CancelPending() { return worker_->CancelPending(); }
   /// No scan waiting or in hand, no result untaken.
   bool idle() const { return worker_->idle(); }
+  /// TakeScan would not drop one: nothing waits for the worker (or detection is off).
+  /// An input that can wait (replay at rate=max) asks before each scan.
+  bool ready_for_scan() const { return !detection_enabled_ || !worker_->has_pending(); }
 
   /// From a client: logged and broadcast when it changes.
   void SetDetection(bool enabled);
   bool detection_enabled() const { return detection_enabled_; }
-  /// From a client: the hint of the next scans (an empty one searches everywhere). The
-  /// results already finished with the old hint are published first, then the new target
-  /// is broadcast.
+  /// From a client: the hint of the next scans, also of the one waiting (an empty one
+  /// searches everywhere). The results already finished with the old hint are published
+  /// first, then the new target is broadcast.
   void SetTarget(const SearchHint& hint);
   /// The target as the protocol shows it (null when none is set).
   void WriteTarget(JsonWriter& w) const;

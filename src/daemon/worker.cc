@@ -50,6 +50,16 @@ bool DetectionWorker::CancelPending() {
   return had;
 }
 
+void DetectionWorker::SetPendingHint(const SearchHint& hint) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (pending_) pending_->hint = hint;
+}
+
+bool DetectionWorker::has_pending() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return pending_.has_value();
+}
+
 void DetectionWorker::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
   std::lock_guard<std::mutex> lock(mutex_);
   processor_ = std::move(processor);

@@ -63,6 +63,10 @@ class DetectionWorker {
   bool Submit(ScanJob job);
   /// Drops the waiting scan, if any (never the one in hand). True if there was one.
   bool CancelPending();
+  /// The waiting scan, if any, is processed with `hint` instead of the one it came with.
+  void SetPendingHint(const SearchHint& hint);
+  /// A scan is waiting: the next Submit would replace it.
+  bool has_pending() const;
   /// The processor for the next scans; the scan in hand finishes with the old one.
   void SetProcessor(std::shared_ptr<ScanProcessor> processor);
   /// Finished scans in order; resets the eventfd.

@@ -531,6 +531,9 @@ class ReplayInput final : public SensorInput {
         if (!Rewind()) return;
         continue;
       }
+      // At rate=max the consumer sets the pace: its next OnTick resumes. No timer is armed
+      // meanwhile (the scan is due already, the timer would fire at once, again and again).
+      if (rate_ == kMaxRate && events_.ready_for_scan && !events_.ready_for_scan()) return;
       LogRecord current = std::move(*pending_);
       pending_ = Read();
       ++delivered_in_pass_;

@@ -328,6 +328,44 @@ TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
   EXPECT_FALSE(fs::exists(socket_));
 }
 
+TEST_F(DaemonTest, ReplayAtRateMaxProcessesEveryScanOfTheLog) {
+  // 300 scans, detection slower than reading them (3 ms each): the replay waits for it.
+  constexpr int kScans = 300;
+  const std::string log_path = dir_ / "300.scanlog";
+  SensorSpec spec;
+  spec.name = "fake-181";
+  const Scan first = testing::FakeScan(0);
+  spec.angle_min = first.angle_min;
+  spec.angle_increment = first.angle_increment;
+  spec.beam_count = static_cast<int>(first.ranges.size());
+  spec.range_min = first.range_min;
+  spec.range_max = first.range_max;
+  spec.scan_period = 0.025;
+  {
+    ScanLogWriter writer(log_path, spec);
+    for (std::uint64_t k = 0; k < kScans; ++k) writer.Write(testing::FakeScan(k));
+    writer.Close();
+  }
+  auto d = Start("[input]\nuri = \"replay:" + log_path + "?rate=max\"\nexit_on_end = true\n[output]\nsocket = \"" +
+                     socket_ + "\"\nstatus_interval_s = 0\nclient_queue = 1000\n",
+                 {"RACKDET_FAKE_DELAY_MS=3"});
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  std::vector<JsonValue> seen;
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "shutdown"); }, kWaitS, &seen));
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  // The client may have joined late; from then on no scan is missing, up to the last.
+  std::vector<double> seqs;
+  for (const auto& m : seen) {
+    if (IsDetection(m)) seqs.push_back(Num(m, "seq"));
+  }
+  ASSERT_FALSE(seqs.empty());
+  EXPECT_EQ(seqs.back(), static_cast<double>(kScans));
+  for (std::size_t i = 1; i < seqs.size(); ++i) EXPECT_EQ(seqs[i], seqs[i - 1] + 1) << "a gap at " << i;
+  const std::string log = ReadFile(log_);
+  EXPECT_NE(log.find("stopped (input ended): scans 300, processed 300, dropped 0;"), std::string::npos) << log;
+}
+
 TEST_F(DaemonTest, ClientThatNeverReadsDoesNotStallOthers) {
   // Big messages (20 detections each) at 200 Hz fill a non-reading client's socket quickly.
   auto d = Start(ConfigText("fake:200", "client_queue = 8\n"), {"RACKDET_FAKE_COPIES=20"});

@@ -456,6 +456,32 @@ TEST_F(ReplayInputTest, RateMaxIgnoresTheStampsAndReportsEachNewPass) {
   EXPECT_THROW(MakeSensorInput("replay:" + path_ + "?rate=maximum", {}, {}), std::invalid_argument);
 }
 
+TEST_F(ReplayInputTest, RateMaxWaitsForTheConsumerAndLosesNothing) {
+  // A consumer that takes one scan, then is busy until the test says it is ready again.
+  bool ready = false;
+  SensorEvents events = rec_.Events();
+  events.on_scan = [&](Scan&& s) {
+    rec_.scans.push_back(std::move(s));
+    ready = false;
+  };
+  events.ready_for_scan = [&] { return ready; };
+  auto input = MakeSensorInput("replay:" + path_ + "?rate=max&loop=1", {}, std::move(events));
+  input->Start(100.0);
+  EXPECT_TRUE(rec_.scans.empty()) << "held while the consumer is busy";
+  pollfd p{input->fd(), POLLIN, 0};
+  EXPECT_EQ(poll(&p, 1, 0), 0) << "no timer armed while waiting (it would fire at once, again)";
+  for (int k = 0; k < 12; ++k) {
+    input->OnTick(100.0);
+    EXPECT_EQ(rec_.scans.size(), static_cast<std::size_t>(k)) << "still busy";
+    ready = true;
+    input->OnTick(100.0);
+    ASSERT_EQ(rec_.scans.size(), static_cast<std::size_t>(k + 1));
+    EXPECT_NEAR(rec_.scans[static_cast<std::size_t>(k)].stamp, 10.0 + 0.1 * (k % 5), 1e-9) << k;
+  }
+  EXPECT_EQ(rec_.restarts, 2);
+  EXPECT_EQ(rec_.ends, 0);
+}
+
 TEST_F(ReplayInputTest, TimerDescriptorDrivesAPollLoop) {
   auto input = MakeSensorInput("replay:" + path_ + "?rate=8", {}, rec_.Events());
   input->Start(Mono());

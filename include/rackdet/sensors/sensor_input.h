@@ -44,6 +44,11 @@ struct SensorEvents {
   /// A live connection is dropped as stale: connected, but no complete scan for
   /// `silent_s` [s] (> stale_timeout_s). Called just before the on_connection(false).
   std::function<void(double silent_s)> on_stale;
+  /// Optional: whether on_scan may be called now. Only an input that can wait without
+  /// losing anything asks (a replay at rate=max): while it answers false the input holds
+  /// its next scan and arms no timer; a later OnTick sends it (the consumer calls OnTick
+  /// once it is ready again, and the loop's tick does anyway). Live sensors never wait.
+  std::function<bool()> ready_for_scan;
 };
 
 struct SensorInputOptions {
@@ -90,8 +95,9 @@ class SensorInput {
 /// for more than 1 s continues from now instead of bursting), and keep their recorded
 /// stamps, also on every pass of a loop. fd() is a timerfd (CLOCK_MONOTONIC, the clock of
 /// every `now`); OnTick paces as well. A malformed record ends the pass (on_input_error).
-/// `rate=max` ignores the stamps: scans follow each other as fast as the loop takes them
-/// (at most 64 per call; for soak tests and benchmarks).
+/// `rate=max` ignores the stamps: scans follow each other as fast as the consumer takes
+/// them (ready_for_scan; at most 64 per call), so none is lost: for soak tests, benchmarks
+/// and processing a recording whole.
 std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const SensorInputOptions& options,
                                              SensorEvents events);
 
