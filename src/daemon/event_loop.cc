@@ -105,10 +105,10 @@ int EventLoop::Start() {
 
 void EventLoop::PrepareProcess(sigset_t* signals) {
   // Signals become events on the loop; SIGPIPE is ignored (sends use MSG_NOSIGNAL too).
+  // SIGUSR1 and SIGUSR2, whose default is to terminate, are taken too: an operator's or a
+  // script's stray kill -USR1 must not stop the robot's detector (README, "Signals").
   sigemptyset(signals);
-  sigaddset(signals, SIGTERM);
-  sigaddset(signals, SIGINT);
-  sigaddset(signals, SIGHUP);
+  for (const int sig : {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2}) sigaddset(signals, sig);
   ::pthread_sigmask(SIG_BLOCK, signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
   // Every client is a descriptor: make room for max_clients if the hard limit allows it.
@@ -205,6 +205,12 @@ void EventLoop::OnSignal() {
   while (::read(signal_fd_, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
     if (si.ssi_signo == SIGHUP) {
       reloader_.Reload();
+    } else if (si.ssi_signo == SIGUSR1) {
+      log_.Log(LogKind::kSignal, LogLevel::kInfo, "SIGUSR1: " + StatusLine(), MonotonicNow());
+    } else if (si.ssi_signo == SIGUSR2) {
+      log_.Log(LogKind::kSignal, LogLevel::kInfo,
+               "SIGUSR2: ignored (reserved; the logs go to stderr, there is nothing to reopen)",
+               MonotonicNow());
     } else {
       BeginShutdown(si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
     }

@@ -45,7 +45,8 @@ class EventLoop {
  private:
   // --- set-up
   int Start();
-  /// Signals become events, SIGPIPE is ignored, the descriptor limit raised for max_clients.
+  /// Signals (TERM, INT, HUP, USR1, USR2) become events, SIGPIPE is ignored, the
+  /// descriptor limit raised for max_clients.
   void PrepareProcess(sigset_t* signals);
   /// The epoll set, the signalfd for `signals`, the timer, the worker's eventfd.
   bool OpenLoopDescriptors(const sigset_t& signals);

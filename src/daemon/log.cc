@@ -57,6 +57,7 @@ const char* LogKindName(LogKind kind) {
     case LogKind::kClientRefused: return "refused clients";
     case LogKind::kClientError: return "client errors";
     case LogKind::kClientConnection: return "client connections";
+    case LogKind::kSignal: return "signal messages";
     case LogKind::kCount: break;
   }
   return "messages";

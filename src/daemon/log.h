@@ -30,6 +30,7 @@ enum class LogKind {
   kClientRefused,     ///< connections refused: too many clients, shutting down
   kClientError,       ///< accept() and client set-up failures
   kClientConnection,  ///< clients connecting and leaving (debug)
+  kSignal,            ///< SIGUSR1's status line, SIGUSR2 (a signal storm)
   kCount
 };
 /// Its name in the summary lines, e.g. "refused clients".

@@ -91,6 +91,14 @@ double Counter(const JsonValue& stats, const std::string& key) {
   return v && v->is_number() ? v->as_number() : std::nan("");
 }
 
+/// Lines of `text` that contain `what`.
+int CountLines(const std::string& text, const std::string& what) {
+  int n = 0;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) n += line.find(what) != std::string::npos ? 1 : 0;
+  return n;
+}
+
 std::size_t DetectionCount(const JsonValue& m) { return m.Find("detections")->as_array().size(); }
 
 /// Reads `n` detections; their seq must strictly increase (across calls, through `last_seq`).
@@ -847,6 +855,29 @@ TEST_F(DaemonFaultTest, SigpipeIsIgnoredAClosedStderrAndClosedClientsDoNotKillIt
   EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
 }
 
+TEST_F(DaemonFaultTest, SignalsAnOperatorMaySendLeaveItServingThenSigtermExitsClean) {
+  auto d = Start(ConfigText("fake:50"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  double seq = 0;
+  ASSERT_TRUE(ReadStream(c, 3, &seq));
+  int n = 0;
+  for (const int sig : {SIGUSR1, SIGUSR2, SIGPIPE, SIGHUP, SIGUSR1, SIGUSR2, SIGPIPE}) {
+    d->Signal(sig);
+    // Answering a request after the signal: it was taken (signals are events of the loop).
+    const auto s = Stats(c, "after" + std::to_string(n++));
+    ASSERT_TRUE(s) << "no reply after signal " << sig;
+    ASSERT_TRUE(ReadStream(c, 2, &seq)) << "still detecting after signal " << sig;
+  }
+  EXPECT_EQ(d->WaitExit(0.2), std::nullopt) << "the daemon died";
+  const std::string log = ReadFile(log_);
+  EXPECT_EQ(CountLines(log, "SIGUSR1: scans "), 2) << log;
+  EXPECT_EQ(CountLines(log, "SIGUSR2: ignored"), 2) << log;
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  EXPECT_FALSE(fs::exists(socket_)) << "the socket file is removed";
+}
+
 TEST_F(DaemonFaultTest, AFileOrDirectoryAtTheSocketPathIsNotTouched) {
   WriteFile(socket_, "precious");
   auto d = Start(ConfigText("fake:20"));
@@ -973,14 +1004,6 @@ std::string Contents(std::FILE* f) {
   char buf[4096];
   for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) out.append(buf, n);
   return out;
-}
-
-/// Lines of `text` that contain `what`.
-int CountLines(const std::string& text, const std::string& what) {
-  int n = 0;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) n += line.find(what) != std::string::npos ? 1 : 0;
-  return n;
 }
 
 /// The N of every "KIND: suppressed N similar messages" line, summed.
