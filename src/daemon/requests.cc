@@ -1,7 +1,9 @@
 #include "daemon/requests.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <memory>
 #include <string_view>
 
@@ -46,6 +48,45 @@ bool IsUtf8(std::string_view s) {
 
 SharedMessage Share(std::string message) {
   return std::make_shared<const std::string>(std::move(message));
+}
+
+/// [m] the target's limit before the sensor's range is known (no scan yet): the longest
+/// range of the supported sensors' docking use (UST-20LX 20 m, TiM571 25 m).
+constexpr double kRangeBeforeFirstScanM = 30.0;
+
+std::string Number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+/// Why a target cannot find anything, or empty: a search window beyond the sensor's range
+/// or wider than the circle, or a prior that is not a place. `prior` is in the sensor frame.
+std::string CheckTarget(const TargetRequest& t, const std::optional<Pose2>& prior,
+                        std::optional<double> range_max) {
+  const double limit = range_max.value_or(kRangeBeforeFirstScanM);
+  const std::string range =
+      range_max ? "the sensor's range_max " + Number(limit) + " m"
+                : Number(limit) + " m (the limit until the first scan gives the sensor's range)";
+  if (!std::isfinite(t.radius) || t.radius > limit) {
+    return "\"radius\" " + Number(t.radius) + " m must be within " + range;
+  }
+  if (!std::isfinite(t.yaw_window) || t.yaw_window > kPi) {
+    return "\"yaw_window\" " + Number(t.yaw_window) + " rad must be within (0, pi] (pi: any heading)";
+  }
+  if (t.prior) {
+    for (const auto& [name, v] : {std::pair<const char*, double>{"x", t.prior->x},
+                                  {"y", t.prior->y},
+                                  {"yaw", t.prior->yaw}}) {
+      if (!std::isfinite(v)) return std::string("\"prior\".") + name + " must be finite";
+    }
+    const double distance = std::hypot(prior->x, prior->y);
+    if (!(distance <= limit)) {
+      return "\"prior\" is " + Number(distance) + " m from the sensor, beyond " + range +
+             ": nothing there can be detected";
+    }
+  }
+  return "";
 }
 
 }  // namespace
@@ -120,6 +161,11 @@ std::string RequestHandler::SetTarget(const Request& r) {
     hint.T_sensor_rack = r.target.prior_in_base
                              ? config_.mounting.T_base_sensor.Inverse() * *r.target.prior
                              : *r.target.prior;
+  }
+  if (const std::string why = CheckTarget(r.target, hint.T_sensor_rack, pipeline_.sensor_range_max());
+      !why.empty()) {
+    ++stats_.request_errors;
+    return EncodeErrorReply(r.name, r.id, why);
   }
   hint.radius = r.target.radius;
   hint.yaw_window = r.target.yaw_window;

@@ -52,6 +52,7 @@ void ScanPipeline::TakeScan(Scan&& scan) {
     log_.Log(LogKind::kScanRejected, LogLevel::kWarning, "scan not published: " + why, now);
     return;
   }
+  sensor_range_max_ = scan.range_max;
   if (!InOrder(scan, now)) return;
   if (!detection_enabled_) {
     ++stats_.scans_skipped;  // disabled: no detection work at all

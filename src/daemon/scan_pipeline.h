@@ -11,6 +11,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,8 @@ class ScanPipeline {
   void SetTarget(const SearchHint& hint);
   /// The target as the protocol shows it (null when none is set).
   void WriteTarget(JsonWriter& w) const;
+  /// [m] range_max of the last well-formed scan: how far a target may be; none before one.
+  std::optional<double> sensor_range_max() const { return sensor_range_max_; }
 
   /// The detector after a reload; a target of a rack type it no longer knows is cleared.
   void SetProcessor(std::shared_ptr<ScanProcessor> processor);
@@ -80,6 +83,7 @@ class ScanPipeline {
   SearchHint target_;
   bool target_set_ = false;
 
+  std::optional<double> sensor_range_max_;  ///< [m]
   bool have_last_stamp_ = false;
   double last_stamp_ = 0.0;  ///< [s] of the last scan taken
   int out_of_order_run_ = 0;

@@ -492,6 +492,87 @@ TEST_F(DaemonTest, SubscribeTargetEnableDisable) {
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
 
+TEST_F(DaemonTest, SetTargetIsLimitedToTheSensorsRangeAndPi) {
+  // A replay whose sensor reaches 10 m: the limit is its range_max, once a scan came.
+  const std::string log_path = dir_ / "ten-metres.scanlog";
+  SensorSpec spec;
+  spec.name = "fake-181-10m";
+  Scan first = testing::FakeScan(0);
+  spec.angle_min = first.angle_min;
+  spec.angle_increment = first.angle_increment;
+  spec.beam_count = static_cast<int>(first.ranges.size());
+  spec.range_min = first.range_min;
+  spec.range_max = 10.0;
+  spec.scan_period = 0.025;
+  {
+    ScanLogWriter writer(log_path, spec);
+    for (std::uint64_t k = 0; k < 40; ++k) {
+      Scan s = testing::FakeScan(k);
+      s.range_max = 10.0;
+      writer.Write(s);
+    }
+    writer.Close();
+  }
+  auto d = Start(ConfigText("replay:" + log_path + "?loop=1"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  struct Case {
+    std::string fields;  ///< of the set_target request
+    std::string reason;  ///< in the error reply
+  };
+  const std::vector<Case> refused = {
+      {R"("radius":1e8)", "\"radius\" 1e+08 m must be within the sensor's range_max 10 m"},
+      {R"("radius":10.5)", "\"radius\" 10.5 m must be within the sensor's range_max 10 m"},
+      {R"("yaw_window":1e6)", "\"yaw_window\" 1e+06 rad must be within (0, pi]"},
+      {R"("yaw_window":3.2)", "\"yaw_window\" 3.2 rad must be within (0, pi]"},
+      {R"("prior":{"x":1e308,"y":0,"yaw":0})", "\"prior\" is 1e+308 m from the sensor, beyond the sensor's range_max 10 m"},
+      {R"("prior":{"x":8,"y":8,"yaw":0})", "\"prior\" is 11.3137 m from the sensor"},
+      {R"("prior":{"x":0,"y":-12,"yaw":0},"frame":"base")", "\"prior\" is 12 m from the sensor"},
+  };
+  for (std::size_t i = 0; i < refused.size(); ++i) {
+    const std::string id = "bad" + std::to_string(i);
+    c.Send(R"({"request":"set_target","rack":"rack-a",)" + refused[i].fields + R"(,"id":")" + id + "\"}");
+    const auto r = c.Reply(id);
+    ASSERT_TRUE(r) << refused[i].fields;
+    EXPECT_FALSE(r->Find("ok")->as_bool()) << refused[i].fields;
+    const JsonValue* error = r->Find("error");
+    ASSERT_TRUE(error) << refused[i].fields;
+    EXPECT_NE(error->as_string().find(refused[i].reason), std::string::npos) << error->as_string();
+  }
+  c.Send(R"({"request":"stats","id":"s"})");
+  auto s = c.Reply("s");
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->Find("target")->is_null()) << "a refused target changes nothing";
+  EXPECT_EQ(Num(*s, "request_errors"), static_cast<double>(refused.size()));
+  // At the limits: accepted.
+  c.Send(R"({"request":"set_target","rack":"rack-a","prior":{"x":6,"y":-8,"yaw":3.1},"radius":10,)"
+         R"("yaw_window":3.141592653589793,"id":"ok"})");
+  const auto ok = c.Reply("ok");
+  ASSERT_TRUE(ok);
+  EXPECT_TRUE(ok->Find("ok")->as_bool()) << (ok->Find("error") ? ok->Find("error")->as_string() : "");
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, SetTargetBeforeTheFirstScanIsLimitedTo30m) {
+  auto d = Start(ConfigText("scip2://127.0.0.1:1"));  // nothing listens: no scan ever comes
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  c.Send(R"({"request":"set_target","prior":{"x":31,"y":0,"yaw":0},"id":"far"})");
+  auto r = c.Reply("far");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool());
+  EXPECT_NE(r->Find("error")->as_string().find("beyond 30 m (the limit until the first scan"),
+            std::string::npos)
+      << r->Find("error")->as_string();
+  c.Send(R"({"request":"set_target","prior":{"x":29,"y":0,"yaw":0},"radius":30,"id":"near"})");
+  ASSERT_TRUE(r = c.Reply("near"));
+  EXPECT_TRUE(r->Find("ok")->as_bool());
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
 TEST_F(DaemonTest, LateClientGetsHelloThenTheStream) {
   auto d = Start(ConfigText("fake:100"));
   Client first(socket_);
