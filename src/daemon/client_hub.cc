@@ -222,11 +222,16 @@ void ClientHub::RemoveClient(std::uint64_t id, const std::string& why) {
            "client " + std::to_string(id) + " " + why + " (" + std::to_string(clients_.size()) +
                " left)",
            MonotonicNow());
+  if (on_departure_) on_departure_(id);
 }
 
 void ClientHub::RemoveFailedClients() {
-  for (const std::uint64_t id : failed_clients_) RemoveClient(id, "disconnected");
-  failed_clients_.clear();
+  // A departure may broadcast (its target ends), which may fail more clients.
+  while (!failed_clients_.empty()) {
+    std::vector<std::uint64_t> ids;
+    ids.swap(failed_clients_);
+    for (const std::uint64_t id : ids) RemoveClient(id, "disconnected");
+  }
 }
 
 void ClientHub::SetClientLimits(std::size_t queue_limit, std::size_t max_line_bytes) {

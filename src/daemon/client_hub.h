@@ -32,6 +32,8 @@ class ClientHub {
  public:
   /// The hello for a new client.
   using HelloFn = std::function<std::string(std::uint64_t client_id)>;
+  /// A client has gone (disconnected or failed), after it was removed; not at shutdown.
+  using DepartureFn = std::function<void(std::uint64_t client_id)>;
   /// One request line of `client`, in the order received.
   using RequestFn =
       std::function<void(ClientConnection& client, const ClientConnection::Line& line)>;
@@ -41,6 +43,8 @@ class ClientHub {
   ~ClientHub();
   ClientHub(const ClientHub&) = delete;
   ClientHub& operator=(const ClientHub&) = delete;
+
+  void set_on_departure(DepartureFn on_departure) { on_departure_ = std::move(on_departure); }
 
   /// Creates the socket of `out` with its permissions; an empty string or the reason. Once
   /// created, watches it (throws std::runtime_error if it cannot).
@@ -96,6 +100,7 @@ class ClientHub {
   const Logger& log_;
   HelloFn hello_;
   RequestFn on_request_;
+  DepartureFn on_departure_;
 
   int listen_fd_ = -1;
   std::string socket_path_;

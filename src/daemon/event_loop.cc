@@ -38,7 +38,9 @@ EventLoop::EventLoop(DaemonSetup setup, Logger& log)
             return MakeCheckedInput(config, setup_.overrides, setup_.make_input, InputEvents());
           },
           [this](std::unique_ptr<SensorInput> input) { next_input_ = std::move(input); },
-          [this] { return Live(); }}) {}
+          [this] { return Live(); }}) {
+  hub_.set_on_departure([this](std::uint64_t id) { pipeline_.ClientGone(id); });
+}
 
 EventLoop::~EventLoop() {
   hub_.DisconnectAll();

@@ -131,7 +131,7 @@ std::string RequestHandler::Answer(ClientConnection& client, const Request& r) {
         w.EndArray();
       });
     case RequestType::kSetTarget:
-      return SetTarget(r);
+      return SetTarget(client, r);
     case RequestType::kEnable:
     case RequestType::kDisable:
       pipeline_.SetDetection(r.type == RequestType::kEnable);
@@ -144,7 +144,7 @@ std::string RequestHandler::Answer(ClientConnection& client, const Request& r) {
   return "";
 }
 
-std::string RequestHandler::SetTarget(const Request& r) {
+std::string RequestHandler::SetTarget(const ClientConnection& client, const Request& r) {
   const std::vector<std::string>& racks = pipeline_.racks();
   if (!r.target.rack.empty() &&
       std::find(racks.begin(), racks.end(), r.target.rack) == racks.end()) {
@@ -169,7 +169,7 @@ std::string RequestHandler::SetTarget(const Request& r) {
   }
   hint.radius = r.target.radius;
   hint.yaw_window = r.target.yaw_window;
-  pipeline_.SetTarget(hint);
+  pipeline_.SetTarget(hint, client.id());
   return EncodeReply(r.name, r.id, [&](JsonWriter& w) {
     w.Key("target");
     pipeline_.WriteTarget(w);

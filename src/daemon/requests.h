@@ -32,7 +32,7 @@ class RequestHandler {
  private:
   /// The reply to a valid request, after acting on it.
   std::string Answer(ClientConnection& client, const Request& r);
-  std::string SetTarget(const Request& r);
+  std::string SetTarget(const ClientConnection& client, const Request& r);
   std::string Stats(const ClientConnection& client, const Request& r) const;
 
   const DaemonConfig& config_;

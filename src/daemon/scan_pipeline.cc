@@ -126,10 +126,24 @@ void ScanPipeline::SetDetection(bool enabled) {
       kMessageStatus);
 }
 
-void ScanPipeline::SetTarget(const SearchHint& hint) {
+void ScanPipeline::SetTarget(const SearchHint& hint, std::uint64_t client) {
+  ChangeTarget(hint, client, "");
+}
+
+void ScanPipeline::ClientGone(std::uint64_t client) {
+  if (!target_set_ || target_client_ != client) return;
+  const std::string reason =
+      "the lease of client " + std::to_string(client) + ", which set it, ended: it disconnected";
+  log_.Info("target cleared: " + reason);
+  ChangeTarget(SearchHint{}, 0, reason);
+}
+
+void ScanPipeline::ChangeTarget(const SearchHint& hint, std::uint64_t client,
+                                const std::string& reason) {
   target_ = hint;
   target_set_ = !hint.rack.empty() || hint.T_sensor_rack.has_value();
   if (!target_set_) target_ = SearchHint{};
+  target_client_ = target_set_ ? client : 0;
   worker_->SetPendingHint(target_);  // the waiting scan too is searched with the new target
   // Results already finished with the old hint go out before the reply, so that after it
   // at most one detection (the scan in hand) still has the old hint.
@@ -138,6 +152,7 @@ void ScanPipeline::SetTarget(const SearchHint& hint) {
                               [&](JsonWriter& w) {
                                 w.Key("target");
                                 WriteTarget(w);
+                                if (!reason.empty()) w.Key("reason").String(reason);
                               }),
                  kMessageStatus);
 }
@@ -163,6 +178,7 @@ void ScanPipeline::WriteTarget(JsonWriter& w) const {
   }
   w.Key("radius").Number(target_.radius);
   w.Key("yaw_window").Number(target_.yaw_window);
+  w.Key("client").Uint(target_client_);
   w.EndObject();
 }
 
@@ -173,6 +189,7 @@ void ScanPipeline::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
       std::find(racks_.begin(), racks_.end(), target_.rack) == racks_.end()) {
     target_ = SearchHint{};
     target_set_ = false;
+    target_client_ = 0;
   }
 }
 

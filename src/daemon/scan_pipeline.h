@@ -54,10 +54,14 @@ class ScanPipeline {
   /// From a client: logged and broadcast when it changes.
   void SetDetection(bool enabled);
   bool detection_enabled() const { return detection_enabled_; }
-  /// From a client: the hint of the next scans, also of the one waiting (an empty one
-  /// searches everywhere). The results already finished with the old hint are published
-  /// first, then the new target is broadcast.
-  void SetTarget(const SearchHint& hint);
+  /// From client `client`: the hint of the next scans, also of the one waiting (an empty
+  /// one searches everywhere). The results already finished with the old hint are
+  /// published first, then the new target is broadcast. The target is the client's lease:
+  /// it ends when the client goes (ClientGone).
+  void SetTarget(const SearchHint& hint, std::uint64_t client);
+  /// A client has gone: the target it set, if it is the current one, is cleared and the
+  /// others are told why.
+  void ClientGone(std::uint64_t client);
   /// The target as the protocol shows it (null when none is set).
   void WriteTarget(JsonWriter& w) const;
   /// [m] range_max of the last well-formed scan: how far a target may be; none before one.
@@ -69,6 +73,8 @@ class ScanPipeline {
   const std::vector<std::string>& racks() const { return racks_; }
 
  private:
+  /// SetTarget, the broadcast with `reason` (empty: none) in the target status.
+  void ChangeTarget(const SearchHint& hint, std::uint64_t client, const std::string& reason);
   /// Whether a well-formed scan's stamp keeps the order (logs the new time base if not).
   bool InOrder(const Scan& scan, double now);
 
@@ -82,6 +88,7 @@ class ScanPipeline {
   bool detection_enabled_ = true;
   SearchHint target_;
   bool target_set_ = false;
+  std::uint64_t target_client_ = 0;  ///< who set the current target (its lease)
 
   std::optional<double> sensor_range_max_;  ///< [m]
   bool have_last_stamp_ = false;

@@ -573,6 +573,83 @@ TEST_F(DaemonTest, SetTargetBeforeTheFirstScanIsLimitedTo30m) {
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
 
+TEST_F(DaemonTest, TheTargetIsALeaseThatEndsWithTheClientThatSetIt) {
+  auto d = Start(ConfigText("fake:100"));
+  Client watcher(socket_);
+  ASSERT_TRUE(watcher.connected());
+  const auto hello = watcher.Read();
+  ASSERT_TRUE(hello);
+  const double watcher_id = Num(*hello, "client");
+  const auto is_target = [](const JsonValue& m) { return IsStatus(m, "target"); };
+  double setter_id = 0;
+  {
+    Client setter(socket_);
+    ASSERT_TRUE(setter.connected());
+    const auto h = setter.Read();
+    ASSERT_TRUE(h);
+    setter_id = Num(*h, "client");
+    setter.Send(R"({"request":"set_target","rack":"rack-b","id":"t"})");
+    const auto r = setter.Reply("t");
+    ASSERT_TRUE(r);
+    ASSERT_TRUE(r->Find("ok")->as_bool());
+    EXPECT_EQ(Num(*r->Find("target"), "client"), setter_id) << "the reply names the lease's holder";
+    const auto set = watcher.ReadUntil(is_target);
+    ASSERT_TRUE(set);
+    EXPECT_EQ(set->Find("target")->Find("rack")->as_string(), "rack-b");
+  }  // the setter disconnects: its target ends
+  const auto cleared = watcher.ReadUntil(is_target);
+  ASSERT_TRUE(cleared);
+  EXPECT_TRUE(cleared->Find("target")->is_null());
+  EXPECT_NE(cleared->Find("reason")->as_string().find("client " + std::to_string(static_cast<int>(setter_id))),
+            std::string::npos)
+      << cleared->Find("reason")->as_string();
+  // Every rack type again, in the detections after the status.
+  const auto both = watcher.ReadUntil(
+      [](const JsonValue& m) { return IsDetection(m) && m.Find("detections")->as_array().size() == 2; });
+  ASSERT_TRUE(both);
+  // A client's target outlives the others' departures.
+  watcher.Send(R"({"request":"set_target","rack":"rack-a","id":"w"})");
+  ASSERT_TRUE(watcher.Reply("w"));
+  {
+    Client passer(socket_);
+    ASSERT_TRUE(passer.connected());
+    ASSERT_TRUE(passer.Read());
+  }
+  std::optional<JsonValue> s;
+  for (int i = 0; i < 500; ++i) {  // until the daemon has seen the passer go
+    const std::string id = "s" + std::to_string(i);
+    watcher.Send(R"({"request":"stats","id":")" + id + "\"}");
+    ASSERT_TRUE(s = watcher.Reply(id));
+    if (Num(*s, "clients") == 1.0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(Num(*s, "clients"), 1.0);
+  ASSERT_FALSE(s->Find("target")->is_null());
+  EXPECT_EQ(s->Find("target")->Find("rack")->as_string(), "rack-a");
+  EXPECT_EQ(Num(*s->Find("target"), "client"), watcher_id);
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, SubscribeNeedsItsTypesAndEveryClientStartsWithBoth) {
+  auto d = Start("[input]\nuri = \"fake:100\"\n[output]\nsocket = \"" + socket_ + "\"\nstatus_interval_s = 0.05\n");
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  // Before any subscribe: detections and status messages (the periodic counters).
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "counters"); }));
+  c.Send(R"({"request":"subscribe","id":"none"})");
+  const auto r = c.Reply("none");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool()) << "types is required (docs/protocol.md)";
+  EXPECT_NE(r->Find("error")->as_string().find("\"types\""), std::string::npos);
+  // The subscription is unchanged: both types still come.
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "counters"); }));
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
 TEST_F(DaemonTest, LateClientGetsHelloThenTheStream) {
   auto d = Start(ConfigText("fake:100"));
   Client first(socket_);
