@@ -52,6 +52,7 @@ const char* LogKindName(LogKind kind) {
   switch (kind) {
     case LogKind::kInputError: return "input errors";
     case LogKind::kScanRejected: return "scans not published";
+    case LogKind::kTimeBase: return "time base changes";
     case LogKind::kDetectionError: return "detection errors";
     case LogKind::kSensorConnection: return "sensor connection changes";
     case LogKind::kClientRefused: return "refused clients";

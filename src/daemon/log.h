@@ -25,6 +25,7 @@ namespace rackdet::daemon {
 enum class LogKind {
   kInputError,        ///< the input's garbage, bad checksums, malformed records
   kScanRejected,      ///< scans not published: malformed, stamps going back
+  kTimeBase,          ///< the input's stamps stepped back: a new time base taken
   kDetectionError,    ///< the detector failed on a scan
   kSensorConnection,  ///< the sensor connected or was lost (a flapping sensor)
   kClientRefused,     ///< connections refused: too many clients, shutting down

@@ -76,7 +76,7 @@ bool ScanPipeline::InOrder(const Scan& scan, double now) {
                "scan not published: its stamp is before the previous scan's", now);
       return false;
     }
-    log_.Log(LogKind::kScanRejected, LogLevel::kWarning,
+    log_.Log(LogKind::kTimeBase, LogLevel::kWarning,
              "the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) + " s for " +
                  std::to_string(kOutOfOrderRebase) +
                  " scans in a row: taking them as the new time base",

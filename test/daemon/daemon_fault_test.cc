@@ -99,6 +99,16 @@ int CountLines(const std::string& text, const std::string& what) {
   return n;
 }
 
+/// The N of every "KIND: suppressed N similar messages" line, summed.
+std::uint64_t SuppressedCount(const std::string& text, const std::string& kind) {
+  std::uint64_t sum = 0;
+  const std::string key = kind + ": suppressed ";
+  for (std::size_t at = text.find(key); at != std::string::npos; at = text.find(key, at + 1)) {
+    sum += std::stoull(text.substr(at + key.size()));
+  }
+  return sum;
+}
+
 std::size_t DetectionCount(const JsonValue& m) { return m.Find("detections")->as_array().size(); }
 
 /// Reads `n` detections; their seq must strictly increase (across calls, through `last_seq`).
@@ -800,11 +810,11 @@ TEST_F(DaemonFaultTest, OutOfDescriptorsNewClientsWaitAndTheOthersAreServed) {
   EXPECT_FALSE(greeted.empty());
   const std::string log = ReadFile(log_);
   EXPECT_NE(log.find("Too many open files; pausing new connections"), std::string::npos) << log;
-  // Not a spin on the readable listening socket: a few folded lines, not one per wake-up.
+  // At most [log] burst (10) such lines an interval; the rest are counted (see below).
   std::size_t emfile_lines = 0;
   for (std::size_t at = 0; (at = log.find("Too many open files", at)) != std::string::npos; ++at)
     ++emfile_lines;
-  EXPECT_LT(emfile_lines, 10u) << log.substr(0, 2000);
+  EXPECT_LE(emfile_lines, 10u) << log.substr(0, 2000);
   // Free the greeted ones: each waiting client gets its hello.
   greeted.clear();
   for (std::size_t i = 0; i < waiting.size(); ++i) {
@@ -816,6 +826,10 @@ TEST_F(DaemonFaultTest, OutOfDescriptorsNewClientsWaitAndTheOthersAreServed) {
   ASSERT_TRUE(ReadStream(healthy, 5, &seq));
   d.Signal(SIGTERM);
   EXPECT_EQ(d.WaitExit(), std::optional<int>(0));
+  // Not a spin on the readable listening socket: accept() is retried after a pause, so the
+  // failures (written and suppressed, counted at exit) are few, not one per wake-up.
+  const std::string at_exit = ReadFile(log_);
+  EXPECT_LT(emfile_lines + SuppressedCount(at_exit, "client errors"), 1000u) << at_exit;
 }
 
 TEST_F(DaemonFaultTest, SigpipeIsIgnoredAClosedStderrAndClosedClientsDoNotKillIt) {
@@ -1004,16 +1018,6 @@ std::string Contents(std::FILE* f) {
   char buf[4096];
   for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) out.append(buf, n);
   return out;
-}
-
-/// The N of every "KIND: suppressed N similar messages" line, summed.
-std::uint64_t SuppressedCount(const std::string& text, const std::string& kind) {
-  std::uint64_t sum = 0;
-  const std::string key = kind + ": suppressed ";
-  for (std::size_t at = text.find(key); at != std::string::npos; at = text.find(key, at + 1)) {
-    sum += std::stoull(text.substr(at + key.size()));
-  }
-  return sum;
 }
 
 TEST(DaemonLogTest, EachKindIsRateLimitedWithASummaryOfTheCount) {
