@@ -80,7 +80,8 @@ int DaemonMain(int argc, char** argv, const ProcessorFactory& make_processor, co
     }
   }
 
-  if (!check_path.empty()) return CheckConfigCommand(check_path, overrides, make_processor, make_input);
+  if (!check_path.empty())
+    return CheckConfigCommand(check_path, overrides, make_processor, make_input);
 
   DaemonSetup setup;
   if (!config_path.empty()) {

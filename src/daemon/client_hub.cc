@@ -87,8 +87,7 @@ void ClientHub::Refuse(int fd, const std::string& why) {
       EncodeStatus("refused", [&](JsonWriter& w) { w.Key("reason").String(why); });
   (void)::send(fd, m.data(), m.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
   ::close(fd);
-  log_.Log(LogKind::kClientRefused, LogLevel::kWarning, "refused a client: " + why,
-           MonotonicNow());
+  log_.Log(LogKind::kClientRefused, LogLevel::kWarning, "refused a client: " + why, MonotonicNow());
 }
 
 void ClientHub::Admit(int fd) {
@@ -106,10 +105,10 @@ void ClientHub::Admit(int fd) {
   client->epoll_events = events;
   ClientConnection& c = *client;
   clients_.emplace(id, std::move(client));
-  log_.Log(LogKind::kClientConnection, LogLevel::kDebug,
-           "client " + std::to_string(id) + " connected (" + std::to_string(clients_.size()) +
-               " now)",
-           MonotonicNow());
+  log_.Log(
+      LogKind::kClientConnection, LogLevel::kDebug,
+      "client " + std::to_string(id) + " connected (" + std::to_string(clients_.size()) + " now)",
+      MonotonicNow());
   Send(c, std::make_shared<const std::string>(hello_(id)));
 }
 

@@ -1,9 +1,10 @@
 #include "daemon/detector_processor.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
-#include <sys/stat.h>
 
 #include "daemon/startup_check.h"
 #include "rackdet/core/thread_pool.h"
@@ -36,24 +37,25 @@ class DetectorProcessor : public ScanProcessor {
 void CheckModels(const DetectorSection& d) {
   struct stat st {};
   if (::stat(d.models_dir.c_str(), &st) != 0) {
-    throw ConfigValueError("detector.models_dir", "'" + d.models_dir + "': " + std::strerror(errno));
+    throw ConfigValueError("detector.models_dir",
+                           "'" + d.models_dir + "': " + std::strerror(errno));
   }
   if (!S_ISDIR(st.st_mode)) {
     throw ConfigValueError("detector.models_dir", "'" + d.models_dir + "' is not a directory");
   }
   const std::vector<std::string> available = AvailableRacks(d.models_dir);
   if (available.empty()) {
-    throw ConfigValueError("detector.models_dir",
-                           "'" + d.models_dir +
-                               "' holds no rack type (each needs <rack>.rack, .cascade and .refs)");
+    throw ConfigValueError(
+        "detector.models_dir",
+        "'" + d.models_dir + "' holds no rack type (each needs <rack>.rack, .cascade and .refs)");
   }
   for (std::size_t i = 0; i < d.racks.size(); ++i) {
     if (std::find(available.begin(), available.end(), d.racks[i]) != available.end()) continue;
     std::string known;
     for (const auto& r : available) known += (known.empty() ? "" : ", ") + r;
-    throw ConfigValueError("detector.racks[" + std::to_string(i) + "]",
-                           "no rack type '" + d.racks[i] + "' in '" + d.models_dir +
-                               "' (it has " + known + ")");
+    throw ConfigValueError(
+        "detector.racks[" + std::to_string(i) + "]",
+        "no rack type '" + d.racks[i] + "' in '" + d.models_dir + "' (it has " + known + ")");
   }
 }
 

@@ -98,7 +98,7 @@ class EventLoop {
   bool sensor_connected_ = false;
   bool input_ended_ = false;
   bool input_end_reported_ = false;
-  bool input_waiting_ = false;  ///< the input holds a scan until the worker is ready
+  bool input_waiting_ = false;               ///< the input holds a scan until the worker is ready
   std::unique_ptr<SensorInput> next_input_;  ///< made by Reload, started after the event
 
   enum class Phase { kRunning, kFinishing, kFlushing, kDone };

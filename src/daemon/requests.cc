@@ -72,7 +72,8 @@ std::string CheckTarget(const TargetRequest& t, const std::optional<Pose2>& prio
     return "\"radius\" " + Number(t.radius) + " m must be within " + range;
   }
   if (!std::isfinite(t.yaw_window) || t.yaw_window > kPi) {
-    return "\"yaw_window\" " + Number(t.yaw_window) + " rad must be within (0, pi] (pi: any heading)";
+    return "\"yaw_window\" " + Number(t.yaw_window) +
+           " rad must be within (0, pi] (pi: any heading)";
   }
   if (t.prior) {
     for (const auto& [name, v] : {std::pair<const char*, double>{"x", t.prior->x},
@@ -162,7 +163,8 @@ std::string RequestHandler::SetTarget(const ClientConnection& client, const Requ
                              ? config_.mounting.T_base_sensor.Inverse() * *r.target.prior
                              : *r.target.prior;
   }
-  if (const std::string why = CheckTarget(r.target, hint.T_sensor_rack, pipeline_.sensor_range_max());
+  if (const std::string why =
+          CheckTarget(r.target, hint.T_sensor_rack, pipeline_.sensor_range_max());
       !why.empty()) {
     ++stats_.request_errors;
     return EncodeErrorReply(r.name, r.id, why);

@@ -1,7 +1,8 @@
 #include "daemon/startup_check.h"
 
-#include <cstdio>
 #include <grp.h>
+
+#include <cstdio>
 
 namespace rackdet::daemon {
 
@@ -29,7 +30,8 @@ StartupError ErrorAtKey(const DaemonConfig& config, const CommandLineOverrides& 
   }
   const bool set_in_file = config.origin.places.count(key) > 0;
   return StartupError(
-      config.origin.ErrorAt(key, name + (set_in_file ? "" : " (not set: the default)") + ": " + reason)
+      config.origin
+          .ErrorAt(key, name + (set_in_file ? "" : " (not set: the default)") + ": " + reason)
           .what());
 }
 
@@ -43,8 +45,7 @@ void CheckConfigFacts(const DaemonConfig& config, const CommandLineOverrides& ov
 
 std::unique_ptr<SensorInput> MakeCheckedInput(const DaemonConfig& config,
                                               const CommandLineOverrides& overrides,
-                                              const InputFactory& make_input,
-                                              SensorEvents events) {
+                                              const InputFactory& make_input, SensorEvents events) {
   const std::string& uri = config.input.uri;
   if (uri.empty()) {
     throw ErrorAtKey(config, overrides, "input.uri",

@@ -49,8 +49,7 @@ void CheckConfigFacts(const DaemonConfig& config, const CommandLineOverrides& ov
 /// The input of `config`, made (its URI parsed, a replay file opened), not started.
 std::unique_ptr<SensorInput> MakeCheckedInput(const DaemonConfig& config,
                                               const CommandLineOverrides& overrides,
-                                              const InputFactory& make_input,
-                                              SensorEvents events);
+                                              const InputFactory& make_input, SensorEvents events);
 /// The detector of `config`, loaded.
 std::unique_ptr<ScanProcessor> MakeCheckedProcessor(const DaemonConfig& config,
                                                     const ProcessorFactory& make_processor);

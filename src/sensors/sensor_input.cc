@@ -642,7 +642,8 @@ bool IsHostName(std::string_view host) {
 Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int default_port) {
   Endpoint ep;
   std::string_view host = rest, port;
-  bool port_given = false;  // a ':' after the host: then the port must follow it
+  // A ':' after the host: then the port must follow it.
+  bool port_given = false;
   if (!rest.empty() && rest.front() == '[') {  // [v6]:port
     const std::size_t close_bracket = rest.find(']');
     if (close_bracket == std::string_view::npos) Bad(uri, "unterminated '[' in the host");
@@ -664,8 +665,9 @@ Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int defaul
       port_given = true;
     }
     if (!host.empty() && !IsHostName(host)) {
-      Bad(uri, "'" + std::string(host) + "' is not a host name or IPv4 address (an IPv6 "
-                                         "address goes in brackets: [::1]:PORT)");
+      Bad(uri, "'" + std::string(host) +
+                   "' is not a host name or IPv4 address (an IPv6 "
+                   "address goes in brackets: [::1]:PORT)");
     }
   }
   if (host.empty()) Bad(uri, "no host");
@@ -673,7 +675,8 @@ Endpoint ParseEndpoint(const std::string& uri, std::string_view rest, int defaul
   ep.port = default_port;
   if (port_given && port.empty()) Bad(uri, "no port after ':'");
   if (port_given) {
-    const bool digits = port.size() <= 5 && port.find_first_not_of("0123456789") == std::string_view::npos;
+    const bool digits =
+        port.size() <= 5 && port.find_first_not_of("0123456789") == std::string_view::npos;
     if (!digits) Bad(uri, "port '" + std::string(port) + "' is not a number in 1-65535");
     ep.port = std::stoi(std::string(port));
   }

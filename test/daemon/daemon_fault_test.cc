@@ -1045,19 +1045,20 @@ TEST(DaemonLogTest, EachKindIsRateLimitedWithASummaryOfTheCount) {
   log.FlushSuppressed(11.0, /*force=*/true);  // at exit: every pending count
   text = Contents(f);
   std::fclose(f);
-  EXPECT_EQ(text,
-            "rackdetd: warning: input error: garbage 0\n"
-            "rackdetd: warning: input error: garbage 1\n"
-            "rackdetd: warning: input error: garbage 2\n"
-            "rackdetd: warning: refused\n"
-            "rackdetd: warning: refused\n"
-            "rackdetd: warning: refused\n"
-            "rackdetd: warning: not limited\n"
-            "rackdetd: warning: input errors: suppressed 97 similar messages in 10.5 s (more than "
-            "[log] burst 3 per interval_s 10.0 s)\n"
-            "rackdetd: warning: input error: after\n"
-            "rackdetd: warning: refused clients: suppressed 2 similar messages in 10.0 s (more than "
-            "[log] burst 3 per interval_s 10.0 s)\n");
+  EXPECT_EQ(
+      text,
+      "rackdetd: warning: input error: garbage 0\n"
+      "rackdetd: warning: input error: garbage 1\n"
+      "rackdetd: warning: input error: garbage 2\n"
+      "rackdetd: warning: refused\n"
+      "rackdetd: warning: refused\n"
+      "rackdetd: warning: refused\n"
+      "rackdetd: warning: not limited\n"
+      "rackdetd: warning: input errors: suppressed 97 similar messages in 10.5 s (more than "
+      "[log] burst 3 per interval_s 10.0 s)\n"
+      "rackdetd: warning: input error: after\n"
+      "rackdetd: warning: refused clients: suppressed 2 similar messages in 10.0 s (more than "
+      "[log] burst 3 per interval_s 10.0 s)\n");
 }
 
 TEST(DaemonLogTest, BurstZeroIsNoLimit) {
@@ -1121,7 +1122,8 @@ TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) 
     const int fd = ::accept(listener, nullptr, nullptr);
     if (fd < 0) return;
     std::string garbage;
-    for (int i = 0; i < kFlood; ++i) garbage += "\x02sSN LMDscandata garbage " + std::to_string(i) + "\x03";
+    for (int i = 0; i < kFlood; ++i)
+      garbage += "\x02sSN LMDscandata garbage " + std::to_string(i) + "\x03";
     for (std::size_t off = 0; off < garbage.size();) {
       const ssize_t n = ::send(fd, garbage.data() + off, garbage.size() - off, MSG_NOSIGNAL);
       if (n <= 0) break;
@@ -1133,9 +1135,10 @@ TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) 
     ::close(fd);
   });
   const std::string uri = "cola-a://127.0.0.1:" + std::to_string(ntohs(addr.sin_port));
-  auto d = Start("[input]\nuri = \"" + uri + "\"\nstale_timeout_s = 600\nconnect_timeout_s = 600\n" +
-                 "[output]\nsocket = \"" + socket_ + "\"\nstatus_interval_s = 0\n" +
-                 "[log]\nburst = 10\ninterval_s = 3600\n");
+  auto d =
+      Start("[input]\nuri = \"" + uri + "\"\nstale_timeout_s = 600\nconnect_timeout_s = 600\n" +
+            "[output]\nsocket = \"" + socket_ + "\"\nstatus_interval_s = 0\n" +
+            "[log]\nburst = 10\ninterval_s = 3600\n");
   Client c(socket_);
   ASSERT_TRUE(c.connected());
   std::optional<JsonValue> s;
@@ -1153,7 +1156,8 @@ TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) 
   const std::string text = ReadFile(log_);
   const int written = CountLines(text, "input error: ");
   EXPECT_EQ(written, 10) << text;
-  EXPECT_EQ(SuppressedCount(text, "input errors"), static_cast<std::uint64_t>(kFlood - written)) << text;
+  EXPECT_EQ(SuppressedCount(text, "input errors"), static_cast<std::uint64_t>(kFlood - written))
+      << text;
   EXPECT_LT(CountLines(text, ""), 30) << text;
 }
 

@@ -346,13 +346,15 @@ TEST_F(DaemonTest, ReplayAtRateMaxProcessesEveryScanOfTheLog) {
     for (std::uint64_t k = 0; k < kScans; ++k) writer.Write(testing::FakeScan(k));
     writer.Close();
   }
-  auto d = Start("[input]\nuri = \"replay:" + log_path + "?rate=max\"\nexit_on_end = true\n[output]\nsocket = \"" +
-                     socket_ + "\"\nstatus_interval_s = 0\nclient_queue = 1000\n",
+  auto d = Start("[input]\nuri = \"replay:" + log_path +
+                     "?rate=max\"\nexit_on_end = true\n[output]\nsocket = \"" + socket_ +
+                     "\"\nstatus_interval_s = 0\nclient_queue = 1000\n",
                  {"RACKDET_FAKE_DELAY_MS=3"});
   Client c(socket_);
   ASSERT_TRUE(c.connected());
   std::vector<JsonValue> seen;
-  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "shutdown"); }, kWaitS, &seen));
+  ASSERT_TRUE(
+      c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "shutdown"); }, kWaitS, &seen));
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
   // The client may have joined late; from then on no scan is missing, up to the last.
   std::vector<double> seqs;
@@ -361,9 +363,12 @@ TEST_F(DaemonTest, ReplayAtRateMaxProcessesEveryScanOfTheLog) {
   }
   ASSERT_FALSE(seqs.empty());
   EXPECT_EQ(seqs.back(), static_cast<double>(kScans));
-  for (std::size_t i = 1; i < seqs.size(); ++i) EXPECT_EQ(seqs[i], seqs[i - 1] + 1) << "a gap at " << i;
+  for (std::size_t i = 1; i < seqs.size(); ++i)
+    EXPECT_EQ(seqs[i], seqs[i - 1] + 1) << "a gap at " << i;
   const std::string log = ReadFile(log_);
-  EXPECT_NE(log.find("stopped (input ended): scans 300, processed 300, dropped 0;"), std::string::npos) << log;
+  EXPECT_NE(log.find("stopped (input ended): scans 300, processed 300, dropped 0;"),
+            std::string::npos)
+      << log;
 }
 
 TEST_F(DaemonTest, ClientThatNeverReadsDoesNotStallOthers) {
@@ -526,13 +531,15 @@ TEST_F(DaemonTest, SetTargetIsLimitedToTheSensorsRangeAndPi) {
       {R"("radius":10.5)", "\"radius\" 10.5 m must be within the sensor's range_max 10 m"},
       {R"("yaw_window":1e6)", "\"yaw_window\" 1e+06 rad must be within (0, pi]"},
       {R"("yaw_window":3.2)", "\"yaw_window\" 3.2 rad must be within (0, pi]"},
-      {R"("prior":{"x":1e308,"y":0,"yaw":0})", "\"prior\" is 1e+308 m from the sensor, beyond the sensor's range_max 10 m"},
+      {R"("prior":{"x":1e308,"y":0,"yaw":0})",
+       "\"prior\" is 1e+308 m from the sensor, beyond the sensor's range_max 10 m"},
       {R"("prior":{"x":8,"y":8,"yaw":0})", "\"prior\" is 11.3137 m from the sensor"},
       {R"("prior":{"x":0,"y":-12,"yaw":0},"frame":"base")", "\"prior\" is 12 m from the sensor"},
   };
   for (std::size_t i = 0; i < refused.size(); ++i) {
     const std::string id = "bad" + std::to_string(i);
-    c.Send(R"({"request":"set_target","rack":"rack-a",)" + refused[i].fields + R"(,"id":")" + id + "\"}");
+    c.Send(R"({"request":"set_target","rack":"rack-a",)" + refused[i].fields + R"(,"id":")" + id +
+           "\"}");
     const auto r = c.Reply(id);
     ASSERT_TRUE(r) << refused[i].fields;
     EXPECT_FALSE(r->Find("ok")->as_bool()) << refused[i].fields;
@@ -550,7 +557,8 @@ TEST_F(DaemonTest, SetTargetIsLimitedToTheSensorsRangeAndPi) {
          R"("yaw_window":3.141592653589793,"id":"ok"})");
   const auto ok = c.Reply("ok");
   ASSERT_TRUE(ok);
-  EXPECT_TRUE(ok->Find("ok")->as_bool()) << (ok->Find("error") ? ok->Find("error")->as_string() : "");
+  EXPECT_TRUE(ok->Find("ok")->as_bool())
+      << (ok->Find("error") ? ok->Find("error")->as_string() : "");
   d->Signal(SIGTERM);
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
@@ -600,12 +608,14 @@ TEST_F(DaemonTest, TheTargetIsALeaseThatEndsWithTheClientThatSetIt) {
   const auto cleared = watcher.ReadUntil(is_target);
   ASSERT_TRUE(cleared);
   EXPECT_TRUE(cleared->Find("target")->is_null());
-  EXPECT_NE(cleared->Find("reason")->as_string().find("client " + std::to_string(static_cast<int>(setter_id))),
+  EXPECT_NE(cleared->Find("reason")->as_string().find("client " +
+                                                      std::to_string(static_cast<int>(setter_id))),
             std::string::npos)
       << cleared->Find("reason")->as_string();
   // Every rack type again, in the detections after the status.
-  const auto both = watcher.ReadUntil(
-      [](const JsonValue& m) { return IsDetection(m) && m.Find("detections")->as_array().size() == 2; });
+  const auto both = watcher.ReadUntil([](const JsonValue& m) {
+    return IsDetection(m) && m.Find("detections")->as_array().size() == 2;
+  });
   ASSERT_TRUE(both);
   // A client's target outlives the others' departures.
   watcher.Send(R"({"request":"set_target","rack":"rack-a","id":"w"})");
@@ -632,7 +642,8 @@ TEST_F(DaemonTest, TheTargetIsALeaseThatEndsWithTheClientThatSetIt) {
 }
 
 TEST_F(DaemonTest, SubscribeNeedsItsTypesAndEveryClientStartsWithBoth) {
-  auto d = Start("[input]\nuri = \"fake:100\"\n[output]\nsocket = \"" + socket_ + "\"\nstatus_interval_s = 0.05\n");
+  auto d = Start("[input]\nuri = \"fake:100\"\n[output]\nsocket = \"" + socket_ +
+                 "\"\nstatus_interval_s = 0.05\n");
   Client c(socket_);
   ASSERT_TRUE(c.connected());
   // Before any subscribe: detections and status messages (the periodic counters).
@@ -846,8 +857,10 @@ TEST_F(DaemonTest, CheckConfigNamesFileLineAndColumn) {
 }
 
 /// A configuration of the real daemon with `input` and `detector`, the lines of those tables.
-std::string RealConfig(const std::string& socket, const std::string& input, const std::string& detector) {
-  return "[input]\n" + input + "\n[output]\nsocket = \"" + socket + "\"\n[detector]\n" + detector + "\n";
+std::string RealConfig(const std::string& socket, const std::string& input,
+                       const std::string& detector) {
+  return "[input]\n" + input + "\n[output]\nsocket = \"" + socket + "\"\n[detector]\n" + detector +
+         "\n";
 }
 
 TEST_F(DaemonTest, CheckConfigRefusesWhatStartUpRefusesAtTheValue) {
@@ -868,7 +881,8 @@ TEST_F(DaemonTest, CheckConfigRefusesWhatStartUpRefusesAtTheValue) {
     std::string reason;
   };
   const std::vector<Case> cases = {
-      {replay, "models_dir = \"" + dir_ / "none" + "\"", ":6:14: detector.models_dir", "No such file"},
+      {replay, "models_dir = \"" + dir_ / "none" + "\"", ":6:14: detector.models_dir",
+       "No such file"},
       {replay, "models_dir = \"empty\"", ":6:14: detector.models_dir", "holds no rack type"},
       {replay, "models_dir = \"broken\"", ":6:14: detector.models_dir", "cannot load the detector"},
       {replay, models + "\nracks = [\"rack-a\", \"rack-z\"]", ":7:20: detector.racks",
@@ -879,7 +893,8 @@ TEST_F(DaemonTest, CheckConfigRefusesWhatStartUpRefusesAtTheValue) {
       {"uri = \"cola-a://not a host:2112\"", models, ":2:7: input.uri", "not a host name"},
       {"uri = \"replay:none.log\"", models, ":2:7: input.uri", "none.log"},
       {"uri = \"replay:" + log + "?rate=fast\"", models, ":2:7: input.uri", "rate must be"},
-      {"uri = \"replay:" + log + "?speed=2\"", models, ":2:7: input.uri", "unknown parameter 'speed'"},
+      {"uri = \"replay:" + log + "?speed=2\"", models, ":2:7: input.uri",
+       "unknown parameter 'speed'"},
       {"", models, ":1:1: input.uri (not set: the default)", "no input"},
   };
   for (std::size_t i = 0; i < cases.size(); ++i) {
@@ -917,12 +932,15 @@ TEST_F(DaemonTest, ABadInputFlagIsAConfigurationErrorNamingTheFlag) {
   for (const bool check : {true, false}) {
     const std::string log = dir_ / (check ? "check.log" : "start.log");
     DaemonProcess p(RACKDET_DAEMON_BINARY,
-                    {check ? "--check-config" : "--config", file, "--input", "scip2://127.0.0.1:"}, log);
+                    {check ? "--check-config" : "--config", file, "--input", "scip2://127.0.0.1:"},
+                    log);
     EXPECT_EQ(p.WaitExit(), std::optional<int>(78)) << ReadFile(log);
-    EXPECT_NE(ReadFile(log).find("--input 'scip2://127.0.0.1:': no port after ':'"), std::string::npos)
+    EXPECT_NE(ReadFile(log).find("--input 'scip2://127.0.0.1:': no port after ':'"),
+              std::string::npos)
         << ReadFile(log);
   }
-  DaemonProcess good(RACKDET_DAEMON_BINARY, {"--check-config", file, "--input", "scip2://127.0.0.1:10940"},
+  DaemonProcess good(RACKDET_DAEMON_BINARY,
+                     {"--check-config", file, "--input", "scip2://127.0.0.1:10940"},
                      dir_ / "good.log");
   EXPECT_EQ(good.WaitExit(), std::optional<int>(0)) << ReadFile(dir_ / "good.log");
 }

@@ -83,8 +83,9 @@ class SensorInput {
 ///
 /// Live inputs: PORT (1-65535) defaults to 10940 (scip2) and 2112 (cola-a) when `:PORT` is
 /// left out (a ':' with no port after it is an error). HOST is a DNS name, an IPv4
-/// address or `[IPv6]`, checked, then resolved here, once (a numeric address never blocks). SCIP 2.0 handshake: QT, VV,
-/// PP (geometry), BM ("02", already on, is accepted), then MD over AMIN..AMAX, cluster 1.
+/// address or `[IPv6]`, checked, then resolved here, once (a numeric address never blocks).
+/// SCIP 2.0 handshake: QT, VV, PP (geometry), BM ("02", already on, is accepted), then MD
+/// over AMIN..AMAX, cluster 1.
 /// CoLa-A: `sEN LMDscandata 1`, then every `sSN LMDscandata`; an `sFA` reconnects.
 /// A connection with no scan for stale_timeout_s (connect_timeout_s + stale_timeout_s
 /// before the first) is dropped and retried; the delay doubles from reconnect_min_s to
