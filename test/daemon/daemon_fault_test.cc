@@ -10,7 +10,9 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
+#include <sys/time.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -1119,8 +1121,13 @@ TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) 
   ::getsockname(listener, reinterpret_cast<sockaddr*>(&addr), &len);
   constexpr int kFlood = 1000;
   std::thread sensor([listener] {
+    pollfd p{listener, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(kWaitS * 1000)) != 1) return;  // bounds a failure only
     const int fd = ::accept(listener, nullptr, nullptr);
     if (fd < 0) return;
+    // Bounded too: the daemon closes the connection when it stops.
+    const timeval idle{static_cast<time_t>(kWaitS), 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &idle, sizeof idle);
     std::string garbage;
     for (int i = 0; i < kFlood; ++i)
       garbage += "\x02sSN LMDscandata garbage " + std::to_string(i) + "\x03";
@@ -1134,6 +1141,16 @@ TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) 
     }
     ::close(fd);
   });
+  // Joined on every way out of the test (an ASSERT returns early).
+  struct Joiner {
+    std::thread& t;
+    int fd;
+    ~Joiner() {
+      ::shutdown(fd, SHUT_RDWR);
+      t.join();
+      ::close(fd);
+    }
+  } joiner{sensor, listener};
   const std::string uri = "cola-a://127.0.0.1:" + std::to_string(ntohs(addr.sin_port));
   auto d =
       Start("[input]\nuri = \"" + uri + "\"\nstale_timeout_s = 600\nconnect_timeout_s = 600\n" +
@@ -1150,9 +1167,6 @@ TEST_F(DaemonFaultTest, AGarbageFloodFromACoLaASensorLogsABoundedNumberOfLines) 
   EXPECT_EQ(Counter(*s, "input_errors"), static_cast<double>(kFlood));
   d->Signal(SIGTERM);
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
-  ::shutdown(listener, SHUT_RDWR);
-  ::close(listener);
-  sensor.join();
   const std::string text = ReadFile(log_);
   const int written = CountLines(text, "input error: ");
   EXPECT_EQ(written, 10) << text;

@@ -329,7 +329,7 @@ TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
 }
 
 TEST_F(DaemonTest, ReplayAtRateMaxProcessesEveryScanOfTheLog) {
-  // 300 scans, detection slower than reading them (3 ms each): the replay waits for it.
+  // 300 scans, detection slower than reading them (5 ms each): the replay waits for it.
   constexpr int kScans = 300;
   const std::string log_path = dir_ / "300.scanlog";
   SensorSpec spec;
@@ -349,7 +349,7 @@ TEST_F(DaemonTest, ReplayAtRateMaxProcessesEveryScanOfTheLog) {
   auto d = Start("[input]\nuri = \"replay:" + log_path +
                      "?rate=max\"\nexit_on_end = true\n[output]\nsocket = \"" + socket_ +
                      "\"\nstatus_interval_s = 0\nclient_queue = 1000\n",
-                 {"RACKDET_FAKE_DELAY_MS=3"});
+                 {"RACKDET_FAKE_DELAY_MS=5"});
   Client c(socket_);
   ASSERT_TRUE(c.connected());
   std::vector<JsonValue> seen;
