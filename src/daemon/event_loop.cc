@@ -7,6 +7,7 @@
 #include <sys/timerfd.h>
 #include <unistd.h>
 
+#include "daemon/startup_check.h"
 #include "rackdet/protocol/protocol.h"
 
 namespace rackdet::daemon {
@@ -33,9 +34,13 @@ EventLoop::EventLoop(DaemonSetup setup, Logger& log)
       requests_(config_, stats_, hub_, pipeline_, [this] { return Live(); }),
       reloader_(Reloader::Parts{
           setup_, config_, stats_, hub_, pipeline_, notifier_, log_,
-          [this](const InputConfig& input, std::string* error) { return MakeInput(input, error); },
+          [this](const DaemonConfig& config) {
+            return MakeCheckedInput(config, setup_.overrides, setup_.make_input, InputEvents());
+          },
           [this](std::unique_ptr<SensorInput> input) { next_input_ = std::move(input); },
-          [this] { return Live(); }}) {}
+          [this] { return Live(); }}) {
+  hub_.set_on_departure([this](std::uint64_t id) { pipeline_.ClientGone(id); });
+}
 
 EventLoop::~EventLoop() {
   hub_.DisconnectAll();
@@ -61,21 +66,28 @@ int EventLoop::Run() {
     for (int i = 0; i < n; ++i) Dispatch(events[i]);
     AfterEvents();
   }
+  log_.FlushSuppressed(MonotonicNow(), /*force=*/true);
   log_.Info("stopped (" + shutdown_reason_ + "): " + StatusLine());
   return 0;
 }
 
 int EventLoop::Start() {
   started_ = MonotonicNow();
+  log_.set_rate_limit(config_.log.burst, config_.log.interval_s);
   last_notify_ = last_counters_ = started_;
   sigset_t signals;
   PrepareProcess(&signals);
+  // The checks of --check-config, all before the socket exists: a configuration error
+  // stops start-up with kExitConfig, which systemd does not restart.
+  StartupParts parts;
   try {
-    pipeline_.Start(setup_.make_processor(config_));
-  } catch (const std::exception& e) {
-    log_.Error(std::string("cannot load the detector: ") + e.what());
-    return 1;
+    parts = CheckStartup(config_, setup_.overrides, setup_.make_processor, setup_.make_input,
+                         InputEvents());
+  } catch (const StartupError& e) {
+    log_.Error(e.what());
+    return kExitConfig;
   }
+  pipeline_.Start(std::move(parts.processor));
   if (!OpenLoopDescriptors(signals)) {
     log_.Error(Errno("epoll/signalfd/timerfd"));
     return 1;
@@ -84,13 +96,7 @@ int EventLoop::Start() {
     log_.Error(error);
     return 1;
   }
-  std::string error;
-  std::unique_ptr<SensorInput> input = MakeInput(config_.input, &error);
-  if (!input) {
-    log_.Error(error);
-    return kExitConfig;
-  }
-  StartInput(std::move(input));
+  StartInput(std::move(parts.input));
   std::string racks;
   for (const auto& r : pipeline_.racks()) racks += (racks.empty() ? "" : ", ") + r;
   log_.Info("rackdetd " + setup_.version + " listening on " + hub_.socket_path() + " (racks: " +
@@ -101,10 +107,10 @@ int EventLoop::Start() {
 
 void EventLoop::PrepareProcess(sigset_t* signals) {
   // Signals become events on the loop; SIGPIPE is ignored (sends use MSG_NOSIGNAL too).
+  // SIGUSR1 and SIGUSR2, whose default is to terminate, are taken too: an operator's or a
+  // script's stray kill -USR1 must not stop the robot's detector (README, "Signals").
   sigemptyset(signals);
-  sigaddset(signals, SIGTERM);
-  sigaddset(signals, SIGINT);
-  sigaddset(signals, SIGHUP);
+  for (const int sig : {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2}) sigaddset(signals, sig);
   ::pthread_sigmask(SIG_BLOCK, signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
   // Every client is a descriptor: make room for max_clients if the hard limit allows it.
@@ -137,11 +143,7 @@ bool EventLoop::OpenLoopDescriptors(const sigset_t& signals) {
   return true;
 }
 
-std::unique_ptr<SensorInput> EventLoop::MakeInput(const InputConfig& input, std::string* error) {
-  if (input.uri.empty()) {
-    *error = "no input: set [input] uri in the configuration or pass --input URI";
-    return nullptr;
-  }
+SensorEvents EventLoop::InputEvents() {
   SensorEvents events;
   events.on_scan = [this](Scan&& scan) { HandleScan(std::move(scan)); };
   events.on_connection = [this](bool connected, const std::string& detail) {
@@ -151,12 +153,12 @@ std::unique_ptr<SensorInput> EventLoop::MakeInput(const InputConfig& input, std:
   events.on_end = [this] { input_ended_ = true; };
   events.on_restart = [this] { pipeline_.RestartStampOrder(); };
   events.on_stale = [this](double) { ++stats_.sensor_stale; };
-  try {
-    return setup_.make_input(input.uri, input.options, std::move(events));
-  } catch (const std::exception& e) {
-    *error = "input '" + input.uri + "': " + e.what();
-    return nullptr;
-  }
+  events.ready_for_scan = [this] {
+    const bool ready = phase_ != Phase::kRunning || pipeline_.ready_for_scan();
+    input_waiting_ = input_waiting_ || !ready;
+    return ready;
+  };
+  return events;
 }
 
 void EventLoop::StartInput(std::unique_ptr<SensorInput> input) {
@@ -194,7 +196,7 @@ void EventLoop::Dispatch(const epoll_event& event) {
   const std::uint64_t tag = event.data.u64;
   if (tag == kTagSignal) OnSignal();
   else if (tag == kTagTimer) OnTimer();
-  else if (tag == kTagWorker) pipeline_.PublishResults();
+  else if (tag == kTagWorker) OnWorker();
   else if (tag == kTagListen) hub_.OnAccept();
   else if (tag == kTagSensor) OnSensor(event.events);
   else if (tag >= kTagClientBase) hub_.OnClient(tag - kTagClientBase, event.events);
@@ -205,6 +207,12 @@ void EventLoop::OnSignal() {
   while (::read(signal_fd_, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
     if (si.ssi_signo == SIGHUP) {
       reloader_.Reload();
+    } else if (si.ssi_signo == SIGUSR1) {
+      log_.Log(LogKind::kSignal, LogLevel::kInfo, "SIGUSR1: " + StatusLine(), MonotonicNow());
+    } else if (si.ssi_signo == SIGUSR2) {
+      log_.Log(LogKind::kSignal, LogLevel::kInfo,
+               "SIGUSR2: ignored (reserved; the logs go to stderr, there is nothing to reopen)",
+               MonotonicNow());
     } else {
       BeginShutdown(si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
     }
@@ -220,8 +228,7 @@ void EventLoop::OnTimer() {
     SyncSensorFd();
   }
   notifier_.MaybeWatchdog(now);
-  input_error_log_.Flush(log_, now);
-  pipeline_.FlushLogs(now);
+  log_.FlushSuppressed(now);
   hub_.OnTick(now);
   if (now - last_notify_ >= kNotifyStatusS) {
     last_notify_ = now;
@@ -233,6 +240,16 @@ void EventLoop::OnTimer() {
     hub_.Broadcast(
         EncodeStatus("counters", [this](JsonWriter& w) { stats_.WriteJson(w, Live()); }),
         kMessageStatus);
+  }
+}
+
+void EventLoop::OnWorker() {
+  pipeline_.PublishResults();
+  // A replay at rate=max waits for the worker: the scan it holds is taken now.
+  if (input_waiting_ && input_ && phase_ == Phase::kRunning) {
+    input_waiting_ = false;
+    input_->OnTick(MonotonicNow());
+    SyncSensorFd();
   }
 }
 
@@ -309,8 +326,13 @@ void EventLoop::HandleConnection(bool connected, const std::string& detail) {
   } else {
     ++stats_.sensor_losses;
   }
-  if (connected) log_.Info("sensor connected: " + detail);
-  else log_.Warning("sensor lost: " + detail);
+  if (connected) {
+    log_.Log(LogKind::kSensorConnection, LogLevel::kInfo, "sensor connected: " + detail,
+             MonotonicNow());
+  } else {
+    log_.Log(LogKind::kSensorConnection, LogLevel::kWarning, "sensor lost: " + detail,
+             MonotonicNow());
+  }
   if (input_) input_description_ = input_->Describe();
   hub_.Broadcast(EncodeStatus("sensor",
                               [&](JsonWriter& w) {
@@ -323,7 +345,7 @@ void EventLoop::HandleConnection(bool connected, const std::string& detail) {
 
 void EventLoop::HandleInputError(const std::string& error) {
   ++stats_.input_errors;
-  input_error_log_.Report(log_, LogLevel::kWarning, "input error: " + error, MonotonicNow());
+  log_.Log(LogKind::kInputError, LogLevel::kWarning, "input error: " + error, MonotonicNow());
 }
 
 void EventLoop::BeginShutdown(const std::string& reason) {

@@ -45,13 +45,14 @@ class EventLoop {
  private:
   // --- set-up
   int Start();
-  /// Signals become events, SIGPIPE is ignored, the descriptor limit raised for max_clients.
+  /// Signals (TERM, INT, HUP, USR1, USR2) become events, SIGPIPE is ignored, the
+  /// descriptor limit raised for max_clients.
   void PrepareProcess(sigset_t* signals);
   /// The epoll set, the signalfd for `signals`, the timer, the worker's eventfd.
   bool OpenLoopDescriptors(const sigset_t& signals);
-  /// The input for a configuration, not started (nothing happens until StartInput), or
-  /// null with the reason.
-  std::unique_ptr<SensorInput> MakeInput(const InputConfig& input, std::string* error);
+  /// The callbacks of an input, bound to this loop (the input is made by the checks of
+  /// startup_check.h, not started: nothing happens until StartInput).
+  SensorEvents InputEvents();
   void StartInput(std::unique_ptr<SensorInput> input);
   void SyncSensorFd();
 
@@ -59,6 +60,8 @@ class EventLoop {
   void Dispatch(const epoll_event& event);
   void OnSignal();
   void OnTimer();
+  /// Results are ready: publish them, and resume an input waiting for the worker.
+  void OnWorker();
   void OnSensor(std::uint32_t events);
   void AfterEvents();
   /// A new input from Reload replaces the running one (outside any input callback).
@@ -80,7 +83,6 @@ class EventLoop {
   DaemonConfig config_;  ///< the running configuration (replaced by a reload)
   Logger& log_;
   SystemdNotifier notifier_;
-  RepeatedLog input_error_log_;
   DaemonStats stats_;
 
   Poller poller_;
@@ -96,6 +98,7 @@ class EventLoop {
   bool sensor_connected_ = false;
   bool input_ended_ = false;
   bool input_end_reported_ = false;
+  bool input_waiting_ = false;               ///< the input holds a scan until the worker is ready
   std::unique_ptr<SensorInput> next_input_;  ///< made by Reload, started after the event
 
   enum class Phase { kRunning, kFinishing, kFlushing, kDone };

@@ -49,9 +49,10 @@ void ScanPipeline::TakeScan(Scan&& scan) {
   const double now = MonotonicNow();
   if (const std::string why = MalformedScan(scan); !why.empty()) {
     ++stats_.scans_malformed;
-    scan_reject_log_.Report(log_, LogLevel::kWarning, "scan not published: " + why, now);
+    log_.Log(LogKind::kScanRejected, LogLevel::kWarning, "scan not published: " + why, now);
     return;
   }
+  sensor_range_max_ = scan.range_max;
   if (!InOrder(scan, now)) return;
   if (!detection_enabled_) {
     ++stats_.scans_skipped;  // disabled: no detection work at all
@@ -71,13 +72,15 @@ bool ScanPipeline::InOrder(const Scan& scan, double now) {
   if (have_last_stamp_ && scan.stamp < last_stamp_) {
     if (++out_of_order_run_ < kOutOfOrderRebase) {
       ++stats_.scans_out_of_order;
-      scan_reject_log_.Report(log_, LogLevel::kWarning,
-                              "scan not published: its stamp is before the previous scan's", now);
+      log_.Log(LogKind::kScanRejected, LogLevel::kWarning,
+               "scan not published: its stamp is before the previous scan's", now);
       return false;
     }
-    log_.Warning("the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) +
-                 " s for " + std::to_string(kOutOfOrderRebase) +
-                 " scans in a row: taking them as the new time base");
+    log_.Log(LogKind::kTimeBase, LogLevel::kWarning,
+             "the input's stamps went back by " + Fixed(last_stamp_ - scan.stamp, 3) + " s for " +
+                 std::to_string(kOutOfOrderRebase) +
+                 " scans in a row: taking them as the new time base",
+             now);
   }
   out_of_order_run_ = 0;
   have_last_stamp_ = true;
@@ -95,7 +98,9 @@ void ScanPipeline::PublishResults() {
     ++stats_.scans_processed;
     if (!done.error.empty()) {
       ++stats_.processor_errors;
-      log_.Error("detection failed on scan " + std::to_string(done.seq) + ": " + done.error);
+      log_.Log(LogKind::kDetectionError, LogLevel::kError,
+               "detection failed on scan " + std::to_string(done.seq) + ": " + done.error,
+               MonotonicNow());
     }
     DetectionMessage m;
     m.seq = done.seq;
@@ -121,11 +126,25 @@ void ScanPipeline::SetDetection(bool enabled) {
       kMessageStatus);
 }
 
-void ScanPipeline::SetTarget(const SearchHint& hint) {
+void ScanPipeline::SetTarget(const SearchHint& hint, std::uint64_t client) {
+  ChangeTarget(hint, client, "");
+}
+
+void ScanPipeline::ClientGone(std::uint64_t client) {
+  if (!target_set_ || target_client_ != client) return;
+  const std::string reason =
+      "the lease of client " + std::to_string(client) + ", which set it, ended: it disconnected";
+  log_.Info("target cleared: " + reason);
+  ChangeTarget(SearchHint{}, 0, reason);
+}
+
+void ScanPipeline::ChangeTarget(const SearchHint& hint, std::uint64_t client,
+                                const std::string& reason) {
   target_ = hint;
   target_set_ = !hint.rack.empty() || hint.T_sensor_rack.has_value();
   if (!target_set_) target_ = SearchHint{};
-  if (worker_->CancelPending()) ++stats_.scans_dropped;  // the waiting scan had the old hint
+  target_client_ = target_set_ ? client : 0;
+  worker_->SetPendingHint(target_);  // the waiting scan too is searched with the new target
   // Results already finished with the old hint go out before the reply, so that after it
   // at most one detection (the scan in hand) still has the old hint.
   PublishResults();
@@ -133,6 +152,7 @@ void ScanPipeline::SetTarget(const SearchHint& hint) {
                               [&](JsonWriter& w) {
                                 w.Key("target");
                                 WriteTarget(w);
+                                if (!reason.empty()) w.Key("reason").String(reason);
                               }),
                  kMessageStatus);
 }
@@ -158,6 +178,7 @@ void ScanPipeline::WriteTarget(JsonWriter& w) const {
   }
   w.Key("radius").Number(target_.radius);
   w.Key("yaw_window").Number(target_.yaw_window);
+  w.Key("client").Uint(target_client_);
   w.EndObject();
 }
 
@@ -168,6 +189,7 @@ void ScanPipeline::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
       std::find(racks_.begin(), racks_.end(), target_.rack) == racks_.end()) {
     target_ = SearchHint{};
     target_set_ = false;
+    target_client_ = 0;
   }
 }
 

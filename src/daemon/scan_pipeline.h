@@ -11,6 +11,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -46,18 +47,25 @@ class ScanPipeline {
   bool CancelPending() { return worker_->CancelPending(); }
   /// No scan waiting or in hand, no result untaken.
   bool idle() const { return worker_->idle(); }
-  /// Periodic: the summary of the rejected scans.
-  void FlushLogs(double now) { scan_reject_log_.Flush(log_, now); }
+  /// TakeScan would not drop one: nothing waits for the worker (or detection is off).
+  /// An input that can wait (replay at rate=max) asks before each scan.
+  bool ready_for_scan() const { return !detection_enabled_ || !worker_->has_pending(); }
 
   /// From a client: logged and broadcast when it changes.
   void SetDetection(bool enabled);
   bool detection_enabled() const { return detection_enabled_; }
-  /// From a client: the hint of the next scans (an empty one searches everywhere). The
-  /// results already finished with the old hint are published first, then the new target
-  /// is broadcast.
-  void SetTarget(const SearchHint& hint);
+  /// From client `client`: the hint of the next scans, also of the one waiting (an empty
+  /// one searches everywhere). The results already finished with the old hint are
+  /// published first, then the new target is broadcast. The target is the client's lease:
+  /// it ends when the client goes (ClientGone).
+  void SetTarget(const SearchHint& hint, std::uint64_t client);
+  /// A client has gone: the target it set, if it is the current one, is cleared and the
+  /// others are told why.
+  void ClientGone(std::uint64_t client);
   /// The target as the protocol shows it (null when none is set).
   void WriteTarget(JsonWriter& w) const;
+  /// [m] range_max of the last well-formed scan: how far a target may be; none before one.
+  std::optional<double> sensor_range_max() const { return sensor_range_max_; }
 
   /// The detector after a reload; a target of a rack type it no longer knows is cleared.
   void SetProcessor(std::shared_ptr<ScanProcessor> processor);
@@ -65,6 +73,8 @@ class ScanPipeline {
   const std::vector<std::string>& racks() const { return racks_; }
 
  private:
+  /// SetTarget, the broadcast with `reason` (empty: none) in the target status.
+  void ChangeTarget(const SearchHint& hint, std::uint64_t client, const std::string& reason);
   /// Whether a well-formed scan's stamp keeps the order (logs the new time base if not).
   bool InOrder(const Scan& scan, double now);
 
@@ -72,14 +82,15 @@ class ScanPipeline {
   DaemonStats& stats_;
   ClientHub& hub_;
   const Logger& log_;
-  RepeatedLog scan_reject_log_;
 
   std::unique_ptr<DetectionWorker> worker_;
   std::vector<std::string> racks_;
   bool detection_enabled_ = true;
   SearchHint target_;
   bool target_set_ = false;
+  std::uint64_t target_client_ = 0;  ///< who set the current target (its lease)
 
+  std::optional<double> sensor_range_max_;  ///< [m]
   bool have_last_stamp_ = false;
   double last_stamp_ = 0.0;  ///< [s] of the last scan taken
   int out_of_order_run_ = 0;

@@ -328,6 +328,49 @@ TEST_F(DaemonTest, ExitOnEndPublishesTheLastScanThenStops) {
   EXPECT_FALSE(fs::exists(socket_));
 }
 
+TEST_F(DaemonTest, ReplayAtRateMaxProcessesEveryScanOfTheLog) {
+  // 300 scans, detection slower than reading them (5 ms each): the replay waits for it.
+  constexpr int kScans = 300;
+  const std::string log_path = dir_ / "300.scanlog";
+  SensorSpec spec;
+  spec.name = "fake-181";
+  const Scan first = testing::FakeScan(0);
+  spec.angle_min = first.angle_min;
+  spec.angle_increment = first.angle_increment;
+  spec.beam_count = static_cast<int>(first.ranges.size());
+  spec.range_min = first.range_min;
+  spec.range_max = first.range_max;
+  spec.scan_period = 0.025;
+  {
+    ScanLogWriter writer(log_path, spec);
+    for (std::uint64_t k = 0; k < kScans; ++k) writer.Write(testing::FakeScan(k));
+    writer.Close();
+  }
+  auto d = Start("[input]\nuri = \"replay:" + log_path +
+                     "?rate=max\"\nexit_on_end = true\n[output]\nsocket = \"" + socket_ +
+                     "\"\nstatus_interval_s = 0\nclient_queue = 1000\n",
+                 {"RACKDET_FAKE_DELAY_MS=5"});
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  std::vector<JsonValue> seen;
+  ASSERT_TRUE(
+      c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "shutdown"); }, kWaitS, &seen));
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+  // The client may have joined late; from then on no scan is missing, up to the last.
+  std::vector<double> seqs;
+  for (const auto& m : seen) {
+    if (IsDetection(m)) seqs.push_back(Num(m, "seq"));
+  }
+  ASSERT_FALSE(seqs.empty());
+  EXPECT_EQ(seqs.back(), static_cast<double>(kScans));
+  for (std::size_t i = 1; i < seqs.size(); ++i)
+    EXPECT_EQ(seqs[i], seqs[i - 1] + 1) << "a gap at " << i;
+  const std::string log = ReadFile(log_);
+  EXPECT_NE(log.find("stopped (input ended): scans 300, processed 300, dropped 0;"),
+            std::string::npos)
+      << log;
+}
+
 TEST_F(DaemonTest, ClientThatNeverReadsDoesNotStallOthers) {
   // Big messages (20 detections each) at 200 Hz fill a non-reading client's socket quickly.
   auto d = Start(ConfigText("fake:200", "client_queue = 8\n"), {"RACKDET_FAKE_COPIES=20"});
@@ -450,6 +493,170 @@ TEST_F(DaemonTest, SubscribeTargetEnableDisable) {
   c.Send(R"({"request":"enable","id":"on"})");
   ASSERT_TRUE(c.Reply("on"));
   ASSERT_TRUE(c.ReadUntil(IsDetection)) << "detections again after enable";
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, SetTargetIsLimitedToTheSensorsRangeAndPi) {
+  // A replay whose sensor reaches 10 m: the limit is its range_max, once a scan came.
+  const std::string log_path = dir_ / "ten-metres.scanlog";
+  SensorSpec spec;
+  spec.name = "fake-181-10m";
+  Scan first = testing::FakeScan(0);
+  spec.angle_min = first.angle_min;
+  spec.angle_increment = first.angle_increment;
+  spec.beam_count = static_cast<int>(first.ranges.size());
+  spec.range_min = first.range_min;
+  spec.range_max = 10.0;
+  spec.scan_period = 0.025;
+  {
+    ScanLogWriter writer(log_path, spec);
+    for (std::uint64_t k = 0; k < 40; ++k) {
+      Scan s = testing::FakeScan(k);
+      s.range_max = 10.0;
+      writer.Write(s);
+    }
+    writer.Close();
+  }
+  auto d = Start(ConfigText("replay:" + log_path + "?loop=1"));
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  struct Case {
+    std::string fields;  ///< of the set_target request
+    std::string reason;  ///< in the error reply
+  };
+  const std::vector<Case> refused = {
+      {R"("radius":1e8)", "\"radius\" 1e+08 m must be within the sensor's range_max 10 m"},
+      {R"("radius":10.5)", "\"radius\" 10.5 m must be within the sensor's range_max 10 m"},
+      {R"("yaw_window":1e6)", "\"yaw_window\" 1e+06 rad must be within (0, pi]"},
+      {R"("yaw_window":3.2)", "\"yaw_window\" 3.2 rad must be within (0, pi]"},
+      {R"("prior":{"x":1e308,"y":0,"yaw":0})",
+       "\"prior\" is 1e+308 m from the sensor, beyond the sensor's range_max 10 m"},
+      {R"("prior":{"x":8,"y":8,"yaw":0})", "\"prior\" is 11.3137 m from the sensor"},
+      {R"("prior":{"x":0,"y":-12,"yaw":0},"frame":"base")", "\"prior\" is 12 m from the sensor"},
+  };
+  for (std::size_t i = 0; i < refused.size(); ++i) {
+    const std::string id = "bad" + std::to_string(i);
+    c.Send(R"({"request":"set_target","rack":"rack-a",)" + refused[i].fields + R"(,"id":")" + id +
+           "\"}");
+    const auto r = c.Reply(id);
+    ASSERT_TRUE(r) << refused[i].fields;
+    EXPECT_FALSE(r->Find("ok")->as_bool()) << refused[i].fields;
+    const JsonValue* error = r->Find("error");
+    ASSERT_TRUE(error) << refused[i].fields;
+    EXPECT_NE(error->as_string().find(refused[i].reason), std::string::npos) << error->as_string();
+  }
+  c.Send(R"({"request":"stats","id":"s"})");
+  auto s = c.Reply("s");
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->Find("target")->is_null()) << "a refused target changes nothing";
+  EXPECT_EQ(Num(*s, "request_errors"), static_cast<double>(refused.size()));
+  // At the limits: accepted.
+  c.Send(R"({"request":"set_target","rack":"rack-a","prior":{"x":6,"y":-8,"yaw":3.1},"radius":10,)"
+         R"("yaw_window":3.141592653589793,"id":"ok"})");
+  const auto ok = c.Reply("ok");
+  ASSERT_TRUE(ok);
+  EXPECT_TRUE(ok->Find("ok")->as_bool())
+      << (ok->Find("error") ? ok->Find("error")->as_string() : "");
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, SetTargetBeforeTheFirstScanIsLimitedTo30m) {
+  auto d = Start(ConfigText("scip2://127.0.0.1:1"));  // nothing listens: no scan ever comes
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  c.Send(R"({"request":"set_target","prior":{"x":31,"y":0,"yaw":0},"id":"far"})");
+  auto r = c.Reply("far");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool());
+  EXPECT_NE(r->Find("error")->as_string().find("beyond 30 m (the limit until the first scan"),
+            std::string::npos)
+      << r->Find("error")->as_string();
+  c.Send(R"({"request":"set_target","prior":{"x":29,"y":0,"yaw":0},"radius":30,"id":"near"})");
+  ASSERT_TRUE(r = c.Reply("near"));
+  EXPECT_TRUE(r->Find("ok")->as_bool());
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, TheTargetIsALeaseThatEndsWithTheClientThatSetIt) {
+  auto d = Start(ConfigText("fake:100"));
+  Client watcher(socket_);
+  ASSERT_TRUE(watcher.connected());
+  const auto hello = watcher.Read();
+  ASSERT_TRUE(hello);
+  const double watcher_id = Num(*hello, "client");
+  const auto is_target = [](const JsonValue& m) { return IsStatus(m, "target"); };
+  double setter_id = 0;
+  {
+    Client setter(socket_);
+    ASSERT_TRUE(setter.connected());
+    const auto h = setter.Read();
+    ASSERT_TRUE(h);
+    setter_id = Num(*h, "client");
+    setter.Send(R"({"request":"set_target","rack":"rack-b","id":"t"})");
+    const auto r = setter.Reply("t");
+    ASSERT_TRUE(r);
+    ASSERT_TRUE(r->Find("ok")->as_bool());
+    EXPECT_EQ(Num(*r->Find("target"), "client"), setter_id) << "the reply names the lease's holder";
+    const auto set = watcher.ReadUntil(is_target);
+    ASSERT_TRUE(set);
+    EXPECT_EQ(set->Find("target")->Find("rack")->as_string(), "rack-b");
+  }  // the setter disconnects: its target ends
+  const auto cleared = watcher.ReadUntil(is_target);
+  ASSERT_TRUE(cleared);
+  EXPECT_TRUE(cleared->Find("target")->is_null());
+  EXPECT_NE(cleared->Find("reason")->as_string().find("client " +
+                                                      std::to_string(static_cast<int>(setter_id))),
+            std::string::npos)
+      << cleared->Find("reason")->as_string();
+  // Every rack type again, in the detections after the status.
+  const auto both = watcher.ReadUntil([](const JsonValue& m) {
+    return IsDetection(m) && m.Find("detections")->as_array().size() == 2;
+  });
+  ASSERT_TRUE(both);
+  // A client's target outlives the others' departures.
+  watcher.Send(R"({"request":"set_target","rack":"rack-a","id":"w"})");
+  ASSERT_TRUE(watcher.Reply("w"));
+  {
+    Client passer(socket_);
+    ASSERT_TRUE(passer.connected());
+    ASSERT_TRUE(passer.Read());
+  }
+  std::optional<JsonValue> s;
+  for (int i = 0; i < 500; ++i) {  // until the daemon has seen the passer go
+    const std::string id = "s" + std::to_string(i);
+    watcher.Send(R"({"request":"stats","id":")" + id + "\"}");
+    ASSERT_TRUE(s = watcher.Reply(id));
+    if (Num(*s, "clients") == 1.0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(Num(*s, "clients"), 1.0);
+  ASSERT_FALSE(s->Find("target")->is_null());
+  EXPECT_EQ(s->Find("target")->Find("rack")->as_string(), "rack-a");
+  EXPECT_EQ(Num(*s->Find("target"), "client"), watcher_id);
+  d->Signal(SIGTERM);
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
+}
+
+TEST_F(DaemonTest, SubscribeNeedsItsTypesAndEveryClientStartsWithBoth) {
+  auto d = Start("[input]\nuri = \"fake:100\"\n[output]\nsocket = \"" + socket_ +
+                 "\"\nstatus_interval_s = 0.05\n");
+  Client c(socket_);
+  ASSERT_TRUE(c.connected());
+  // Before any subscribe: detections and status messages (the periodic counters).
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "counters"); }));
+  c.Send(R"({"request":"subscribe","id":"none"})");
+  const auto r = c.Reply("none");
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->Find("ok")->as_bool()) << "types is required (docs/protocol.md)";
+  EXPECT_NE(r->Find("error")->as_string().find("\"types\""), std::string::npos);
+  // The subscription is unchanged: both types still come.
+  ASSERT_TRUE(c.ReadUntil(IsDetection));
+  ASSERT_TRUE(c.ReadUntil([](const JsonValue& m) { return IsStatus(m, "counters"); }));
   d->Signal(SIGTERM);
   EXPECT_EQ(d->WaitExit(), std::optional<int>(0));
 }
@@ -672,6 +879,105 @@ TEST_F(DaemonTest, CheckConfigNamesFileLineAndColumn) {
   EXPECT_EQ(q.WaitExit(), std::optional<int>(78));
   EXPECT_NE(ReadFile(dir_ / "q.log").find(bad + ":2:11: detector.threads: must be in [1, 64]"), std::string::npos)
       << ReadFile(dir_ / "q.log");
+}
+
+/// A configuration of the real daemon with `input` and `detector`, the lines of those tables.
+std::string RealConfig(const std::string& socket, const std::string& input,
+                       const std::string& detector) {
+  return "[input]\n" + input + "\n[output]\nsocket = \"" + socket + "\"\n[detector]\n" + detector +
+         "\n";
+}
+
+TEST_F(DaemonTest, CheckConfigRefusesWhatStartUpRefusesAtTheValue) {
+  const std::string source = RACKDET_SOURCE_DIR;
+  const std::string models = "models_dir = \"" + source + "/models\"";
+  const std::string log = source + "/data/scans/aisle-tim571.log.gz";
+  const std::string replay = "uri = \"replay:" + log + "\"";
+  fs::create_directory(dir_ / "empty");
+  // A models directory whose rack-a model is cut short.
+  fs::create_directory(dir_ / "broken");
+  for (const char* ext : {".rack", ".cascade", ".refs"}) {
+    fs::copy_file(source + "/models/rack-a" + ext, dir_ / (std::string("broken/rack-a") + ext));
+  }
+  fs::resize_file(dir_ / "broken/rack-a.cascade", 40);
+  struct Case {
+    std::string input, detector;
+    std::string where;  ///< ":line:column: key" expected after the file name
+    std::string reason;
+  };
+  const std::vector<Case> cases = {
+      {replay, "models_dir = \"" + dir_ / "none" + "\"", ":6:14: detector.models_dir",
+       "No such file"},
+      {replay, "models_dir = \"empty\"", ":6:14: detector.models_dir", "holds no rack type"},
+      {replay, "models_dir = \"broken\"", ":6:14: detector.models_dir", "cannot load the detector"},
+      {replay, models + "\nracks = [\"rack-a\", \"rack-z\"]", ":7:20: detector.racks",
+       "no rack type 'rack-z'"},
+      {"uri = \"http://127.0.0.1/\"", models, ":2:7: input.uri", "unknown scheme"},
+      {"uri = \"scip2://127.0.0.1:99999\"", models, ":2:7: input.uri", "out of range"},
+      {"uri = \"scip2://127.0.0.1:\"", models, ":2:7: input.uri", "no port after ':'"},
+      {"uri = \"cola-a://not a host:2112\"", models, ":2:7: input.uri", "not a host name"},
+      {"uri = \"replay:none.log\"", models, ":2:7: input.uri", "none.log"},
+      {"uri = \"replay:" + log + "?rate=fast\"", models, ":2:7: input.uri", "rate must be"},
+      {"uri = \"replay:" + log + "?speed=2\"", models, ":2:7: input.uri",
+       "unknown parameter 'speed'"},
+      {"", models, ":1:1: input.uri (not set: the default)", "no input"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const Case& k = cases[i];
+    const std::string file = dir_ / ("c" + std::to_string(i) + ".toml");
+    const std::string text = RealConfig(socket_, k.input, k.detector);
+    WriteFile(file, text);
+    const std::string check_log = dir_ / ("check" + std::to_string(i) + ".log");
+    DaemonProcess check(RACKDET_DAEMON_BINARY, {"--check-config", file}, check_log);
+    EXPECT_EQ(check.WaitExit(), std::optional<int>(78)) << text << ReadFile(check_log);
+    const std::string checked = ReadFile(check_log);
+    EXPECT_NE(checked.find(file + k.where), std::string::npos) << text << checked;
+    EXPECT_NE(checked.find(k.reason), std::string::npos) << checked;
+    // The daemon itself refuses the same file with the same message, before the socket.
+    const std::string start_log = dir_ / ("start" + std::to_string(i) + ".log");
+    DaemonProcess start(RACKDET_DAEMON_BINARY, {"--config", file}, start_log);
+    EXPECT_EQ(start.WaitExit(), std::optional<int>(78)) << ReadFile(start_log);
+    const std::string message = checked.substr(0, checked.find('\n'));
+    EXPECT_NE(ReadFile(start_log).find(message), std::string::npos) << ReadFile(start_log);
+    EXPECT_FALSE(fs::exists(socket_));
+  }
+  // The same file with a good input passes (the shipped example is checked below too).
+  const std::string good = dir_ / "good.toml";
+  WriteFile(good, RealConfig(socket_, replay, models));
+  DaemonProcess ok(RACKDET_DAEMON_BINARY, {"--check-config", good}, dir_ / "ok.log");
+  EXPECT_EQ(ok.WaitExit(), std::optional<int>(0)) << ReadFile(dir_ / "ok.log");
+  EXPECT_NE(ReadFile(dir_ / "ok.log").find("valid (input replay:" + log), std::string::npos)
+      << ReadFile(dir_ / "ok.log");
+}
+
+TEST_F(DaemonTest, ABadInputFlagIsAConfigurationErrorNamingTheFlag) {
+  const std::string source = RACKDET_SOURCE_DIR;
+  const std::string file = dir_ / "c.toml";
+  WriteFile(file, RealConfig(socket_, "", "models_dir = \"" + source + "/models\""));
+  for (const bool check : {true, false}) {
+    const std::string log = dir_ / (check ? "check.log" : "start.log");
+    DaemonProcess p(RACKDET_DAEMON_BINARY,
+                    {check ? "--check-config" : "--config", file, "--input", "scip2://127.0.0.1:"},
+                    log);
+    EXPECT_EQ(p.WaitExit(), std::optional<int>(78)) << ReadFile(log);
+    EXPECT_NE(ReadFile(log).find("--input 'scip2://127.0.0.1:': no port after ':'"),
+              std::string::npos)
+        << ReadFile(log);
+  }
+  DaemonProcess good(RACKDET_DAEMON_BINARY,
+                     {"--check-config", file, "--input", "scip2://127.0.0.1:10940"},
+                     dir_ / "good.log");
+  EXPECT_EQ(good.WaitExit(), std::optional<int>(0)) << ReadFile(dir_ / "good.log");
+}
+
+TEST_F(DaemonTest, AnUnknownGroupStopsStartUpAtTheKey) {
+  // With the fake detector: the group is checked before anything is opened.
+  auto d = Start(ConfigText("fake:50", "group = \"nosuchgroup-rackdet\"\n"));
+  EXPECT_EQ(d->WaitExit(), std::optional<int>(78));
+  EXPECT_NE(ReadFile(log_).find(config_ + ":6:9: output.group: no group 'nosuchgroup-rackdet'"),
+            std::string::npos)
+      << ReadFile(log_);
+  EXPECT_FALSE(fs::exists(socket_));
 }
 
 TEST_F(DaemonTest, BadStartupConfigExitsWithConfigCode) {

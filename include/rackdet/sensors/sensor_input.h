@@ -44,6 +44,11 @@ struct SensorEvents {
   /// A live connection is dropped as stale: connected, but no complete scan for
   /// `silent_s` [s] (> stale_timeout_s). Called just before the on_connection(false).
   std::function<void(double silent_s)> on_stale;
+  /// Optional: whether on_scan may be called now. Only an input that can wait without
+  /// losing anything asks (a replay at rate=max): while it answers false the input holds
+  /// its next scan and arms no timer; a later OnTick sends it (the consumer calls OnTick
+  /// once it is ready again, and the loop's tick does anyway). Live sensors never wait.
+  std::function<bool()> ready_for_scan;
 };
 
 struct SensorInputOptions {
@@ -76,9 +81,11 @@ class SensorInput {
 /// `cola-a://HOST:PORT`) and makes the input. Throws std::invalid_argument with the
 /// reason for a malformed or unknown URI (or impossible options).
 ///
-/// Live inputs: PORT defaults to 10940 (scip2) and 2112 (cola-a); HOST is resolved here,
-/// once (a numeric address never blocks; `[v6]` is accepted). SCIP 2.0 handshake: QT, VV,
-/// PP (geometry), BM ("02", already on, is accepted), then MD over AMIN..AMAX, cluster 1.
+/// Live inputs: PORT (1-65535) defaults to 10940 (scip2) and 2112 (cola-a) when `:PORT` is
+/// left out (a ':' with no port after it is an error). HOST is a DNS name, an IPv4
+/// address or `[IPv6]`, checked, then resolved here, once (a numeric address never blocks).
+/// SCIP 2.0 handshake: QT, VV, PP (geometry), BM ("02", already on, is accepted), then MD
+/// over AMIN..AMAX, cluster 1.
 /// CoLa-A: `sEN LMDscandata 1`, then every `sSN LMDscandata`; an `sFA` reconnects.
 /// A connection with no scan for stale_timeout_s (connect_timeout_s + stale_timeout_s
 /// before the first) is dropped and retried; the delay doubles from reconnect_min_s to
@@ -89,8 +96,9 @@ class SensorInput {
 /// for more than 1 s continues from now instead of bursting), and keep their recorded
 /// stamps, also on every pass of a loop. fd() is a timerfd (CLOCK_MONOTONIC, the clock of
 /// every `now`); OnTick paces as well. A malformed record ends the pass (on_input_error).
-/// `rate=max` ignores the stamps: scans follow each other as fast as the loop takes them
-/// (at most 64 per call; for soak tests and benchmarks).
+/// `rate=max` ignores the stamps: scans follow each other as fast as the consumer takes
+/// them (ready_for_scan; at most 64 per call), so none is lost: for soak tests, benchmarks
+/// and processing a recording whole.
 std::unique_ptr<SensorInput> MakeSensorInput(const std::string& uri, const SensorInputOptions& options,
                                              SensorEvents events);
 
