@@ -58,6 +58,7 @@ class HitGrids {
     return std::ptrdiff_t(y - raw_y0_) * raw_stride_ + (x - raw_x0_);
   }
   std::ptrdiff_t raw_stride() const { return raw_stride_; }
+  std::ptrdiff_t raw_size() const { return raw_stride_ * raw_height_; }
 
  private:
   bool Covers(const BinaryImage& image, int tolerance, int x0, int y0, int x1, int y1) const;

@@ -34,15 +34,17 @@ namespace {
 constexpr int kBlock = HitGrids::kBlock;
 constexpr double kNoCandidate = -std::numeric_limits<double>::infinity();
 
+inline std::uint64_t Load8(const std::uint8_t* p) {
+  std::uint64_t word = 0;
+  std::memcpy(&word, p, sizeof(word));
+  return word;
+}
+
 /// The 8 bytes at base + o summed over the `count` offsets o, lane by lane: every byte is
 /// 0 or 1 and there are at most 255 offsets, so no lane carries into the next.
 inline std::uint64_t SumLanes(const std::uint8_t* base, const std::ptrdiff_t* offsets,
                               std::size_t count) {
-  auto load = [base](std::ptrdiff_t o) {
-    std::uint64_t word = 0;
-    std::memcpy(&word, base + o, sizeof(word));
-    return word;
-  };
+  auto load = [base](std::ptrdiff_t o) { return Load8(base + o); };
   if (count == 4)
     return load(offsets[0]) + load(offsets[1]) + load(offsets[2]) + load(offsets[3]);  // 4 legs
   std::uint64_t sum = 0;
@@ -119,6 +121,45 @@ WindowSums RawSums(const std::uint8_t* raw, std::ptrdiff_t stride, int x0, int y
   return w;
 }
 
+/// The coarse pass of one heading: which words of 8 blocks have lanes >= needed.
+struct CoarseScan {
+  const std::uint8_t* coarse = nullptr;  ///< at the window's first block
+  std::ptrdiff_t band_stride = 0;        ///< between bands of blocks
+  int bands = 0, groups = 0;             ///< rows of blocks, words of 8 blocks per row
+  unsigned last = 0;                     ///< the lanes of the last word inside the window
+  int needed = 0, max = 0;
+  const std::ptrdiff_t* offsets = nullptr;
+  std::size_t count = 0;
+};
+
+/// found(band, group, sums, mask) for every word with a lane kept. A function of its own,
+/// with the 4 legs' offsets in registers: the hottest loop of the search.
+template <typename Found>
+void ScanCoarse(const CoarseScan& scan, Found found) {
+  auto run = [&](auto sum) {
+    const std::uint8_t* band = scan.coarse;
+    for (int j = 0; j < scan.bands; ++j, band += scan.band_stride) {
+      for (int g = 0; g < scan.groups; ++g) {
+        const std::uint64_t sums = sum(band + 8 * g);
+        const unsigned mask = LanesAtLeast(sums, scan.needed, scan.max);
+        if (mask != 0) {
+          const unsigned kept = mask & (g + 1 < scan.groups ? 0xFFu : scan.last);
+          if (kept != 0) found(j, g, sums, kept);
+        }
+      }
+    }
+  };
+  if (scan.count == 4) {
+    const std::ptrdiff_t o0 = scan.offsets[0], o1 = scan.offsets[1], o2 = scan.offsets[2],
+                         o3 = scan.offsets[3];
+    run([o0, o1, o2, o3](const std::uint8_t* p) {
+      return Load8(p + o0) + Load8(p + o1) + Load8(p + o2) + Load8(p + o3);
+    });
+  } else {
+    run([&scan](const std::uint8_t* p) { return SumLanes(p, scan.offsets, scan.count); });
+  }
+}
+
 class ChunkSearch {
  public:
   ChunkSearch(const TemplateMatcher& m, const BinaryImage& image, const SearchWindow& window,
@@ -133,20 +174,29 @@ class ChunkSearch {
     const std::size_t cells = static_cast<std::size_t>(image.width) * image.height;
     if (s_.cell_score.size() != cells)
       s_.cell_score.assign(cells, std::numeric_limits<double>::quiet_NaN());
+    const std::size_t raw_cells = static_cast<std::size_t>(grids_.raw_size());
+    if (s_.window_sums.size() != raw_cells) s_.window_sums.assign(raw_cells, -1);
     s_.best.clear();
     s_.blocks.clear();
   }
 
   void Collect(int k);
   void Search();
+  void ForgetWindowSums() {
+    for (const std::ptrdiff_t i : s_.window_touched)
+      s_.window_sums[static_cast<std::size_t>(i)] = -1;
+    s_.window_touched.clear();
+  }
 
  private:
   bool Full() const { return static_cast<int>(s_.best.size()) >= config_.max_candidates; }
+  void AddBlocks(int k, int band, int group, std::uint64_t sums, unsigned mask);
   void Select(int k);
   void ForgetScores();
   void UpdateNeeded();
   void ScanBlock(int col, int row);
   void Leaf(int col, int row);
+  WindowSums CentredSums(std::ptrdiff_t centre);
   double CellScore(int col, int row, double at_least);
   bool IsLocalMaximum(int col, int row, double score);
   void Offer(int col, int row, double score);
@@ -202,26 +252,29 @@ void ChunkSearch::Collect(int k) {
   for (const CellOffset& o : h_->points) {
     s_.coarse_offsets.push_back(grids_.CoarseIndex(window_.col_min + o.dx, window_.row_min + o.dy));
   }
-  // The blocks (row0, col0 + 8 lane), 8 at a time; locals throughout, so that the stores
-  // of the found blocks do not make the compiler reload them.
-  const std::ptrdiff_t* offsets = s_.coarse_offsets.data();
-  const std::size_t count = s_.coarse_offsets.size();
-  const int needed = needed_, n = n_;
-  const std::ptrdiff_t stride = grids_.coarse_stride();
-  const std::uint8_t* band = grids_.coarse();
-  for (int row0 = window_.row_min; row0 <= window_.row_max;
-       row0 += kBlock, band += kBlock * stride) {
-    for (int col0 = window_.col_min; col0 <= window_.col_max; col0 += kBlock * 8) {
-      const std::uint64_t sums = SumLanes(band + (col0 - window_.col_min) / kBlock, offsets, count);
-      const unsigned valid = (1u << std::min(8, (window_.col_max - col0) / kBlock + 1)) - 1u;
-      const unsigned mask = LanesAtLeast(sums, needed, n) & valid;
-      if (mask == 0) continue;
-      std::uint8_t hubs[8];
-      std::memcpy(hubs, &sums, sizeof(hubs));
-      for (int lane = 0; lane < 8; ++lane) {
-        if ((mask >> lane) & 1u) s_.blocks.push_back({hubs[lane], k, col0 + kBlock * lane, row0});
-      }
-      offsets = s_.coarse_offsets.data();
+  // The blocks (row_min + 8 band, col_min + 64 group + 8 lane), a word of 8 at a time.
+  CoarseScan scan;
+  scan.coarse = grids_.coarse();
+  scan.band_stride = kBlock * grids_.coarse_stride();
+  scan.bands = (window_.row_max - window_.row_min) / kBlock + 1;
+  scan.groups = (window_.col_max - window_.col_min) / (kBlock * 8) + 1;
+  scan.last = (1u << ((window_.col_max - window_.col_min) / kBlock % 8 + 1)) - 1u;
+  scan.needed = needed_;
+  scan.max = n_;
+  scan.offsets = s_.coarse_offsets.data();
+  scan.count = s_.coarse_offsets.size();
+  ScanCoarse(scan, [this, k](int band, int group, std::uint64_t sums, unsigned mask) {
+    AddBlocks(k, band, group, sums, mask);
+  });
+}
+
+void ChunkSearch::AddBlocks(int k, int band, int group, std::uint64_t sums, unsigned mask) {
+  std::uint8_t hubs[8];
+  std::memcpy(hubs, &sums, sizeof(hubs));
+  for (int lane = 0; lane < 8; ++lane) {
+    if ((mask >> lane) & 1u) {
+      s_.blocks.push_back({hubs[lane], k, window_.col_min + kBlock * (8 * group + lane),
+                           window_.row_min + kBlock * band});
     }
   }
 }
@@ -284,19 +337,38 @@ void ChunkSearch::ScanBlock(int col, int row) {
   if (m8 != 0) scan(scan, HitGrids::kStrips - 2, row, m8);
 }
 
+WindowSums ChunkSearch::CentredSums(std::ptrdiff_t centre) {
+  // Memoised for the call: many origins and headings put a point on the same cell. Packed
+  // as n | (sx + 512) << 8 | (sy + 512) << 19 (n <= 81, |sx|, |sy| <= 324 for tolerance 3).
+  std::int32_t& m = s_.window_sums[static_cast<std::size_t>(centre)];
+  if (m < 0) {
+    const int w = config_.hit_tolerance_cells + 1;
+    const WindowSums r = RawSums(grids_.raw() + centre, grids_.raw_stride(), -w, -w, w, w);
+    m = r.n | (r.sx + 512) << 8 | (r.sy + 512) << 19;
+    s_.window_touched.push_back(centre);
+  }
+  WindowSums r;
+  r.n = m & 0xFF;
+  r.sx = ((m >> 8) & 0x7FF) - 512;
+  r.sy = ((m >> 19) & 0x7FF) - 512;
+  return r;
+}
+
 double ChunkSearch::CellScore(int col, int row, double at_least) {
   const std::size_t index = static_cast<std::size_t>(row) * image_.width + col;
   double& memo = s_.cell_score[index];
   if (!std::isnan(memo)) return memo;
   const std::uint8_t* base = grids_.strip(0) + grids_.HitIndex(col, row);
+  const int n = n_;
+  const std::ptrdiff_t* hit_offsets = hit_offsets_;
   int hits = 0;
-  for (int i = 0; i < n_; ++i) hits += base[hit_offsets_[i]];
+  for (int i = 0; i < n; ++i) hits += base[hit_offsets[i]];
   double score = kNoCandidate;
   if (hits >= h_->min_hits) {
     int free_hits = 0;
     for (std::size_t i = 0; i < free_count_; ++i) free_hits += base[free_offsets_[i]];
     // Skip the alignment where even a perfect one cannot reach the threshold.
-    const double best = Eq5Score(config_, n_, hits, 1.0, free_hits);
+    const double best = Eq5Score(config_, n, hits, 1.0, free_hits);
     if (best >= min_score_) {
       // Below `at_least` the exact score is not needed; it is not memoised then, as another
       // cell may ask for less.
@@ -304,18 +376,23 @@ double ChunkSearch::CellScore(int col, int row, double at_least) {
       const double need = std::max(at_least, min_score_);
       double alignment = 0.0;
       if (config_.alignment_bonus != 0.0) {
-        const std::uint8_t* raw = grids_.raw() + grids_.RawIndex(col, row);
-        const std::ptrdiff_t stride = grids_.raw_stride();
-        auto sums = [raw, stride](int x0, int y0, int x1, int y1) {
-          return RawSums(raw, stride, x0, y0, x1, y1);
+        const std::ptrdiff_t origin = grids_.RawIndex(col, row), stride = grids_.raw_stride();
+        const int w = config_.hit_tolerance_cells + 1;
+        // The window of the point at (dx, dy) from the origin, in cells from the origin.
+        auto sums = [&](int x0, int y0, int, int) {
+          const int dx = x0 + w, dy = y0 + w;
+          WindowSums r = CentredSums(origin + dy * stride + dx);
+          r.sx += r.n * dx;
+          r.sy += r.n * dy;
+          return r;
         };
         alignment = AlignmentFromSums(
             *h_, config_.hit_tolerance_cells, image_.CellCenter(col, row) / image_.resolution, sums,
-            [&](double a) { return Eq5Score(config_, n_, hits, a, free_hits) >= need; });
+            [&](double a) { return Eq5Score(config_, n, hits, a, free_hits) >= need; });
       }
       if (std::isnan(alignment) && need > min_score_) return kNoCandidate;
       const double s =
-          std::isnan(alignment) ? kNoCandidate : Eq5Score(config_, n_, hits, alignment, free_hits);
+          std::isnan(alignment) ? kNoCandidate : Eq5Score(config_, n, hits, alignment, free_hits);
       if (s >= min_score_) score = s;
     }
   }
@@ -404,6 +481,7 @@ void BranchAndBoundMatch(const TemplateMatcher& m, const BinaryImage& image, Thr
       if (HeadingInWindow(m, k, hint)) search.Collect(k);
     }
     search.Search();
+    search.ForgetWindowSums();
   };
   if (chunks == 1) {
     run(0);

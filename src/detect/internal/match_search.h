@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "detect/internal/hit_grids.h"
@@ -26,9 +27,11 @@ struct MatchChunk {
   std::vector<std::ptrdiff_t> coarse_offsets;  ///< of the heading bounded, in the coarse grid
   std::vector<Block> blocks, sorted;           ///< found; by hub, the highest first
   std::vector<int> hub_start;                  ///< counting sort by hub
-  std::vector<double> cell_score;    ///< per image cell, this heading; NaN: not evaluated yet
-  std::vector<std::size_t> touched;  ///< the cells of cell_score to reset to NaN
-  std::vector<Candidate> best;       ///< heap by Candidate::operator<, the worst on top
+  std::vector<double> cell_score;         ///< per image cell, this heading; NaN: not evaluated yet
+  std::vector<std::size_t> touched;       ///< the cells of cell_score to reset to NaN
+  std::vector<std::int32_t> window_sums;  ///< per raw grid cell, this call; -1: not yet
+  std::vector<std::ptrdiff_t> window_touched;  ///< the cells of window_sums to reset
+  std::vector<Candidate> best;                 ///< heap by Candidate::operator<, the worst on top
 };
 
 /// TemplateMatcher::Scratch's contents.
