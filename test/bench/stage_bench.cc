@@ -136,6 +136,30 @@ void BM_MatchTemplate(benchmark::State& state) {
 }
 BENCHMARK(BM_MatchTemplate)->Args({0, 1})->Args({1, 1})->Args({0, 2})->Unit(benchmark::kMicrosecond);
 
+/// The previous dense search (every origin of every heading), for comparison.
+void BM_MatchTemplateDense(benchmark::State& state) {
+  const rackdet::BinaryImage image = rackdet::Rasterize(TypicalScan(1081), rackdet::RasterConfig{});
+  const rackdet::TemplateMatcher m(Model("rack-a"), 0, rackdet::RasterConfig{}, rackdet::TemplateMatcherConfig{});
+  rackdet::ThreadPool pool(1);
+  for (auto _ : state) benchmark::DoNotOptimize(m.MatchDense(image, pool));
+}
+BENCHMARK(BM_MatchTemplateDense)->Unit(benchmark::kMicrosecond);
+
+/// The appending overload into a reused vector: what a scan costs without any allocation.
+void BM_MatchTemplateAppend(benchmark::State& state) {
+  const rackdet::BinaryImage image = rackdet::Rasterize(TypicalScan(1081), rackdet::RasterConfig{});
+  const rackdet::TemplateMatcher m(Model("rack-a"), 0, rackdet::RasterConfig{}, rackdet::TemplateMatcherConfig{});
+  rackdet::ThreadPool pool(1);
+  rackdet::TemplateMatcher::Scratch scratch;
+  std::vector<rackdet::Candidate> out;
+  for (auto _ : state) {
+    out.clear();
+    m.Match(image, pool, nullptr, &out, &scratch);
+    benchmark::DoNotOptimize(out.data());
+  }
+}
+BENCHMARK(BM_MatchTemplateAppend)->Unit(benchmark::kMicrosecond);
+
 void BM_MatchTemplateExhaustive(benchmark::State& state) {
   const rackdet::BinaryImage image = rackdet::Rasterize(TypicalScan(1081), rackdet::RasterConfig{});
   const rackdet::TemplateMatcher m(Model("rack-a"), 0, rackdet::RasterConfig{}, rackdet::TemplateMatcherConfig{});

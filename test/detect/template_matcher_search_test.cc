@@ -2,6 +2,8 @@
 // the obvious pose-by-pose one (MatchExhaustive): the same candidates, bit for bit, on
 // fixed seeds, with and without a search window, with 1 and 4 threads, and on every
 // recorded scan of data/scans.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
@@ -14,8 +16,6 @@
 #include <random>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "detect/template_matcher_testing.h"
 #include "rackdet/core/thread_pool.h"
@@ -189,6 +189,33 @@ TEST(TemplateMatcherSearch, CandidateCapPrunesExactly) {
   none.max_candidates = 0;
   ThreadPool pool(1);
   EXPECT_TRUE(TemplateMatcher(rack, 0, RasterConfig{}, none).Match(s.image, pool).empty());
+}
+
+// Windows of every size and yaw, at the heading steps' edges too: Match tests only the
+// headings near the prior's; they must be exactly those the dense search keeps.
+TEST(TemplateMatcherSearch, WindowsKeepTheSameHeadings) {
+  const RackModel rack = LoadModel("rack-a");
+  std::mt19937 rng(42);
+  const ClutterScene s = MakeClutterScene(rack, rng);
+  TemplateMatcherConfig config;
+  config.min_hit_fraction = 0.5;  // candidates at most headings
+  config.max_candidates = 100000;
+  const TemplateMatcher m(rack, 0, RasterConfig{}, config);
+  ThreadPool pool(1);
+  std::uniform_real_distribution<double> yaw(-7.0, 7.0), pos(-1.0, 1.0);
+  const double step = m.heading_step();
+  for (int trial = 0; trial < 40; ++trial) {
+    SearchHint hint;
+    const double windows[] = {0.0, 0.01, step, 3.0 * step, 0.35, 1.0, 1.6, 3.2};
+    hint.yaw_window = windows[trial % 8];
+    hint.radius = 1.5;
+    const double y = trial < 8 ? step * (trial + 0.5) : yaw(rng);  // between two headings
+    hint.T_sensor_rack = Pose2(s.rack_pose_a.x + pos(rng), s.rack_pose_a.y + pos(rng), y);
+    std::string why;
+    EXPECT_TRUE(
+        SameCandidates(m.Match(s.image, pool, &hint), m.MatchDense(s.image, pool, &hint), &why))
+        << "yaw " << y << " window " << hint.yaw_window << ": " << why;
+  }
 }
 
 // One scratch for every matcher and image: its grids are reused only for the same image

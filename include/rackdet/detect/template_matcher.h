@@ -112,10 +112,11 @@ struct MatchScratch;
 /// Owns the template bank of one rack type (built once in the constructor) and matches
 /// it against images of the raster it was built for.
 ///
-/// Search: Match is an exact branch and bound over origins, heading by heading, on a
-/// max-pyramid of the hit image (src/detect/internal/match_search.cc): it returns what
-/// the dense search (MatchDense) and the pose-by-pose one (MatchExhaustive) return, bit
-/// for bit, at a small fraction of the cost.
+/// Search: Match is an exact branch and bound over headings x origins on precomputed
+/// max-grids of the hit image (src/detect/internal/match_search.cc): 8 x 8 blocks of
+/// origins, then column strips, then single origins, each bounded from above and pruned
+/// below the candidate threshold. It returns what the dense search (MatchDense) and the
+/// pose-by-pose one (MatchExhaustive) return, bit for bit, at a fraction of the cost.
 ///
 /// Threads: Match splits the headings over the pool in chunks; every chunk writes its own
 /// slot and the gathered list is sorted by Candidate::operator< (a total order for one

@@ -11,8 +11,9 @@
 //  - A block is pruned when its bound is below the candidate threshold (min_hits and
 //    eq. (5)'s value there) or, once the chunk holds max_candidates local maxima, below the
 //    worst of them: then no origin in it can enter the result. The blocks kept are
-//    searched best bound first, so that this threshold rises early. In a block the exact
-//    hits of 8 origins of a row are summed at once the same way (B_tol's lanes).
+//    searched best bound first, so that this threshold rises early. A block's 8 columns
+//    are lanes again: bounded over strips of 8, 4 and 2 rows (hit_grids.h), then the
+//    exact hits of single rows, each level pruned like the blocks.
 //  - An origin reaching the thresholds is scored exactly as Evaluate does (the alignment
 //    stopped as soon as it cannot reach what is needed). It is a candidate when no passing
 //    neighbour within nms_radius_cells beats it; the neighbours are scored on demand
@@ -227,7 +228,7 @@ void ChunkSearch::Select(int k) {
   const std::size_t ku = static_cast<std::size_t>(k);
   hit_offsets_ = scratch_.hit_offsets.data() + scratch_.hit_begin[ku];
   free_offsets_ = scratch_.free_offsets.data() + scratch_.free_begin[ku];
-  free_count_ = static_cast<std::size_t>(scratch_.free_begin[ku + 1] - scratch_.free_begin[ku]);
+  free_count_ = h_->free_points.size();
   UpdateNeeded();
 }
 
@@ -441,19 +442,48 @@ void ChunkSearch::Offer(int col, int row, double score) {
   UpdateNeeded();
 }
 
-/// Every heading's points as offsets in the hit grid (the grid's stride is the call's).
+/// The headings searched, ascending: all without a prior; with one, those HeadingInWindow
+/// keeps. Only the headings within yaw_window + 2 steps of the prior's nearest are tested:
+/// any other is farther than yaw_window + a step from the prior.
+void SearchedHeadings(const TemplateMatcher& m, const SearchHint* hint, std::vector<int>* out) {
+  const int n = m.heading_count();
+  out->clear();
+  if (hint == nullptr || !hint->T_sensor_rack) {
+    for (int k = 0; k < n; ++k) out->push_back(k);
+    return;
+  }
+  const double step = m.heading_step();
+  const double reach = std::ceil(std::max(0.0, hint->yaw_window) / step) + 2.0;
+  if (!(2.0 * reach + 1.0 < n)) {  // wide (or NaN) windows: test them all
+    for (int k = 0; k < n; ++k) {
+      if (HeadingInWindow(m, k, hint)) out->push_back(k);
+    }
+    return;
+  }
+  double yaw = std::fmod(hint->T_sensor_rack->yaw, m.yaw_period());
+  if (yaw < 0.0) yaw += m.yaw_period();
+  const int nearest = static_cast<int>(std::lround(yaw / step)) % n;
+  const int r = static_cast<int>(reach);
+  for (int k = 0; k < n; ++k) {
+    const int d = std::abs(k - nearest);
+    if (std::min(d, n - d) <= r && HeadingInWindow(m, k, hint)) out->push_back(k);
+  }
+}
+
+/// The searched headings' points as offsets in the hit grid (its stride is the call's).
 void ComputeOffsets(const TemplateMatcher& m, MatchScratch* s) {
   const std::ptrdiff_t stride = s->grids.hits_stride();
   s->hit_offsets.clear();
   s->free_offsets.clear();
-  s->hit_begin.assign(1, 0);
-  s->free_begin.assign(1, 0);
-  for (int k = 0; k < m.heading_count(); ++k) {
+  s->hit_begin.assign(static_cast<std::size_t>(m.heading_count()), 0);
+  s->free_begin.assign(static_cast<std::size_t>(m.heading_count()), 0);
+  for (const int k : s->headings) {
+    s->hit_begin[static_cast<std::size_t>(k)] = static_cast<int>(s->hit_offsets.size());
+    s->free_begin[static_cast<std::size_t>(k)] = static_cast<int>(s->free_offsets.size());
     for (const CellOffset& o : m.heading(k).points) s->hit_offsets.push_back(o.dy * stride + o.dx);
-    for (const CellOffset& o : m.heading(k).free_points)
+    for (const CellOffset& o : m.heading(k).free_points) {
       s->free_offsets.push_back(o.dy * stride + o.dx);
-    s->hit_begin.push_back(static_cast<int>(s->hit_offsets.size()));
-    s->free_begin.push_back(static_cast<int>(s->free_offsets.size()));
+    }
   }
 }
 
@@ -467,8 +497,10 @@ void BranchAndBoundMatch(const TemplateMatcher& m, const BinaryImage& image, Thr
   const int reach = m.reach();
   scratch->grids.Prepare(image, m.config().hit_tolerance_cells, window.col_min - reach,
                          window.row_min - reach, window.col_max + reach, window.row_max + reach);
+  SearchedHeadings(m, hint, &scratch->headings);
   ComputeOffsets(m, scratch);
-  const int headings = m.heading_count();
+  const int headings = static_cast<int>(scratch->headings.size());
+  if (headings == 0) return;
   const int chunks = std::max(1, std::min(headings, pool.size()));
   if (static_cast<int>(scratch->chunks.size()) < chunks)
     scratch->chunks.resize(static_cast<std::size_t>(chunks));
@@ -477,9 +509,8 @@ void BranchAndBoundMatch(const TemplateMatcher& m, const BinaryImage& image, Thr
   auto run = [&](int chunk) {
     ChunkSearch search(m, image, window, *scratch,
                        &scratch->chunks[static_cast<std::size_t>(chunk)]);
-    for (int k = chunk; k < headings; k += chunks) {
-      if (HeadingInWindow(m, k, hint)) search.Collect(k);
-    }
+    for (int i = chunk; i < headings; i += chunks)
+      search.Collect(scratch->headings[static_cast<std::size_t>(i)]);
     search.Search();
     search.ForgetWindowSums();
   };

@@ -37,8 +37,9 @@ struct MatchChunk {
 /// TemplateMatcher::Scratch's contents.
 struct MatchScratch {
   HitGrids grids;
-  /// Every heading's template and free points as offsets in grids.hits(): heading k's
-  /// are [hit_begin[k], hit_begin[k + 1]) and [free_begin[k], free_begin[k + 1]).
+  std::vector<int> headings;  ///< searched in this call, ascending
+  /// Their template and free points as offsets in the hit grid: heading k's start at
+  /// hit_begin[k] and free_begin[k].
   std::vector<std::ptrdiff_t> hit_offsets, free_offsets;
   std::vector<int> hit_begin, free_begin;
   std::vector<MatchChunk> chunks;
