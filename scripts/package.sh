@@ -78,8 +78,26 @@ if [[ $dpkg_test -eq 0 ]]; then echo "--- dpkg install/purge skipped (--no-dpkg)
 if [[ $(id -u) -ne 0 ]]; then echo "--- dpkg install/purge skipped: needs root"; exit 0; fi
 
 echo "--- dpkg -i $host_deb, check, dpkg --purge"
-if dpkg-query -W -f='${Status}' rackdet 2>/dev/null | grep -q installed; then
-  fail "a rackdet package is already installed here; dpkg --purge rackdet first"
+status=$(dpkg-query -W -f='${Status}' rackdet 2>/dev/null || true)
+if [[ -n "$status" && "$status" != *not-installed* ]]; then
+  fail "the rackdet package is here already ($status); dpkg --purge rackdet first"
+fi
+# A configuration left in /etc/rackdet by hand (no package owns it) would make dpkg ask
+# whether to keep it, which a CI run cannot answer. Move it aside for the test and put it back
+# afterwards, whatever the outcome.
+# A check failing between install and purge purges too, so the next run starts clean.
+aside=""
+installed=0
+clean_up() {
+  if [[ $installed -eq 1 ]]; then dpkg --purge rackdet >/dev/null 2>&1 || true; fi
+  if [[ -n "$aside" ]]; then rm -rf /etc/rackdet; mv "$aside" /etc/rackdet; fi
+  rm -rf "$x"
+}
+trap clean_up EXIT
+if [[ -e /etc/rackdet ]]; then
+  aside="$x/etc-rackdet"
+  mv /etc/rackdet "$aside"
+  echo "note: /etc/rackdet was here without a package; moved aside for the test, restored after"
 fi
 snapshot() {
   find /etc /usr /var/lib -xdev \( -path /var/lib/dpkg -o -path /var/lib/apt -o -path /var/lib/ucf \) -prune \
@@ -87,7 +105,8 @@ snapshot() {
   grep -E '^rackdet:' /etc/passwd /etc/group /etc/shadow /etc/gshadow 2>/dev/null || true
 }
 snapshot >"$x/before"
-dpkg -i "$host_deb"
+installed=1
+dpkg --force-confnew -i "$host_deb" </dev/null
 getent passwd rackdet >/dev/null || fail "the rackdet system user was not created"
 [[ -L /etc/systemd/system/multi-user.target.wants/rackdetd.service ]] || fail "rackdetd.service is not enabled"
 if [[ -d /run/systemd/system ]] && systemctl is-active --quiet rackdetd; then fail "rackdetd was started on install"; fi
@@ -101,6 +120,7 @@ cmp -s <(sed 's/"source":"[^"]*",//' "$x/installed.jsonl") <(sed 's/"source":"[^
   || fail "the installed rackdet replays differently from the build's"
 echo "installed rackdet replay: $(wc -l <"$x/installed.jsonl") scans, identical to the build's"
 dpkg --purge rackdet
+installed=0
 snapshot >"$x/after"
 if ! diff -u "$x/before" "$x/after"; then fail "dpkg --purge left the differences above"; fi
 echo "dpkg --purge: /etc, /usr, /var/lib and the user database are as before the install"
