@@ -42,6 +42,8 @@ find_package(ZLIB REQUIRED)
 find_package(BZip2 REQUIRED)
 find_package(LZ4 REQUIRED)
 find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)  # the command lines of rackdet and rackdetd (header-only)
+find_package(nlohmann_json 3 REQUIRED)
 find_library(RACKDET_SYSTEMD_LIBRARY systemd)
 find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
 
@@ -57,14 +59,18 @@ rackdet_add_layer(core
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE FLANN::headers)
 rackdet_add_layer(detect
-  SOURCES src/detect/raster.cc src/detect/template_matcher.cc src/detect/roi_merge.cc
+  SOURCES src/detect/raster.cc src/detect/template_matcher.cc src/detect/template_matcher_dense.cc
+    src/detect/internal/match_search.cc src/detect/internal/hit_grids.cc src/detect/roi_merge.cc
     src/detect/haar_cascade.cc src/detect/reference_view.cc src/detect/icp.cc
-    src/detect/leg_fit.cc src/detect/detector.cc
+    src/detect/leg_fit.cc src/detect/sliding_cascade.cc src/detect/roi_cascade.cc
+    src/detect/leg_checks.cc src/detect/refinement.cc src/detect/hypothesis.cc
+    src/detect/arbitration.cc src/detect/detector_config.cc src/detect/detector.cc
   PUBLIC rackdet_core)
 rackdet_add_layer(formats
   SOURCES src/formats/scan_log.cc src/formats/rosbag_reader.cc src/formats/carmen_reader.cc
     src/formats/scan_source.cc src/formats/model_io.cc src/formats/reference_io.cc
-    src/formats/cascade_io.cc src/formats/detector_io.cc src/formats/internal/gzip_stream.cc
+    src/formats/reference_binary.cc src/formats/cascade_io.cc src/formats/detector_io.cc
+    src/formats/internal/gzip_stream.cc
   PUBLIC rackdet_detect
   PRIVATE ZLIB::ZLIB BZip2::BZip2 LZ4::LZ4)
 rackdet_add_layer(sensors
@@ -83,18 +89,26 @@ rackdet_add_layer(eval
   SOURCES src/eval/metrics.cc src/eval/oracle_fit.cc src/eval/svg.cc
   PUBLIC rackdet_detect)
 rackdet_add_layer(protocol
-  SOURCES src/protocol/json.cc src/protocol/protocol.cc
-  PUBLIC rackdet_detect)
+  SOURCES src/protocol/json.cc src/protocol/json_reader.cc src/protocol/protocol.cc
+  PUBLIC rackdet_detect
+  # Header-only and used by json_reader.cc alone (no public header includes it): nothing to
+  # link, so the installed package does not depend on it.
+  PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 rackdet_add_layer(config
-  SOURCES src/config/config.cc
+  SOURCES src/config/config.cc src/config/detector_params.cc
   PUBLIC rackdet_sensors rackdet_detect
   PRIVATE tomlplusplus::tomlplusplus)
 
-# --- rackdetd: the loop, the clients, systemd notify; headers private (src/daemon).
+# --- rackdetd: the loop, the clients, requests, counters, reload, systemd notify; headers
+#     private (src/daemon).
 rackdet_add_layer(daemon NOT_INSTALLED
   SOURCES src/daemon/log.cc src/daemon/client.cc src/daemon/worker.cc src/daemon/notify.cc
-    src/daemon/daemon.cc src/daemon/cli.cc src/daemon/detector_processor.cc
-  PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors)
+    src/daemon/stats.cc src/daemon/poller.cc src/daemon/listen_socket.cc
+    src/daemon/client_hub.cc src/daemon/scan_pipeline.cc src/daemon/requests.cc
+    src/daemon/reload.cc src/daemon/event_loop.cc src/daemon/daemon.cc src/daemon/cli.cc
+    src/daemon/detector_processor.cc src/daemon/startup_check.cc
+  PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors
+  PRIVATE CLI11::CLI11)
 if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
   target_link_libraries(rackdet_daemon PRIVATE ${RACKDET_SYSTEMD_LIBRARY})
   target_include_directories(rackdet_daemon SYSTEM PRIVATE ${RACKDET_SYSTEMD_INCLUDE_DIR})
@@ -108,13 +122,13 @@ rackdet_set_warnings(rackdetd)
 
 # --- rackdet: the tool's subcommands (src/cli), headers private.
 rackdet_add_layer(cli NOT_INSTALLED
-  SOURCES src/cli/args.cc src/cli/paths.cc src/cli/detector_options.cc src/cli/evaluation.cc
+  SOURCES src/cli/options.cc src/cli/paths.cc src/cli/detector_options.cc src/cli/evaluation.cc
     src/cli/simulate_command.cc src/cli/info_command.cc src/cli/render_command.cc
     src/cli/train_command.cc src/cli/reference_command.cc src/cli/replay_command.cc
     src/cli/eval_command.cc src/cli/bench_command.cc src/cli/convert_command.cc
     src/cli/emulate_command.cc src/cli/listen_command.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors rackdet_sim
-    rackdet_train rackdet_eval)
+    rackdet_train rackdet_eval CLI11::CLI11)
 target_compile_definitions(rackdet_cli PRIVATE
   RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RACKDET_BUILD_BINDIR="${PROJECT_BINARY_DIR}"
@@ -134,10 +148,12 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS scan thread_pool kdtree nearest_grid)
     rackdet_add_gtest(${stage}_test SOURCES test/core/${stage}_test.cc LIBS rackdet_core ${_offline})
   endforeach()
-  foreach(stage IN ITEMS raster template_matcher roi_merge haar_cascade icp leg_fit detector)
+  foreach(stage IN ITEMS raster template_matcher template_matcher_search roi_merge haar_cascade
+      icp leg_fit leg_checks arbitration detector)
     rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
-  foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source)
+  foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source reference_io
+      cascade_io)
     rackdet_add_gtest(${stage}_test SOURCES test/formats/${stage}_test.cc LIBS rackdet_formats ${_offline})
   endforeach()
   foreach(stage IN ITEMS scip2 cola_a sensor_input)
@@ -153,7 +169,7 @@ if(RACKDET_BUILD_TESTS)
     rackdet_add_gtest(${stage}_test SOURCES test/eval/${stage}_test.cc LIBS rackdet_eval ${_offline})
   endforeach()
   rackdet_add_gtest(protocol_test SOURCES test/protocol/protocol_test.cc LIBS rackdet_daemon)
-  rackdet_add_gtest(config_test SOURCES test/config/config_test.cc LIBS rackdet_config)
+  rackdet_add_gtest(config_test SOURCES test/config/config_test.cc LIBS rackdet_config rackdet_cli)
   rackdet_add_gtest(rackdet_cli_tests SOURCES test/cli/cli_test.cc LIBS rackdet_cli)
   target_compile_definitions(rackdet_cli_tests PRIVATE
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
@@ -186,6 +202,22 @@ if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING)
       benchmark::benchmark)
     target_include_directories(rackdet_stage_bench PRIVATE ${PROJECT_SOURCE_DIR}/test)
     target_compile_definitions(rackdet_stage_bench PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    # The socket messages: EncodeDetection per scan (and nlohmann-json's dump beside it),
+    # ParseRequest per client line.
+    add_executable(rackdet_protocol_bench test/bench/protocol_bench.cc)
+    target_link_libraries(rackdet_protocol_bench PRIVATE rackdet_protocol benchmark::benchmark
+      nlohmann_json::nlohmann_json)
+    rackdet_set_warnings(rackdet_protocol_bench)
+  endif()
+endif()
+
+# OpenCV is linked by no library or program of rackdet (README, "OpenCV": measured, and
+# why); this benchmark alone compares its image operations with ours.
+if(RACKDET_BUILD_BENCHMARKS AND NOT CMAKE_CROSSCOMPILING AND benchmark_FOUND)
+  find_package(OpenCVModules QUIET)
+  if(OpenCVModules_FOUND)
+    add_executable(rackdet_opencv_bench test/bench/opencv_bench.cc)
+    target_link_libraries(rackdet_opencv_bench PRIVATE rackdet_detect OpenCV::imgproc benchmark::benchmark)
   endif()
 endif()
 

@@ -15,14 +15,16 @@ export DEBIAN_FRONTEND=noninteractive
 
 # Libraries that exist for both architectures (DEVELOPERS.md: these install side by side).
 multiarch_libs=(
-  libopencv-core-dev libopencv-imgproc-dev libopencv-ml-dev
   libgtest-dev libgmock-dev liblz4-dev libsystemd-dev libtomlplusplus-dev
   zlib1g-dev libbz2-dev
 )
+# libcli11-dev (header-only, Architecture: all) serves the armhf build as well.
 host_pkgs=(
   build-essential cmake ninja-build pkg-config git file dpkg-dev
   clang libclang-rt-14-dev
-  libeigen3-dev libflann-dev libbenchmark-dev
+  libeigen3-dev libflann-dev libbenchmark-dev libcli11-dev
+  nlohmann-json3-dev  # header-only, Architecture: all: serves the armhf build too
+  libopencv-core-dev libopencv-imgproc-dev  # test/bench/opencv_bench.cc only
   socat python3 systemd
 )
 

@@ -1,6 +1,7 @@
 // rackdetd's event loop: one epoll loop over a timerfd, a signalfd, the sensor connection,
 // the listening UNIX socket, the clients and the detection worker's eventfd. Nothing on the
-// loop blocks; detection runs on the worker and the newest scan wins.
+// loop blocks; detection runs on the worker and the newest scan wins. The loop and its parts
+// (client hub, scan pipeline, request handler, reload, counters) are in event_loop.h.
 //
 // Contract: RunDaemon() owns the calling thread until shutdown. It must be called before any
 // other thread exists that could take SIGTERM/SIGHUP (it blocks them for signalfd; threads it
@@ -52,8 +53,10 @@ inline constexpr int kExitConfig = 78;
 int RunDaemon(DaemonSetup setup, Logger& log);
 
 /// The rackdetd command line: --config, --input, --socket, --log-level, --check-config,
-/// --version, --help. Returns the exit code.
-int DaemonMain(int argc, char** argv, const ProcessorFactory& make_processor, const InputFactory& make_input,
-               const std::string& version);
+/// --version, --help. Returns the exit code (2 for a usage error). `version` is the one the
+/// hello message carries; --version adds `revision` (the git commit) when it is not empty.
+int DaemonMain(int argc, char** argv, const ProcessorFactory& make_processor,
+               const InputFactory& make_input, const std::string& version,
+               const std::string& revision = "");
 
 }  // namespace rackdet::daemon

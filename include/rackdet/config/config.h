@@ -1,12 +1,16 @@
 // The daemon's configuration: one TOML file (config/rackdetd.toml documents every key),
 // parsed and validated in one place at start-up and on SIGHUP. Defaults live in the structs.
+// The [detector] tables set DetectorConfig through detector_params.h, as the CLI's flags do.
 //
 // Contract: ParseDaemonConfig / LoadDaemonConfig are pure functions of their input; any
 // unknown key, wrong type or impossible value throws ConfigError naming file:line:column.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
+#include <map>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -38,20 +42,29 @@ struct OutputConfig {
   double status_interval_s = 5.0;  ///< [s] period of the "counters" status message; 0: never
 };
 
-/// [detector.raster], [detector.matcher], ...: stage parameters. Unset values keep the
-/// detector's own defaults (DetectorConfig); the daemon maps set ones onto it.
-struct DetectorStageParams {
-  std::optional<double> raster_resolution;  ///< [m] raster cell size (eq. 4)
-  std::optional<double> heading_step_deg;   ///< [deg] template rotation step (eq. 5)
-};
-
-/// [detector]
+/// [detector] and its stage tables [detector.raster], [detector.matcher], ...
 struct DetectorSection {
   std::string models_dir = "models";  ///< relative in a file: against the file's directory
   std::vector<std::string> racks;     ///< rack types to detect; empty: every model found
-  int threads = 1;                    ///< detection worker threads (the ThreadPool size)
-  DetectorStageParams stages;
+  /// Detection worker threads (the ThreadPool size). The i.MX6Q has four cores; results do
+  /// not depend on the number.
+  int threads = 4;
+  /// `method` and every stage parameter (detector_params.h lists them with their keys,
+  /// units and limits); what a file leaves out keeps the structs' defaults.
+  DetectorConfig config;
 };
+
+/// Same models, racks, threads and parameters: a
+/// reload with an equal section needs no new detector.
+bool operator==(const DetectorSection& a, const DetectorSection& b);
+inline bool operator!=(const DetectorSection& a, const DetectorSection& b) { return !(a == b); }
+
+constexpr int kMaxDetectorThreads = 64;
+/// detector.threads (and `rackdet --threads`): an empty string or the reason.
+std::string CheckDetectorThreads(std::int64_t threads);
+/// detector.racks (and `rackdet --racks`): an empty string, or the reason for the first
+/// bad name (empty, listed twice), whose index goes to *bad.
+std::string CheckRackNames(const std::vector<std::string>& racks, std::size_t* bad = nullptr);
 
 /// [mounting]: where the sensor sits on the robot.
 struct MountingConfig {
@@ -63,14 +76,11 @@ enum class LogLevel { kError = 0, kWarning = 1, kInfo = 2, kDebug = 3 };
 /// [log]
 struct LogConfig {
   LogLevel level = LogLevel::kInfo;
-};
-
-struct DaemonConfig {
-  InputConfig input;
-  OutputConfig output;
-  DetectorSection detector;
-  MountingConfig mounting;
-  LogConfig log;
+  /// Rate limit of each kind of message (as journald's RateLimitBurst=): the first `burst`
+  /// of a kind per `interval_s` are written, then one summary with the count suppressed.
+  /// 0: no limit.
+  int burst = 10;
+  double interval_s = 30.0;  ///< [s]
 };
 
 /// A configuration error at a place in a file. what() is "file:line:column: reason" (line
@@ -89,17 +99,44 @@ class ConfigError : public std::runtime_error {
   std::string reason_;
 };
 
+/// A position in a configuration file: 1-based line and column (0: not at one place).
+struct SourcePlace {
+  int line = 0;
+  int column = 0;
+};
+
+/// Where a configuration came from, for the checks made after parsing (start-up's: the
+/// models directory, the group, the input) to report the value's file:line:column.
+struct ConfigOrigin {
+  std::string file;  ///< the file read; empty: none (the defaults)
+  /// Where each key the file sets has its value ("input.uri"; an array's elements as
+  /// "detector.racks[1]"), and each table its header ("detector").
+  std::map<std::string, SourcePlace> places;
+
+  /// A ConfigError at `key`'s value. A key the file does not set is reported at the
+  /// nearest enclosing table the file has, else at 0:0.
+  ConfigError ErrorAt(const std::string& key, const std::string& reason) const;
+};
+
+struct DaemonConfig {
+  InputConfig input;
+  OutputConfig output;
+  DetectorSection detector;
+  MountingConfig mounting;
+  LogConfig log;
+  ConfigOrigin origin;  ///< set by ParseDaemonConfig; not a setting
+};
+
 /// Parses TOML text. `source` names it in errors; relative paths (models_dir, a replay
-/// URI's path) are resolved against `base_dir` (empty: left as they are).
+/// URI's path) are resolved against `base_dir` (empty: left as they are). The qualified
+/// keys the text sets ("detector.threads", "detector.raster.resolution") go to *keys_set.
 DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& source,
-                               const std::string& base_dir = "");
+                               const std::string& base_dir = "",
+                               std::set<std::string>* keys_set = nullptr);
 
 /// Reads and parses a file; relative paths resolve against the file's directory.
-DaemonConfig LoadDaemonConfig(const std::string& path);
+DaemonConfig LoadDaemonConfig(const std::string& path, std::set<std::string>* keys_set = nullptr);
 
-/// The detector's configuration from a config file's [detector] stage parameters: the
-/// defaults of DetectorConfig with the values the file sets.
-DetectorConfig MakeDetectorConfig(const DetectorStageParams& params);
 
 std::optional<LogLevel> ParseLogLevel(std::string_view name);  ///< "error" ... "debug"
 const char* LogLevelName(LogLevel level);
