@@ -109,36 +109,6 @@ void Logger::CloseWindow(LogKind kind, Window& w, double now) const {
   w = Window{};
 }
 
-void RepeatedLog::Report(const Logger& log, LogLevel level, const std::string& message, double now) {
-  ++total_;
-  if (active_ && message == last_) {
-    ++pending_;
-    Flush(log, now);
-    return;
-  }
-  Flush(log, now, /*force=*/true);  // a different message: close the previous run first
-  log.Log(level, message);
-  last_ = message;
-  level_ = level;
-  active_ = true;
-  pending_ = 0;
-  window_start_ = now;
-}
-
-void RepeatedLog::Flush(const Logger& log, double now, bool force) {
-  if (!active_) return;
-  if (!force && now - window_start_ < interval_s_) return;
-  if (pending_ > 0) {
-    char span[32];
-    std::snprintf(span, sizeof span, "%.1f", now - window_start_);
-    log.Log(level_, last_ + " (repeated " + std::to_string(pending_) + " times in " + span + " s)");
-    pending_ = 0;
-    window_start_ = now;
-  } else {
-    active_ = false;  // quiet for a whole interval: the next occurrence is logged at once
-  }
-}
-
 std::string Errno(const std::string& what) { return what + ": " + std::strerror(errno); }
 
 std::string Fixed(double v, int digits) {

@@ -83,30 +83,6 @@ class Logger {
   mutable std::array<Window, static_cast<std::size_t>(LogKind::kCount)> windows_{};
 };
 
-/// Folds a message that repeats (a sensor sending garbage at 40 Hz) into one line now and
-/// one summary line per `interval_s` with the count: "... (repeated 312 times in 10.0 s)".
-/// The daemon limits by kind instead (Logger::Log with a LogKind), which also bounds
-/// messages that differ each time.
-class RepeatedLog {
- public:
-  explicit RepeatedLog(double interval_s = 10.0) : interval_s_(interval_s) {}
-
-  /// Logs the first occurrence at once; later ones are counted until Flush() is due.
-  void Report(const Logger& log, LogLevel level, const std::string& message, double now);
-  /// Called periodically: writes the pending count once the interval has passed.
-  void Flush(const Logger& log, double now, bool force = false);
-  std::uint64_t total() const { return total_; }
-
- private:
-  double interval_s_;
-  std::string last_;
-  LogLevel level_ = LogLevel::kWarning;
-  std::uint64_t pending_ = 0;  ///< occurrences not logged yet
-  double window_start_ = 0.0;
-  bool active_ = false;
-  std::uint64_t total_ = 0;
-};
-
 /// "what: strerror(errno)". Call it right after the failing call, before anything else can
 /// change errno.
 std::string Errno(const std::string& what);

@@ -11,41 +11,6 @@ namespace rackdet::daemon {
 
 namespace {
 
-/// Well-formed UTF-8 (no overlong forms, surrogates or code points past U+10FFFF). The
-/// protocol is UTF-8 both ways and a reply may quote its request, so a request that is not
-/// is refused before it is parsed.
-bool IsUtf8(std::string_view s) {
-  for (std::size_t i = 0; i < s.size();) {
-    const auto b0 = static_cast<unsigned char>(s[i]);
-    if (b0 < 0x80) {
-      ++i;
-      continue;
-    }
-    // The lead byte: how many continuation bytes follow, its payload, the least code point
-    // that needs this many bytes (anything smaller is an overlong form).
-    std::size_t n = 0;
-    std::uint32_t cp = 0, min = 0;
-    if ((b0 & 0xE0) == 0xC0) {
-      n = 1, cp = b0 & 0x1Fu, min = 0x80;
-    } else if ((b0 & 0xF0) == 0xE0) {
-      n = 2, cp = b0 & 0x0Fu, min = 0x800;
-    } else if ((b0 & 0xF8) == 0xF0) {
-      n = 3, cp = b0 & 0x07u, min = 0x10000;
-    } else {
-      return false;
-    }
-    if (i + n >= s.size()) return false;  // cut short
-    for (std::size_t k = 1; k <= n; ++k) {
-      const auto b = static_cast<unsigned char>(s[i + k]);
-      if ((b & 0xC0) != 0x80) return false;
-      cp = (cp << 6) | (b & 0x3Fu);
-    }
-    if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return false;
-    i += n + 1;
-  }
-  return true;
-}
-
 SharedMessage Share(std::string message) {
   return std::make_shared<const std::string>(std::move(message));
 }

@@ -53,7 +53,9 @@ void AppendDouble(std::string* out, double v) {
 }
 /// A count as the u32 the format has; throws std::length_error if it does not fit.
 std::uint32_t Count32(std::size_t n, const char* what) {
-  if (static_cast<std::uint64_t>(n) > 0xffffffffu) {
+  // Round-trip test rather than a comparison with 2^32 - 1, which -Wtype-limits flags on
+  // 32-bit targets (armhf), where every size_t fits.
+  if (static_cast<std::size_t>(static_cast<std::uint32_t>(n)) != n) {
     throw std::length_error(std::string(what) + ": too many for a binary rackdet-refs file");
   }
   return static_cast<std::uint32_t>(n);

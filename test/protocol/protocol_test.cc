@@ -291,24 +291,17 @@ TEST(ProtocolTest, RejectsBadRequestsWithReason) {
   EXPECT_EQ(p.id->as_string(), "abc");  // the error reply can still carry the id
 }
 
-TEST(RepeatedLogTest, RepeatsAreCountedNotLoggedEachTime) {
-  std::FILE* f = std::tmpfile();
-  ASSERT_NE(f, nullptr);
-  const Logger log(f, LogLevel::kInfo, false);
-  RepeatedLog repeated(10.0);
-  for (int i = 0; i < 100; ++i) repeated.Report(log, LogLevel::kWarning, "bad checksum", 0.1 * i);  // 0 .. 9.9 s
-  repeated.Flush(log, 10.5);
-  repeated.Report(log, LogLevel::kWarning, "garbage", 11.0);
-  std::rewind(f);
-  std::string text;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, f)) text += buf;
-  std::fclose(f);
-  EXPECT_EQ(text,
-            "rackdetd: warning: bad checksum\n"
-            "rackdetd: warning: bad checksum (repeated 99 times in 10.5 s)\n"
-            "rackdetd: warning: garbage\n");
-  EXPECT_EQ(repeated.total(), 101u);
+TEST(JsonTest, IsUtf8FollowsUnicodeTable3_7) {
+  EXPECT_TRUE(IsUtf8(""));
+  EXPECT_TRUE(IsUtf8("rack-a"));
+  EXPECT_TRUE(IsUtf8("\xC3\xA9 \xE2\x82\xAC \xF0\x9F\x98\x80 \xF4\x8F\xBF\xBF"));  // e-acute, euro, emoji, U+10FFFF
+  EXPECT_FALSE(IsUtf8("\xC0\x80"));          // overlong NUL
+  EXPECT_FALSE(IsUtf8("\xE0\x80\xAF"));      // overlong '/'
+  EXPECT_FALSE(IsUtf8("\xED\xA0\x80"));      // a surrogate
+  EXPECT_FALSE(IsUtf8("\xF4\x90\x80\x80"));  // past U+10FFFF
+  EXPECT_FALSE(IsUtf8("ok \xE2\x82"));        // cut short at the end
+  EXPECT_FALSE(IsUtf8("\x80"));                // a lone continuation byte
+  EXPECT_FALSE(IsUtf8("\xFF"));
 }
 
 class ClientQueueTest : public ::testing::Test {

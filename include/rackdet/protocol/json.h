@@ -102,6 +102,9 @@ class JsonWriter {
 /// Appends `s` as a quoted, escaped JSON string. Bytes that are not well-formed UTF-8 are
 /// replaced, each maximal ill-formed sequence by one U+FFFD: every message stays UTF-8.
 void AppendJsonString(std::string& out, std::string_view s);
+/// Whether `s` is well-formed UTF-8 (Unicode table 3-7: no overlong forms, no surrogates,
+/// nothing past U+10FFFF), the rule AppendJsonString repairs by.
+bool IsUtf8(std::string_view s);
 /// Appends the shortest round-trip representation of a finite double, or null.
 void AppendJsonNumber(std::string& out, double d);
 
