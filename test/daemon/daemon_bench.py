@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Latency of rackdetd with N clients reading, and the daemon's peak memory (VmHWM).
+"""Latency of rackdetd with N clients reading, its CPU use (% of one core, from
+/proc/PID/stat over the measured seconds) and its peak memory (VmHWM).
 
 Two latencies:
   * the daemon's own (stats latency_ms): scan received complete -> message written;
@@ -38,6 +39,15 @@ def percentile(values, q):
     lo = int(pos)
     hi = min(lo + 1, len(s) - 1)
     return s[lo] + (s[hi] - s[lo]) * (pos - lo)
+
+
+def cpu_seconds(pid):
+    """User + system CPU time of a process so far [s], from /proc/PID/stat (fields 14, 15)."""
+    with open(f"/proc/{pid}/stat") as f:
+        # The command name (field 2) may hold spaces: split after its closing parenthesis.
+        fields = f.read().rsplit(")", 1)[1].split()
+    ticks = int(fields[11]) + int(fields[12])
+    return ticks / os.sysconf("SC_CLK_TCK")
 
 
 def start_emulator(a):
@@ -115,7 +125,10 @@ def main() -> int:
         threads = [threading.Thread(target=reader, args=(i,), daemon=True) for i in range(a.clients)]
         for t in threads:
             t.start()
-        time.sleep(a.warmup + a.seconds)
+        time.sleep(a.warmup)
+        cpu0, wall0 = cpu_seconds(proc.pid), time.monotonic()
+        time.sleep(a.seconds)
+        cpu_percent = 100.0 * (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - wall0)
         s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         s.connect(sock_path)
         f = s.makefile("rwb")
@@ -144,6 +157,7 @@ def main() -> int:
                   f"max {max(every) if every else float('nan'):.3f}")
             medians = [statistics.median(per) for per in e2e_ms if per]
             print("  per-client p50: " + ", ".join(f"{m:.3f}" for m in medians))
+        print(f"daemon CPU over the {a.seconds:.0f} s after warm-up: {cpu_percent:.2f} % of one core")
         print(f"peak memory (VmHWM): {int(hwm) / 1024:.1f} MiB")
     finally:
         proc.terminate()
