@@ -369,13 +369,28 @@ TEST_P(SensorFaultTest, AStampBeforeThePreviousIsNotPublished) {
   double seq = 0;
   std::vector<JsonValue> got;
   ASSERT_TRUE(ReadStream(c, 5, &seq, &got));
+  // The emulator takes a fault at its next scan, and two injected before that scan would be
+  // one: wait for each to be counted before the next (a loaded machine may buffer many
+  // detections, so reading a few of them says nothing about the emulator's progress).
+  std::optional<JsonValue> s;
   for (int i = 0; i < 3; ++i) {
     emulator_->InjectFault(EmulatorFault::kStampBack);
-    ASSERT_TRUE(ReadStream(c, 5, &seq, &got));
+    const double end = testing::Now() + kWaitS;
+    for (int k = 0; testing::Now() < end; ++k) {
+      std::vector<JsonValue> before;
+      s = Stats(c, "s" + std::to_string(i) + "-" + std::to_string(k), &before);
+      ASSERT_TRUE(s);
+      for (auto& m : before) {
+        if (IsDetection(m)) got.push_back(std::move(m));
+      }
+      if (Counter(*s, "scans_out_of_order") >= i + 1.0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
   }
-  const auto s = Stats(c, "s");
+  ASSERT_TRUE(ReadStream(c, 5, &seq, &got));
+  s = Stats(c, "s");
   ASSERT_TRUE(s);
-  EXPECT_GE(Counter(*s, "scans_out_of_order"), 3.0);
+  EXPECT_EQ(Counter(*s, "scans_out_of_order"), 3.0);
   EXPECT_EQ(Counter(*s, "sensor_losses"), 0.0);
   for (std::size_t k = 1; k < got.size(); ++k) {
     EXPECT_GE(Num(got[k], "stamp"), Num(got[k - 1], "stamp"))
@@ -753,6 +768,13 @@ TEST_F(DaemonFaultTest, TenThousandPipelinedRequestsAreAnsweredInOrderWithoutSta
   std::vector<JsonValue> before_second;
   const auto second = Stats(healthy, "second", &before_second);
   reader.join();
+  // The flood client's own count of dropped messages (it subscribed to nothing, so all it
+  // gets are replies), asked while its connection is still up. The daemon-wide counter would
+  // also count the healthy client's detections, which it does not read while this thread
+  // waits for the reader (seconds under a sanitizer on a loaded machine), and a slow reader
+  // losing its oldest detections is the daemon's documented policy.
+  std::optional<JsonValue> flood_stats;
+  if (answered == kRequests) flood_stats = Stats(flood, "flood");
   ::shutdown(flood.fd(), SHUT_RDWR);  // unblocks the writer if the daemon stopped reading
   writer.join();
   ASSERT_TRUE(streamed) << "the healthy client stalled while another one flooded";
@@ -766,10 +788,9 @@ TEST_F(DaemonFaultTest, TenThousandPipelinedRequestsAreAnsweredInOrderWithoutSta
   EXPECT_EQ(static_cast<double>(between),
             Counter(*second, "scans_processed") - Counter(*first, "scans_processed"));
   EXPECT_EQ(Num(*second->Find("you"), "dropped"), 0.0) << "the healthy client lost messages";
-  const auto s = Stats(healthy, "last");
-  ASSERT_TRUE(s);
-  EXPECT_EQ(Counter(*s, "client_messages_dropped"), 0.0) << "no reply was dropped either";
-  EXPECT_GE(Counter(*s, "requests"), static_cast<double>(kRequests));
+  ASSERT_TRUE(flood_stats);
+  EXPECT_EQ(Num(*flood_stats->Find("you"), "dropped"), 0.0) << "no reply was dropped either";
+  EXPECT_GE(Counter(*flood_stats, "requests"), static_cast<double>(kRequests));
   // Figures, not criteria: scans the worker could not take while the loop answered.
   std::printf("while flooded: %.0f scans received, %.0f processed, %.0f dropped\n",
               Counter(*second, "scans_received") - Counter(*first, "scans_received"),

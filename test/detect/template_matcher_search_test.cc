@@ -300,11 +300,20 @@ TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
   matchers.emplace_back(LoadModel("rack-a"), 0, config.raster, config.matcher);
   matchers.emplace_back(LoadModel("rack-b"), 1, config.raster, config.matcher);
   ThreadPool pool(1);
+  // The sanitizer presets set RACKDET_TEST_SCAN_STRIDE (every 25th scan): instrumented, the
+  // dense search over all 3500 scans takes longer than ctest's timeout. The release and
+  // armhf suites compare every scan.
+  int stride = 1;
+  if (const char* env = std::getenv("RACKDET_TEST_SCAN_STRIDE")) stride = std::max(1, std::atoi(env));
   std::int64_t scans = 0, candidates = 0, windowed = 0, exhaustive = 0;
   for (const fs::path& log : logs) {
     std::unique_ptr<ScanSource> source = OpenScanLog(log.string());
     int index = 0;
     while (std::optional<LogRecord> record = source->Next()) {
+      if (index % stride != 0) {
+        ++index;
+        continue;
+      }
       const BinaryImage image = Rasterize(ScanToPoints(record->scan), config.raster);
       const std::string what = log.filename().string() + " scan " + std::to_string(index);
       for (const TemplateMatcher& m : matchers) {
@@ -314,7 +323,7 @@ TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
         ASSERT_TRUE(SameCandidates(fast, dense, &why))
             << what << " rack " << m.rack_index() << ": " << why;
         candidates += static_cast<std::int64_t>(fast.size());
-        if (index % 100 == 0) {
+        if (index % (100 * stride) == 0) {
           ASSERT_TRUE(SameCandidates(dense, m.MatchExhaustive(image), &why))
               << what << ", exhaustive: " << why;
           ++exhaustive;
@@ -334,7 +343,7 @@ TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
       ++index;
     }
   }
-  std::cout << scans << " scans of " << logs.size() << " logs, " << candidates << " candidates, "
+  std::cout << scans << " scans (every " << stride << ") of " << logs.size() << " logs, " << candidates << " candidates, "
             << windowed << " windowed searches, " << exhaustive << " exhaustive: identical\n";
   EXPECT_GT(scans, 0);
 }
