@@ -126,7 +126,8 @@ rackdet_add_layer(cli NOT_INSTALLED
     src/cli/simulate_command.cc src/cli/info_command.cc src/cli/render_command.cc
     src/cli/train_command.cc src/cli/reference_command.cc src/cli/replay_command.cc
     src/cli/eval_command.cc src/cli/bench_command.cc src/cli/convert_command.cc
-    src/cli/emulate_command.cc src/cli/listen_command.cc
+    src/cli/emulate_command.cc src/cli/listen_command.cc src/cli/replay_jsonl.cc
+    src/cli/regression.cc src/cli/regress_command.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors rackdet_sim
     rackdet_train rackdet_eval CLI11::CLI11)
 target_compile_definitions(rackdet_cli PRIVATE
@@ -174,6 +175,9 @@ if(RACKDET_BUILD_TESTS)
   target_compile_definitions(rackdet_cli_tests PRIVATE
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(rackdet_cli_tests rackdet)
+  rackdet_add_gtest(regress_test SOURCES test/cli/regress_test.cc LIBS rackdet_cli)
+  target_compile_definitions(regress_test PRIVATE RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
+  add_dependencies(regress_test rackdet)
   # The daemon with a fake detector (and a fake timed input), for the loop's integration tests.
   add_executable(rackdetd_fake test/daemon/daemon_fake_main.cc)
   target_link_libraries(rackdetd_fake PRIVATE rackdet_daemon)

@@ -29,6 +29,8 @@ Run AddRender(CLI::App& app);
 Run AddTrain(CLI::App& app);
 Run AddReference(CLI::App& app);
 Run AddReplay(CLI::App& app);
+/// `rackdet regress`: a replay compared with a golden replay (src/cli/regress_command.cc).
+Run AddRegress(CLI::App& app);
 Run AddEval(CLI::App& app);
 Run AddBench(CLI::App& app);
 Run AddEmulate(CLI::App& app);

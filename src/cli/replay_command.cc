@@ -1,17 +1,12 @@
 // rackdet replay LOG... : the detector over recorded scans, one JSON object per scan in
-// input order (the contract other tools are written against):
-//   {"stamp": s, "detections": [{"rack": "rack-a", "x": m, "y": m, "yaw": rad, "score": n, ...}]}
-// Poses are T_sensor_rack, in the sensor frame (the frame of the logs' truth lines).
-#include <iostream>
+// input order (the format is described in cli/replay_jsonl.h).
+#include <cstdint>
 #include <memory>
 #include <ostream>
 
 #include "cli/commands.h"
 #include "cli/detector_options.h"
-#include "rackdet/core/thread_pool.h"
-#include "rackdet/formats/scan_log.h"
-#include "rackdet/protocol/json.h"
-#include "rackdet/protocol/protocol.h"
+#include "cli/replay_jsonl.h"
 
 namespace rackdet::cli {
 
@@ -34,40 +29,8 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
   AddDetectorOptions(app, &o->detector);
 }
 
-void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t index,
-                   const LogRecord& rec, const DetectionResult& result) {
-  w.BeginObject();
-  w.Key("stamp").Number(rec.scan.stamp);
-  w.Key("source").String(source);
-  w.Key("scan").Uint(index);
-  w.Key("detections").BeginArray();
-  for (const Detection& d : result.detections) {
-    w.BeginObject();
-    daemon::WriteSensorFrameFields(w, d);
-    w.EndObject();
-  }
-  w.EndArray();
-  w.EndObject();
-}
-
 int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
-  const DetectorSetup setup = MakeDetectorSetup(o.detector);
-  const auto detector = MakeDetector(setup);
-  ThreadPool pool(setup.threads);
-  const std::string& topic = o.topic;
-  std::uint64_t skipped = 0;
-  for (const std::string& path : o.logs) {
-    const auto source = OpenAnyScanSource(path, topic);
-    std::size_t index = 0;
-    while (auto rec = source->Next()) {
-      const DetectionResult result = detector->Detect(rec->scan, pool);
-      daemon::JsonWriter w;
-      WriteScanJson(w, path, index++, *rec, result);
-      out << w.str() << '\n';
-    }
-    skipped += source->skipped();
-  }
-  out.flush();
+  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.detector, out);
   if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
   return 0;
 }

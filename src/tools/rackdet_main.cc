@@ -30,6 +30,7 @@ constexpr Entry kCommands[] = {
     {"listen", "connect to rackdetd and print rack poses as they arrive", rackdet::cli::AddListen},
     {"reference", "build a rack's multi-view ICP references", rackdet::cli::AddReference},
     {"render", "draw one scan (points, truth, detections) as SVG", rackdet::cli::AddRender},
+    {"regress", "replay scan logs and compare with a golden replay", rackdet::cli::AddRegress},
     {"replay", "run the detector over scan logs, JSON Lines out", rackdet::cli::AddReplay},
     {"simulate", "simulate LiDAR scans of a scenario into a scan log", rackdet::cli::AddSimulate},
     {"train", "train a rack type's Haar cascade on simulated scans", rackdet::cli::AddTrain},

@@ -1,8 +1,8 @@
 // End-to-end tests of the `rackdet` tool: run the built binary with arguments and check
 // its exit code, stdout, stderr and the files it writes.
 //
-// To add a case: build inputs in TempDir(), call RunCli({"command", args...}) and assert on
-// the CliResult. RunCli never goes through a shell, so arguments need no quoting.
+// To add a case: build inputs in TestDir(), call RunCli({"command", args...}) and assert on
+// the CliResult (test/cli/cli_runner.h).
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -22,107 +22,21 @@
 
 #include <gtest/gtest.h>
 
+#include "cli/cli_runner.h"
 #include "rackdet/formats/model_io.h"
 #include "rackdet/formats/scan_log.h"
 #include "rackdet/sim/raycast.h"
 #include "rackdet/sim/simulator.h"
 
-extern char** environ;
-
 namespace {
 
 namespace fs = std::filesystem;
 
-struct CliResult {
-  int exit_code = -1;  ///< the process's exit status; 128 + N when killed by signal N
-  std::string out, err;
-};
-
-std::ostream& operator<<(std::ostream& os, const CliResult& r) {
-  return os << "exit " << r.exit_code << "\n--- stdout\n" << r.out << "--- stderr\n" << r.err;
-}
-
-std::string Slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-/// A fresh directory for the current test.
-fs::path TestDir() {
-  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const fs::path dir = fs::path(::testing::TempDir()) / "rackdet_cli_test" /
-                       (std::string(info->test_suite_name()) + "." + info->name());
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-/// How to start the binary: directly, or through qemu when this test is an ARM build run
-/// under qemu-user on another machine (no binfmt_misc registration is assumed there).
-std::vector<std::string> Launcher() {
-  if (const char* emu = std::getenv("RACKDET_CLI_EMULATOR"); emu != nullptr && *emu != '\0') return {emu};
-#if defined(__arm__) || defined(__aarch64__)
-  for (const char* q : {"/usr/bin/qemu-arm-static", "/usr/bin/qemu-arm"}) {
-    if (::access(q, X_OK) == 0) return {q};
-  }
-#endif
-  return {};
-}
-
-/// Runs `rackdet args...` with extra environment variables (an empty value unsets one),
-/// capturing stdout and stderr through files.
-CliResult RunCli(const std::vector<std::string>& args, const std::map<std::string, std::string>& env = {}) {
-  const fs::path dir = fs::path(::testing::TempDir()) / "rackdet_cli_test";
-  fs::create_directories(dir);
-  const std::string out_path = (dir / ("stdout." + std::to_string(::getpid()))).string();
-  const std::string err_path = (dir / ("stderr." + std::to_string(::getpid()))).string();
-
-  std::vector<std::string> argv_s = Launcher();
-  argv_s.push_back(RACKDET_CLI_BINARY);
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (std::string& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
-
-  std::vector<std::string> env_s;
-  for (char** e = environ; *e != nullptr; ++e) {
-    const std::string kv = *e;
-    if (!env.count(kv.substr(0, kv.find('=')))) env_s.push_back(kv);
-  }
-  for (const auto& [k, v] : env) {
-    if (!v.empty()) env_s.push_back(k + "=" + v);
-  }
-  std::vector<char*> envp;
-  for (std::string& e : env_s) envp.push_back(e.data());
-  envp.push_back(nullptr);
-
-  CliResult r;
-  const pid_t pid = ::fork();
-  if (pid < 0) {
-    r.err = std::string("fork failed: ") + std::strerror(errno);
-    return r;
-  }
-  if (pid == 0) {
-    const int o = ::open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    const int e = ::open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (o < 0 || e < 0) ::_exit(126);
-    ::dup2(o, 1);
-    ::dup2(e, 2);
-    ::execve(argv[0], argv.data(), envp.data());
-    ::_exit(127);  // exec failed
-  }
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  r.out = Slurp(out_path);
-  r.err = Slurp(err_path);
-  return r;
-}
-
-bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+using rackdet::testing::CliResult;
+using rackdet::testing::Contains;
+using rackdet::testing::RunCli;
+using rackdet::testing::Slurp;
+using rackdet::testing::TestDir;
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr float kNan = std::numeric_limits<float>::quiet_NaN();
@@ -199,6 +113,7 @@ TEST(CliTest, EveryCommandsHelpListsAllItsOptions) {
       {"info", {"LOG...", "--topic"}},
       {"render", {"LOG", "--scan", "--out", "--all-dir", "--every", "--extent", "--size", "--topic", "--detect"}},
       {"replay", {"LOG...", "--topic"}},
+      {"regress", {"LOG...", "--golden", "--update", "--tol-xy-mm", "--tol-yaw-deg", "--replayed", "--topic"}},
       {"eval", {"LOG...", "--json", "--plots", "--misses", "--no-oracle", "--max-scans", "--topic"}},
       {"bench", {"LOG...", "--methods", "--max-scans", "--haar-scans", "--repeat"}},
       {"train",
@@ -210,7 +125,7 @@ TEST(CliTest, EveryCommandsHelpListsAllItsOptions) {
       {"emulate", {"--protocol", "--log", "--port", "--rate", "--loop", "--topic"}},
       {"listen", {"--socket", "--count", "--json", "--timeout"}},
   };
-  for (const char* command : {"render", "replay", "eval", "bench"}) {
+  for (const char* command : {"render", "replay", "regress", "eval", "bench"}) {
     options[command].insert(options[command].end(), detector.begin(), detector.end());
   }
   for (const auto& [command, names] : options) {

@@ -1,0 +1,58 @@
+// The JSON Lines of `rackdet replay`, written and read back. One object per scan, in input
+// order (the contract other tools are written against):
+//   {"stamp": s, "source": "LOG", "scan": i,
+//    "detections": [{"rack": "rack-a", "x": m, "y": m, "yaw": rad, "score": n, ...}]}
+// Poses are T_sensor_rack, in the sensor frame (the frame of the logs' truth lines).
+// `rackdet regress` keeps its golden files in this form: a golden file is what `rackdet
+// replay` prints for the same logs.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <iosfwd>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "cli/detector_options.h"
+
+namespace rackdet::cli {
+
+/// Runs the detector `flags` set up over each scan of each log (any recording
+/// OpenAnyScanSource reads, `topic` as there) and writes one line per scan to `out`. Returns
+/// the number of malformed records the readers skipped. Throws as MakeDetectorSetup,
+/// LoadDetector and OpenAnyScanSource do.
+std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
+                          const DetectorFlags& flags, std::ostream& out);
+
+/// One detection as `rackdet regress` compares it; the other fields are the detector's
+/// diagnostics and are not read.
+struct ReplayDetection {
+  std::string rack;
+  double x = 0.0;    ///< [m] T_sensor_rack
+  double y = 0.0;    ///< [m]
+  double yaw = 0.0;  ///< [rad]
+};
+
+struct ReplayScan {
+  std::string source;       ///< "source": the log's path as it was given to replay
+  std::string log;          ///< the file name of `source` (no directory)
+  std::uint64_t index = 0;  ///< "scan": the scan's index in its log, from 0
+  double stamp = 0.0;       ///< [s]
+  std::vector<ReplayDetection> detections;
+  std::size_t line = 0;  ///< the line it was read from, from 1
+};
+
+/// A line that is not a replay object. what() is "NAME:LINE: reason".
+struct ReplayFormatError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// Reads every line of `in` (`name` is the file's name for errors). Blank lines are
+/// skipped; any other line must be an object with "stamp" (a number), "source" (a string),
+/// "scan" (an integer >= 0) and "detections" (an array of objects with "rack", "x", "y",
+/// "yaw"); other members are ignored. Throws ReplayFormatError for the first line that is
+/// not.
+std::vector<ReplayScan> ReadReplay(std::istream& in, const std::string& name);
+
+}  // namespace rackdet::cli
