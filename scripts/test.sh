@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The test command README.md gives: installs the dependencies (unless --no-deps), builds and
 # runs the whole suite for the host, then cross-builds for the i.MX6Q (armhf) and runs the
-# same suite under qemu-arm-static; compares the two builds' replays of data/scans; builds
-# and checks the Debian packages and the installed CMake package; runs the suite under the
-# sanitizers and every fuzz target for a bounded time. Exits non-zero if anything fails.
+# same suite under qemu-arm-static; regresses the ARM build's replay of data/scans against the
+# host's (rackdet regress); builds and checks the Debian packages and the installed CMake
+# package; runs the suite under the sanitizers and every fuzz target for a bounded time.
+# Exits non-zero if anything fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,11 +22,11 @@ for preset in host-release armhf; do
 done
 
 # The ARM build must detect what the host build detects: the same racks on the same scans,
-# poses within 0.1 mm and 0.01 deg, over the whole regression set.
-echo "=== armhf vs host: rackdet replay of data/scans"
+# poses within 0.1 mm and 0.01 deg (rackdet regress's defaults), over the whole regression
+# set. The host's replay is the golden file the ARM build is regressed against.
+echo "=== armhf vs host: rackdet regress of data/scans"
 build/host-release/rackdet replay data/scans/*.log.gz > build/replay-host.jsonl
-qemu-arm-static build/armhf/rackdet replay data/scans/*.log.gz > build/replay-armhf.jsonl
-python3 scripts/compare_replays.py build/replay-host.jsonl build/replay-armhf.jsonl
+qemu-arm-static build/armhf/rackdet regress --golden build/replay-host.jsonl data/scans/*.log.gz
 
 echo "=== armhf binaries"
 file build/armhf/rackdet | grep -q 'ARM' || { echo "build/armhf/rackdet is not an ARM ELF" >&2; exit 1; }
