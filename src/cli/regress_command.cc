@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <optional>
@@ -130,6 +131,19 @@ void CheckArguments(const RegressOptions& o) {
   }
 }
 
+/// The golden file's scans. With --update, a missing file is nullopt and a malformed one is
+/// reported and then replaced; without, both are a UsageError.
+std::optional<std::vector<ReplayScan>> LoadGolden(const RegressOptions& o, std::ostream& err) {
+  if (o.update && !std::filesystem::exists(o.golden)) return std::nullopt;
+  try {
+    return ReadReplayFile(o.golden, "--golden");
+  } catch (const UsageError& e) {
+    if (!o.update) throw;
+    err << "rackdet regress: " << e.what() << "; --update replaces it\n";
+    return std::nullopt;
+  }
+}
+
 int Regress(const RegressOptions& o, std::ostream& out, std::ostream& err) {
   CheckArguments(o);
   const std::string text = NewReplay(o, err);
@@ -140,24 +154,17 @@ int Regress(const RegressOptions& o, std::ostream& out, std::ostream& err) {
   } catch (const ReplayFormatError& e) {
     throw UsageError(e.what());
   }
-  std::optional<std::vector<ReplayScan>> golden;
-  if (!o.update || std::ifstream(o.golden)) {
-    try {
-      golden = ReadReplayFile(o.golden, "--golden");
-    } catch (const UsageError& e) {
-      if (!o.update) throw;
-      err << "rackdet regress: " << e.what() << "; --update replaces it\n";
-    }
-  }
+  const std::optional<std::vector<ReplayScan>> golden = LoadGolden(o, err);
+  bool differs = false;
   if (golden) {
     out << "golden " << o.golden << ": " << golden->size() << " scans; replay"
         << (o.replayed ? " " + *o.replayed : " of " + std::to_string(o.logs.size()) + " log(s)")
         << ": " << replayed.size() << " scans\n";
+    const RegressReport report = CompareReplays(*golden, replayed, o.tolerance);
+    PrintRegressReport(report, o.tolerance, out);
+    differs = report.Differs();
   }
-  const RegressReport report =
-      golden ? CompareReplays(*golden, replayed, o.tolerance) : RegressReport{};
-  if (golden) PrintRegressReport(report, o.tolerance, out);
-  if (!o.update) return report.Differs() ? 1 : 0;
+  if (!o.update) return differs ? 1 : 0;
   WriteFileAtomically(o.golden, text);
   out << (golden ? "updated " : "wrote ") << o.golden << ": " << replayed.size() << " scans\n";
   return 0;
