@@ -48,6 +48,15 @@ std::string Fixed(double value, int digits) {
   return buf;
 }
 
+/// As Fixed, but a difference that would show fewer than two significant figures so in two
+/// (between builds, they are often far below the tolerance yet not zero).
+std::string Difference(double value, int digits) {
+  if (value == 0.0 || value >= std::pow(10.0, 1 - digits)) return Fixed(value, digits);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.1e", value);
+  return buf;
+}
+
 std::string PoseText(const ReplayDetection& d) {
   return d.rack + " at (" + Fixed(d.x, 4) + ", " + Fixed(d.y, 4) + ") m, " +
          Fixed(d.yaw * 180.0 / kPi, 3) + " deg";
@@ -199,8 +208,8 @@ void PrintRegressReport(const RegressReport& r, const RegressTolerance& toleranc
   if (r.largest_xy.where.empty()) {
     out << "largest:     none (no detections matched)\n";
   } else {
-    out << "largest:     " << Fixed(r.largest_xy.value, 4) << " mm (" << r.largest_xy.where << "), "
-        << Fixed(r.largest_yaw.value, 5) << " deg (" << r.largest_yaw.where << ")\n";
+    out << "largest:     " << Difference(r.largest_xy.value, 4) << " mm (" << r.largest_xy.where
+        << "), " << Difference(r.largest_yaw.value, 5) << " deg (" << r.largest_yaw.where << ")\n";
   }
   out << "first difference: " << (r.Differs() ? r.first_difference : "none") << "\n";
   if (r.Differs()) {

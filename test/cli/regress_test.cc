@@ -102,6 +102,8 @@ TEST(RegressionTest, DifferencesWithinTheToleranceAndYawAcrossPiPass) {
   const RegressReport r = CompareReplays(Read(a), Read(b), {});
   EXPECT_FALSE(r.Differs()) << Summary(r);
   EXPECT_NEAR(r.largest_yaw.value, 2e-7 * 180.0 / M_PI, 1e-9);
+  // Too small for the summary's decimals, so in two significant figures.
+  EXPECT_TRUE(Contains(Summary(r), "0.0000 mm (x.log scan 0 rack-a), 1.1e-05 deg")) << Summary(r);
   const RegressReport yaw =
       CompareReplays(Read(a), Read(Line("x.log", 0, Rack("rack-a", 1.0, 0.0, -M_PI + 1e-3))), {});
   EXPECT_EQ(yaw.out_of_tolerance, 1u) << Summary(yaw);
