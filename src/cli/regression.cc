@@ -48,8 +48,8 @@ std::string Fixed(double value, int digits) {
   return buf;
 }
 
-/// As Fixed, but a difference that would show fewer than two significant figures so in two
-/// (between builds, they are often far below the tolerance yet not zero).
+/// As Fixed, unless that shows fewer than two significant figures: then as "1.2e-05"
+/// (differences between builds are often far below the tolerance, yet not zero).
 std::string Difference(double value, int digits) {
   if (value == 0.0 || value >= std::pow(10.0, 1 - digits)) return Fixed(value, digits);
   char buf[64];
