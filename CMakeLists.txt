@@ -86,8 +86,9 @@ rackdet_add_layer(train
   PUBLIC rackdet_detect
   PRIVATE rackdet_sim)
 rackdet_add_layer(eval
-  SOURCES src/eval/metrics.cc src/eval/oracle_fit.cc src/eval/svg.cc
-  PUBLIC rackdet_detect)
+  SOURCES src/eval/metrics.cc src/eval/oracle_fit.cc src/eval/crb.cc src/eval/svg.cc
+  PUBLIC rackdet_detect
+  PRIVATE rackdet_sim)  # the CRB's beams: the simulator's exact ray cast
 rackdet_add_layer(protocol
   SOURCES src/protocol/json.cc src/protocol/json_reader.cc src/protocol/protocol.cc
   PUBLIC rackdet_detect
@@ -165,7 +166,7 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS cascade_trainer reference_views)
     rackdet_add_gtest(${stage}_test SOURCES test/train/${stage}_test.cc LIBS rackdet_train ${_offline})
   endforeach()
-  foreach(stage IN ITEMS metrics svg)
+  foreach(stage IN ITEMS metrics crb svg)
     rackdet_add_gtest(${stage}_test SOURCES test/eval/${stage}_test.cc LIBS rackdet_eval ${_offline})
   endforeach()
   rackdet_add_gtest(protocol_test SOURCES test/protocol/protocol_test.cc LIBS rackdet_daemon)
