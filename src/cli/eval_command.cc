@@ -1,7 +1,8 @@
 // rackdet eval LOG... : detections against the logs' truth lines. Recall, precision, F1,
 // false detections per 1000 scans, pose RMSE and 95th percentiles per scene and distance
-// band with the oracle floor beside them, and the cascade alone (confusion matrix, PR and
-// ROC curves with AUC), as text, JSON (--json FILE) and SVG plots (--plots DIR).
+// band with the oracle and the Cramér-Rao bound (the accuracy target) beside them, and the
+// cascade alone (confusion matrix, PR and ROC curves with AUC), as text, JSON (--json FILE)
+// and SVG plots (--plots DIR).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,6 +15,7 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
+#include "rackdet/config/config.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/eval/svg.h"
 #include "rackdet/formats/scan_log.h"
@@ -62,6 +64,12 @@ std::string Fmt(const char* fmt, double v) {
   return buf;
 }
 
+std::string NoiseText(const RangeNoise& n) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "sigma(r) = sqrt((%g mm)^2 + (%g %% of r)^2)", 1000 * n.sigma, 100 * n.sigma_rel);
+  return buf;
+}
+
 void PrintBandTable(std::ostream& out, const std::string& scene, const SceneStats& s, bool oracle) {
   char line[512];
   for (int b = 0; b < kBandCount; ++b) {
@@ -81,6 +89,15 @@ void PrintBandTable(std::ostream& out, const std::string& scene, const SceneStat
                     Fmt("%.2f", 1000 * o.RmseY()).c_str(), Fmt("%.3f", RadToDeg(o.RmseYaw())).c_str(),
                     Fmt("%.2f", e.RmseX() / o.RmseX()).c_str(), Fmt("%.2f", e.RmseY() / o.RmseY()).c_str(),
                     Fmt("%.2f", e.RmseYaw() / o.RmseYaw()).c_str());
+      out << line;
+    }
+    const CrbStats& c = band.crb;
+    if (c.racks > 0) {
+      const PoseErrorStats& ce = c.errors;
+      std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", Fmt("%.2f", 1000 * c.CrbX()).c_str(),
+                    Fmt("%.2f", 1000 * c.CrbY()).c_str(), Fmt("%.3f", RadToDeg(c.CrbYaw())).c_str(),
+                    Fmt("%.2f", ce.RmseX() / c.CrbX()).c_str(), Fmt("%.2f", ce.RmseY() / c.CrbY()).c_str(),
+                    Fmt("%.2f", ce.RmseYaw() / c.CrbYaw()).c_str());
       out << line;
     }
     out << '\n';
@@ -120,6 +137,23 @@ void WriteStatsJson(daemon::JsonWriter& w, const SceneStats& s) {
     };
     pose("error", band.errors);
     if (band.oracle.count() > 0) pose("oracle", band.oracle);
+    if (band.crb.racks + band.crb.unbounded > 0) {
+      const CrbStats& c = band.crb;
+      const PoseErrorStats& e = c.errors;
+      w.Key("crb").BeginObject();
+      w.Key("racks").Int(c.racks);
+      w.Key("unbounded").Int(c.unbounded);
+      w.Key("crb_x_mm").Number(1000 * c.CrbX());
+      w.Key("crb_y_mm").Number(1000 * c.CrbY());
+      w.Key("crb_yaw_deg").Number(RadToDeg(c.CrbYaw()));
+      w.Key("rmse_x_mm").Number(1000 * e.RmseX());
+      w.Key("rmse_y_mm").Number(1000 * e.RmseY());
+      w.Key("rmse_yaw_deg").Number(RadToDeg(e.RmseYaw()));
+      w.Key("ratio_x").Number(e.RmseX() / c.CrbX());
+      w.Key("ratio_y").Number(e.RmseY() / c.CrbY());
+      w.Key("ratio_yaw").Number(e.RmseYaw() / c.CrbYaw());
+      w.EndObject();
+    }
     w.EndObject();
   }
   w.EndObject();
@@ -139,15 +173,36 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
   const bool oracle = !o.no_oracle;
   const long max_scans = o.max_scans;
   Evaluation eval(detector->models(), MatchConfig{}, oracle);
+  // The CRB's range noise: the simulator's, from a simulated log's header; else the
+  // configuration's [sensor] (its defaults are the simulator's).
+  RangeNoise configured;
+  if (o.detector.config) {
+    const SensorNoiseConfig c = LoadDaemonConfig(*o.detector.config).sensor;
+    configured = {c.sigma, c.sigma_rel};
+  }
+  const std::string configured_from = o.detector.config ? "[sensor] of " + *o.detector.config : "the default [sensor]";
+  std::map<std::string, std::vector<std::string>> noise_sources;  // model and source -> scenes
   std::uint64_t skipped = 0;
   for (const std::string& path : o.logs) {
     const auto source = OpenAnyScanSource(path, o.topic);
     const std::string scene = SceneName(path);
+    std::optional<RangeNoise> noise;  // known at the log's first scan
     long n = 0;
     while (auto rec = source->Next()) {
       if (max_scans > 0 && n++ >= max_scans) break;
+      if (!noise) {
+        std::string from = configured_from;
+        for (const std::string& comment : source->header_comments()) {
+          if ((noise = SimulatorNoise(comment))) {
+            from = "the simulator's, in the log";
+            break;
+          }
+        }
+        if (!noise) noise = configured;
+        noise_sources[NoiseText(*noise) + " (" + from + ")"].push_back(scene);
+      }
       const Points2 points = ScanToPoints(rec->scan);
-      eval.Add(scene, *rec, points, detector->Detect(rec->scan, pool));
+      eval.Add(scene, *rec, points, detector->Detect(rec->scan, pool), &*noise);
     }
     skipped += source->skipped();
   }
@@ -180,9 +235,17 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
                   "t/orc");
     out << line;
   }
-  out << '\n';
+  std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", "crb_x", "crb_y", "crb_t", "x/crb", "y/crb",
+                "t/crb");
+  out << line << '\n';
   for (const auto& [name, s] : eval.scenes()) PrintBandTable(out, name, s, oracle);
   PrintBandTable(out, "TOTAL", total, oracle);
+  out << "crb: the Cramer-Rao bound, the accuracy target (sqrt of the mean of the racks' bounds' variances);\n"
+         "x/crb: the detector's RMSE on the same racks over it. orc: least squares on the points on the legs\n"
+         "from the truth. Range noise of the bound:\n";
+  for (const auto& [model, scenes] : noise_sources) {
+    out << "  " << model << ": " << scenes.size() << (scenes.size() == 1 ? " log\n" : " logs\n");
+  }
 
   // Where the missed racks were lost.
   std::map<std::string, long> by_stage;

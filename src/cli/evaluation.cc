@@ -1,6 +1,7 @@
 #include "cli/evaluation.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 
@@ -18,6 +19,45 @@ bool OnTruth(const RackModel& rack, const Pose2& truth, const Pose2& roi, const 
 }
 
 }  // namespace
+
+void CrbStats::Add(const RackCrb& crb, double ex, double ey, double eyaw) {
+  if (!crb.bounded) {
+    ++unbounded;
+    return;
+  }
+  ++racks;
+  var_x += crb.covariance(0, 0);
+  var_y += crb.covariance(1, 1);
+  var_yaw += crb.covariance(2, 2);
+  errors.Add(ex, ey, eyaw);
+}
+
+void CrbStats::Merge(const CrbStats& o) {
+  racks += o.racks;
+  unbounded += o.unbounded;
+  var_x += o.var_x;
+  var_y += o.var_y;
+  var_yaw += o.var_yaw;
+  for (std::size_t i = 0; i < o.errors.count(); ++i) errors.Add(o.errors.dx[i], o.errors.dy[i], o.errors.dyaw[i]);
+}
+
+double CrbStats::CrbX() const { return racks ? std::sqrt(var_x / double(racks)) : std::nan(""); }
+double CrbStats::CrbY() const { return racks ? std::sqrt(var_y / double(racks)) : std::nan(""); }
+double CrbStats::CrbYaw() const { return racks ? std::sqrt(var_yaw / double(racks)) : std::nan(""); }
+
+std::optional<RangeNoise> SimulatorNoise(const std::string& comment) {
+  const std::string key = "noise sigma ";
+  const std::size_t at = comment.find(key);
+  if (at == std::string::npos) return std::nullopt;
+  RangeNoise noise;
+  char tail = 0;
+  if (std::sscanf(comment.c_str() + at + key.size(), "%lf m + %lf * rang%c", &noise.sigma,
+                  &noise.sigma_rel, &tail) != 3 ||
+      tail != 'e' || !(noise.sigma >= 0.0) || !(noise.sigma_rel >= 0.0)) {
+    return std::nullopt;
+  }
+  return noise;
+}
 
 long SceneStats::found() const {
   long n = 0;
@@ -46,7 +86,7 @@ Evaluation::Evaluation(std::vector<RackModel> models, const MatchConfig& match, 
     : models_(std::move(models)), match_(match), oracle_(oracle) {}
 
 void Evaluation::Add(const std::string& scene, const LogRecord& record, const Points2& points,
-                     const DetectionResult& result) {
+                     const DetectionResult& result, const RangeNoise* noise) {
   SceneStats& s = scenes_[scene];
   const long scan_index = s.scans++;
   s.detections += static_cast<long>(result.detections.size());
@@ -66,12 +106,21 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
     if (counts[t]) ++s.bands[static_cast<std::size_t>(bands[t])].counted;
   }
 
+  // The bound of every truth rack, each occluded by the others the log knows.
+  std::vector<RackCrb> crb;
+  if (noise) {
+    std::vector<PlacedRack> placed;
+    for (const TruthRack& truth : record.truth) placed.push_back({FindRack(models_, truth.rack), truth.T_sensor_rack});
+    crb = ScanCrb(placed, record.scan, *noise);
+  }
+
   const ScanMatch m = MatchScan(record.truth, counts, result.detections, models_, match_);
   s.false_detections += static_cast<long>(m.false_detections.size());
   for (const ScanMatch::Pair& p : m.matched) {
     BandStats& b = s.bands[static_cast<std::size_t>(bands[static_cast<std::size_t>(p.truth)])];
     if (counts[static_cast<std::size_t>(p.truth)]) ++b.found;
     b.errors.Add(p.ex, p.ey, p.eyaw);
+    if (noise) b.crb.Add(crb[static_cast<std::size_t>(p.truth)], p.ex, p.ey, p.eyaw);
     if (!oracle_) continue;
     const TruthRack& truth = record.truth[static_cast<std::size_t>(p.truth)];
     const RackModel* rack = FindRack(models_, truth.rack);
@@ -159,6 +208,7 @@ SceneStats Evaluation::Total() const {
       for (std::size_t i = 0; i < s.bands[b].oracle.count(); ++i) {
         t.oracle.Add(s.bands[b].oracle.dx[i], s.bands[b].oracle.dy[i], s.bands[b].oracle.dyaw[i]);
       }
+      t.crb.Merge(s.bands[b].crb);
     }
   }
   return total;

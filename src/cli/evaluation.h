@@ -1,23 +1,43 @@
 // Accumulates a detector's results against the logs' truth, scene by scene and band by
-// band, with the oracle floor beside every pose error. Shared by `eval` and `bench`.
+// band, with the Cramér-Rao bound (the accuracy target) and the oracle beside every pose
+// error. Shared by `eval` and `bench`.
 #pragma once
 
 #include <array>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "rackdet/detect/detector.h"
+#include "rackdet/eval/crb.h"
 #include "rackdet/eval/metrics.h"
 #include "rackdet/formats/scan_log.h"
 
 namespace rackdet::cli {
 
+/// The Cramér-Rao bound (rackdet/eval/crb.h) over the matched racks that have one, with the
+/// detector's errors on the same racks: the band's bound is sqrt(mean of the racks'
+/// variances), so that RMSE / CRB compares a mean squared error with its bound.
+struct CrbStats {
+  long racks = 0;      ///< matched racks with a bound
+  long unbounded = 0;  ///< matched racks without one (too few beams that count)
+  double var_x = 0.0, var_y = 0.0, var_yaw = 0.0;  ///< [m^2], [m^2], [rad^2] summed over racks
+  PoseErrorStats errors;  ///< the detector's errors on these racks
+
+  void Add(const RackCrb& crb, double ex, double ey, double eyaw);
+  void Merge(const CrbStats& other);
+  double CrbX() const;    ///< [m]; NaN without racks
+  double CrbY() const;    ///< [m]
+  double CrbYaw() const;  ///< [rad]
+};
+
 struct BandStats {
   long counted = 0;  ///< truth racks that count for recall
   long found = 0;    ///< ... that were matched
   PoseErrorStats errors;  ///< every matched truth rack, counted or not
-  PoseErrorStats oracle;  ///< the oracle floor on the same racks
+  PoseErrorStats oracle;  ///< the oracle (least squares on the points on the legs), same racks
+  CrbStats crb;           ///< the bound, on the matched racks that have one
 };
 
 struct SceneStats {
@@ -61,8 +81,10 @@ class Evaluation {
  public:
   Evaluation(std::vector<RackModel> models, const MatchConfig& match, bool oracle);
 
+  /// One scan. With `noise`, the Cramér-Rao bound of every truth rack (the others occlude
+  /// it) from this scan's beams, under that range noise.
   void Add(const std::string& scene, const LogRecord& record, const Points2& points_sensor,
-           const DetectionResult& result);
+           const DetectionResult& result, const RangeNoise* noise = nullptr);
 
   const std::map<std::string, SceneStats>& scenes() const { return scenes_; }
   SceneStats Total() const;
@@ -79,6 +101,10 @@ class Evaluation {
   std::vector<ScoredLabel> roi_labels_;
   std::vector<Failure> failures_;
 };
+
+/// The range noise the simulator wrote in a log's header comment ("... noise sigma 0.01 m +
+/// 0.002 * range, ..."; simulate_command.cc), or nullopt for any other comment.
+std::optional<RangeNoise> SimulatorNoise(const std::string& comment);
 
 /// Scene name of a log: its file name without directories and recording extensions.
 std::string SceneName(const std::string& path);

@@ -194,6 +194,18 @@ void ReadMounting(TableReader& r, MountingConfig* c) {
   r.RejectUnknown();
 }
 
+void ReadSensorNoise(TableReader& r, const toml::table& t, SensorNoiseConfig* c) {
+  const auto non_negative = [](double v) {
+    return v >= 0.0 ? std::string() : "must be >= 0, got " + std::to_string(v);
+  };
+  r.Double("sigma", &c->sigma, non_negative);
+  r.Double("sigma_rel", &c->sigma_rel, non_negative);
+  r.RejectUnknown();
+  if (c->sigma == 0.0 && c->sigma_rel == 0.0) {
+    r.FailAt(t.source(), "sensor: sigma and sigma_rel are both 0 (a sensor without noise)");
+  }
+}
+
 void ReadLog(TableReader& r, LogConfig* c) {
   if (const toml::node* n = r.Raw("level")) {
     const auto* s = n->as_string();
@@ -236,6 +248,10 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
   if (const toml::table* t = top.Table("mounting")) {
     TableReader r = top.Sub(*t, "mounting");
     ReadMounting(r, &config.mounting);
+  }
+  if (const toml::table* t = top.Table("sensor")) {
+    TableReader r = top.Sub(*t, "sensor");
+    ReadSensorNoise(r, *t, &config.sensor);
   }
   if (const toml::table* t = top.Table("log")) {
     TableReader r = top.Sub(*t, "log");

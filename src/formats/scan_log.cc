@@ -94,6 +94,7 @@ class NativeScanLog : public ScanSource {
   std::optional<LogRecord> Next() override;
   std::vector<SensorSpec> sensors() const override { return {sensor_}; }
   const std::string& path() const override { return name_; }
+  std::vector<std::string> header_comments() const override { return header_comments_; }
 
  private:
   [[noreturn]] void Fail(std::uint64_t line, const std::string& what) const {
@@ -118,6 +119,8 @@ class NativeScanLog : public ScanSource {
   std::string pending_;
   std::uint64_t pending_number_ = 0;
   std::string line_;  // reused buffer
+  std::vector<std::string> header_comments_;  // the comments before the first scan line
+  bool in_header_ = true;
 };
 
 bool NativeScanLog::ReadRawLine(std::string* line, std::uint64_t* number) {
@@ -142,6 +145,10 @@ bool NativeScanLog::NextContentLine(std::string* line, std::uint64_t* number) {
   while (ReadRawLine(line, number)) {
     std::size_t i = 0;
     while (i < line->size() && IsSpace((*line)[i])) ++i;
+    if (i < line->size() && (*line)[i] == '#' && in_header_) {
+      const std::size_t text = i + 1 < line->size() && (*line)[i + 1] == ' ' ? i + 2 : i + 1;
+      header_comments_.push_back(line->substr(text));
+    }
     if (i == line->size() || (*line)[i] == '#') continue;
     return true;
   }
@@ -326,6 +333,7 @@ std::optional<LogRecord> NativeScanLog::Next() {
       Fail(number, "unknown record " + Quote(keyword) + " (expected scan, truth or intensity)");
     }
   }
+  in_header_ = false;
   LogRecord rec;
   ParseScan(line_, number, &rec);
   // The scan's trailing truth and intensity lines; the first other line is kept for the

@@ -201,6 +201,20 @@ TEST(ConfigTest, TheOriginPlacesEachValueForTheChecksAfterParsing) {
   EXPECT_TRUE(ParseDaemonConfig("", "e.toml").origin.places.empty());
 }
 
+TEST(ConfigTest, SensorNoiseIsReadAndChecked) {
+  const DaemonConfig c = ParseDaemonConfig("[sensor]\nsigma = 0.02\nsigma_rel = 0\n", "t.toml");
+  EXPECT_EQ(c.sensor.sigma, 0.02);
+  EXPECT_EQ(c.sensor.sigma_rel, 0.0);
+  EXPECT_EQ(ParseDaemonConfig("", "t.toml").sensor.sigma, 0.010);
+  EXPECT_EQ(ParseDaemonConfig("", "t.toml").sensor.sigma_rel, 0.002);
+  const ConfigError negative = ExpectError("[sensor]\nsigma = -0.01\n");
+  EXPECT_EQ(negative.line(), 2);
+  EXPECT_NE(negative.reason().find("sensor.sigma: must be >= 0"), std::string::npos) << negative.what();
+  const ConfigError none = ExpectError("[sensor]\nsigma = 0\nsigma_rel = 0\n");
+  EXPECT_NE(none.reason().find("both 0"), std::string::npos) << none.what();
+  EXPECT_NE(ExpectError("[sensor]\nsigma_abs = 0.01\n").reason().find("sigma_abs"), std::string::npos);
+}
+
 TEST(ConfigTest, MissingFileIsAConfigError) {
   EXPECT_THROW(LoadDaemonConfig("/nonexistent/rackdetd.toml"), ConfigError);
 }
@@ -517,6 +531,8 @@ TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {
                           "mounting.x",
                           "mounting.y",
                           "mounting.yaw",
+                          "sensor.sigma",
+                          "sensor.sigma_rel",
                           "log.level",
                           "log.burst",
                           "log.interval_s"}) {
@@ -551,6 +567,8 @@ TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {
   EXPECT_EQ(example.mounting.T_base_sensor.x, empty.mounting.T_base_sensor.x);
   EXPECT_EQ(example.mounting.T_base_sensor.y, empty.mounting.T_base_sensor.y);
   EXPECT_EQ(example.mounting.T_base_sensor.yaw, empty.mounting.T_base_sensor.yaw);
+  EXPECT_EQ(example.sensor.sigma, empty.sensor.sigma);
+  EXPECT_EQ(example.sensor.sigma_rel, empty.sensor.sigma_rel);
   EXPECT_EQ(example.log.level, empty.log.level);
   EXPECT_EQ(example.log.burst, empty.log.burst);
   EXPECT_EQ(example.log.interval_s, empty.log.interval_s);

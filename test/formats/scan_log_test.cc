@@ -449,3 +449,23 @@ TEST(ScanLogTest, NextReadsIncrementallyFromAnEndlessStream) {
 
 }  // namespace
 }  // namespace rackdet
+
+namespace rackdet {
+namespace {
+
+// The comments before the first scan are kept (the simulator writes its settings there);
+// later ones are not.
+TEST(ScanLogTest, KeepsTheCommentsBeforeTheFirstScan) {
+  auto src = OpenScanLog(std::make_unique<std::istringstream>(
+                             "# first\nrackdet-scanlog 1\n#second\nsensor s 0 0.1 3 0.05 20 0.1\n"
+                             "# noise sigma 0.01 m\n\nscan 0 1 2 3\n# later\nscan 0.1 1 2 3\n"),
+                         "mem.log");
+  ASSERT_TRUE(src->Next());
+  EXPECT_EQ(src->header_comments(),
+            (std::vector<std::string>{"first", "second", "noise sigma 0.01 m"}));
+  ASSERT_TRUE(src->Next());
+  EXPECT_EQ(src->header_comments().size(), 3u);
+}
+
+}  // namespace
+}  // namespace rackdet

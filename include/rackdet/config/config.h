@@ -71,6 +71,15 @@ struct MountingConfig {
   Pose2 T_base_sensor;  ///< x, y [m], yaw [rad]
 };
 
+/// [sensor]: the sensor's range noise, sigma(r) = sqrt(sigma^2 + (sigma_rel * r)^2), as the
+/// simulator draws it (two independent Gaussians). rackdetd does not use it; `rackdet eval
+/// --config FILE` takes it for the Cramér-Rao bound of recordings that do not carry the
+/// simulator's noise line (real sensors). README ("Accuracy and speed") says how to measure it.
+struct SensorNoiseConfig {
+  double sigma = 0.010;      ///< [m] constant part, >= 0
+  double sigma_rel = 0.002;  ///< [-] per metre of range, >= 0; not both 0
+};
+
 enum class LogLevel { kError = 0, kWarning = 1, kInfo = 2, kDebug = 3 };
 
 /// [log]
@@ -123,6 +132,7 @@ struct DaemonConfig {
   OutputConfig output;
   DetectorSection detector;
   MountingConfig mounting;
+  SensorNoiseConfig sensor;
   LogConfig log;
   ConfigOrigin origin;  ///< set by ParseDaemonConfig; not a setting
 };

@@ -55,6 +55,10 @@ class ScanSource {
   virtual std::vector<SensorSpec> sensors() const = 0;
   virtual std::uint64_t skipped() const { return 0; }
   virtual const std::string& path() const = 0;
+  /// The comment lines before the first scan (the text after '#' and one blank), e.g. the
+  /// simulator's settings; complete once Next() has returned the first scan. Empty for
+  /// formats without comments.
+  virtual std::vector<std::string> header_comments() const { return {}; }
 };
 
 /// Opens a native scan log, plain or gzip (detected by content, not by name). Strict:
