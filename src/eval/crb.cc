@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include <Eigen/Eigenvalues>
@@ -42,6 +43,21 @@ Surface SurfaceAt(const RaycastScene& scene, int primitive, const Point2& dir, d
   // The material point at p moves by (dx, dy) + dyaw * perp(arm); the range by n.v / n.d.
   s.gradient = Eigen::Vector3d(n.x(), n.y(), n.x() * -arm.y() + n.y() * arm.x()) / nd;
   return s;
+}
+
+// The bound is local: each beam is tied to the surface it hits at the truth. A spread that
+// reaches the legs' size (in x, y, or the yaw's motion of the farthest leg) would move the
+// beams off those surfaces, and the bound would say nothing.
+bool WithinItsModel(const RackModel& rack, const Eigen::Matrix3d& covariance,
+                    const CrbConfig& config) {
+  double smallest = std::numeric_limits<double>::infinity(), reach = 0.0;
+  for (const RackLeg& leg : rack.legs) {
+    smallest = std::min(smallest, leg.size);
+    reach = std::max(reach, leg.center.norm());
+  }
+  const double limit = config.max_spread * smallest;
+  return std::sqrt(covariance(0, 0)) <= limit && std::sqrt(covariance(1, 1)) <= limit &&
+         reach * std::sqrt(covariance(2, 2)) <= limit;
 }
 
 }  // namespace
@@ -93,42 +109,33 @@ std::vector<RackCrb> ScanCrb(const std::vector<PlacedRack>& racks, const Scan& s
   for (std::size_t r = 0; r < racks.size(); ++r) {
     if (racks[r].model) scene.AddRackParts(*racks[r].model, racks[r].T_sensor_rack, static_cast<int>(r));
   }
-  // The central rays, then the footprint's edge rays: shared between neighbours (n + 1 of
-  // them) for a footprint of one increment, two per beam otherwise.
   const std::size_t n = scan.ranges.size();
-  const bool shared = !(config.footprint > 0.0);
-  std::vector<double> angles;
-  angles.reserve(shared ? 2 * n + 1 : 3 * n);
-  for (std::size_t i = 0; i < n; ++i) angles.push_back(scan.Angle(i));
-  if (shared) {
-    for (std::size_t k = 0; k <= n; ++k) {
-      angles.push_back(scan.angle_min + (static_cast<double>(k) - 0.5) * scan.angle_increment);
-    }
-  } else {
-    for (std::size_t i = 0; i < n; ++i) {
-      angles.push_back(angles[i] - config.footprint / 2.0);
-      angles.push_back(angles[i] + config.footprint / 2.0);
-    }
-  }
+  std::vector<double> angles(n);
+  for (std::size_t i = 0; i < n; ++i) angles[i] = scan.Angle(i);
   const std::vector<RayHit> hits = CastRays(scene, Point2::Zero(), angles);
 
   std::vector<Eigen::Matrix3d> information(racks.size(), Eigen::Matrix3d::Zero());
   std::vector<std::vector<int>> used(racks.size());
   const double cos_max = std::cos(config.max_incidence);
+  const std::size_t nc = scene.circles.size();
   for (std::size_t i = 0; i < n; ++i) {
     const RayHit& c = hits[i];
     const int r = ObjectRackIndex(c.object);
     if (!c.hit() || r < 0 || ObjectLegIndex(c.object) < 0) continue;
     if (c.range < scan.range_min || c.range > scan.range_max) continue;
-    const std::size_t left = shared ? n + i : n + 2 * i;
-    if (hits[left].primitive != c.primitive || hits[left + 1].primitive != c.primitive) continue;
+    const Point2 dir(std::cos(angles[i]), std::sin(angles[i]));
+    const auto k = static_cast<std::size_t>(c.primitive);
+    if (k >= nc) {  // a square leg's face: not at its ends
+      const RaycastScene::Segment& face = scene.segments[k - nc];
+      const Point2 p = c.range * dir;
+      if ((p - face.a).norm() < config.edge_margin || (p - face.b).norm() < config.edge_margin) continue;
+    }
     const double sigma = noise.Sigma(c.range);
     if (config.measured_gate_sigmas > 0.0 &&
         !(scan.IsValid(i) && std::abs(scan.ranges[i] - c.range) <= config.measured_gate_sigmas * sigma)) {
       continue;
     }
     const PlacedRack& rack = racks[static_cast<std::size_t>(r)];
-    const Point2 dir(std::cos(angles[i]), std::sin(angles[i]));
     const Surface s = SurfaceAt(scene, c.primitive, dir, c.range,
                                 Point2(rack.T_sensor_rack.x, rack.T_sensor_rack.y));
     if (std::cos(s.incidence) < cos_max) continue;
@@ -141,6 +148,10 @@ std::vector<RackCrb> ScanCrb(const std::vector<PlacedRack>& racks, const Scan& s
     out.push_back(CrbFromInformation(information[r], static_cast<int>(used[r].size()),
                                      config.min_eigen_ratio));
     out.back().beam_index = std::move(used[r]);
+    if (out.back().bounded && !WithinItsModel(*racks[r].model, out.back().covariance, config)) {
+      out.back().bounded = false;
+      out.back().covariance.setZero();
+    }
   }
   return out;
 }

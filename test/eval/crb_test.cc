@@ -115,15 +115,27 @@ TEST(CrbTest, EdgeAndGrazingBeamsAreSkipped) {
   const std::vector<BeamHit> hits = CastBeamsAtRack(rack, T, all);
   int on_legs = 0;
   for (const BeamHit& h : hits) on_legs += h.hit;
-  // Each leg's outermost beams (the footprint straddles its silhouette) and the beams at its
-  // corner are left out.
-  EXPECT_LT(crb.beams, on_legs - 4);
+  EXPECT_LT(crb.beams, on_legs);
+  // A wider margin at the faces' ends, a smaller angle to the normal: fewer beams, each
+  // within the limits.
+  CrbConfig wide = NoGate();
+  wide.edge_margin = 0.01;
+  EXPECT_LT(ScanCrb({{&rack, T}}, scan, RangeNoise{}, wide)[0].beams, crb.beams);
   CrbConfig strict = NoGate();
   strict.max_incidence = DegToRad(30.0);
   const RackCrb steep = ScanCrb({{&rack, T}}, scan, RangeNoise{}, strict)[0];
   EXPECT_LT(steep.beams, crb.beams);
   for (const int i : steep.beam_index) {
     EXPECT_LE(hits[static_cast<std::size_t>(i)].incidence, DegToRad(30.0));
+  }
+  // The hits on the faces keep clear of the corners: in the leg's frame, 2 mm from them.
+  for (const int i : crb.beam_index) {
+    const BeamHit& h = hits[static_cast<std::size_t>(i)];
+    const Point2 p = T.Inverse() * Point2(h.range * std::cos(all[static_cast<std::size_t>(i)]),
+                                          h.range * std::sin(all[static_cast<std::size_t>(i)]));
+    const Point2 q = p - rack.legs[static_cast<std::size_t>(h.leg)].center;
+    const double along = std::min(std::abs(q.x()), std::abs(q.y()));  // along its face
+    EXPECT_LE(along, 0.025 - 0.002 + 1e-9) << "beam " << i;
   }
 }
 
@@ -141,6 +153,14 @@ TEST(CrbTest, TooLittleToBoundIsNoBound) {
       ScanCrb({{&one, Pose2(-2.0, 0.0, 0.0)}}, scan, RangeNoise{}, NoGate())[0];
   EXPECT_EQ(behind.beams, 0);
   EXPECT_FALSE(behind.bounded);
+  // Far away, few beams: a bound wider than half a leg is outside its model.
+  const RackModel four = RoundRack();
+  const RackCrb far = ScanCrb({{&four, Pose2(8.0, 0.0, 0.3)}}, scan, RangeNoise{}, NoGate())[0];
+  EXPECT_GE(far.beams, 3);
+  EXPECT_FALSE(far.bounded);
+  CrbConfig loose = NoGate();
+  loose.max_spread = 1e9;
+  EXPECT_TRUE(ScanCrb({{&four, Pose2(8.0, 0.0, 0.3)}}, scan, RangeNoise{}, loose)[0].bounded);
   EXPECT_FALSE(CrbFromInformation(Eigen::Matrix3d::Identity(), 2).bounded);
   EXPECT_TRUE(CrbFromInformation(Eigen::Matrix3d::Identity(), 3).bounded);
 }
@@ -168,7 +188,8 @@ TEST(CrbTest, AnotherRackInFrontHidesLegsAndTheGateDropsWhatTheRecordingDoesNotS
   EXPECT_EQ(gated.beams, alone.beams - 2);
 }
 
-// The Monte-Carlo check: Gauss-Newton least squares on Gaussian ranges at the truth
+// The Monte-Carlo check: least squares (Levenberg-Marquardt, i.e. damped Gauss-Newton)
+// on Gaussian ranges at the truth
 // reaches the bound. Each beam keeps the surface it hit at the truth (the bound's model: a
 // smooth range function per beam), a square leg's face as its line, a round leg as its circle.
 struct TiedBeam {

@@ -12,19 +12,19 @@
 // range by n.v / n.d; so grad h = (n_x, n_y, n.perp(p - t)) / n.d, t the rack origin and
 // perp(u) = (-u_y, u_x). (A circle's tangential motion leaves the surface where it is.)
 //
-// Beams that count (ScanCrb), each defined at the truth, without noise:
-//   - the first hit of the central ray, against every rack placed (legs and panels: the
-//     scan's other truth racks occlude), is a leg of this rack, within the scan's range limits;
-//   - no edge: both edge rays of the beam's footprint (CrbConfig::footprint) hit the same
-//     primitive as the central ray (the same face of a square leg, the same round leg), so a
-//     beam whose footprint straddles a leg's silhouette or a square leg's corner is skipped
-//     (these are the beams the simulator turns into mixed pixels);
+// Beams that count (ScanCrb), each judged at the truth, without noise:
+//   - the first hit of the beam's ray, against every rack placed (legs and panels: the scan's
+//     other truth racks occlude), is a leg of this rack, within the scan's range limits;
+//   - no edge: on a square leg the hit is at least CrbConfig::edge_margin from the ends of
+//     its face (a corner or the leg's silhouette, where the range is not smooth in the pose);
 //   - no graze: the angle between the beam and the surface normal is at most
-//     CrbConfig::max_incidence (near the tangent the range is not a smooth function of the
-//     pose at the noise's scale);
+//     CrbConfig::max_incidence (near the tangent, and so near a round leg's silhouette, the
+//     range is not a smooth function of the pose at the noise's scale);
 //   - with CrbConfig::measured_gate_sigmas > 0, the recorded range of that beam is valid and
-//     within that many sigma of the noise-free leg range: what is not in the racks placed
-//     (people, clutter, walls) and hides the leg, and dropouts, are not counted.
+//     within that many sigma of the noise-free leg range: what is not among the racks placed
+//     (people, clutter, walls) and hides the leg, dropouts, spurious returns and the mixed
+//     pixels at a leg's silhouette are not counted.
+// A rack has a bound when J is well conditioned and the bound stays local (max_spread).
 //
 // Pure computation; thread-safe (no state).
 #pragma once
@@ -49,14 +49,16 @@ struct RangeNoise {
 /// Which beams count (see the file comment).
 struct CrbConfig {
   double max_incidence = DegToRad(75.0);  ///< [rad] beam to surface normal, at most
-  /// [rad] width of a beam's footprint, its edge rays at +- half of it; 0: one angle
-  /// increment (the simulator's default footprint).
-  double footprint = 0.0;
+  double edge_margin = 0.002;  ///< [m] a hit on a square leg's face this close to its end: skipped
   /// Recorded range within this many sigma of the noise-free one; 0: ranges not looked at.
   double measured_gate_sigmas = 5.0;
   /// J's smallest eigenvalue below this fraction of its largest (yaw in rad scaled by 1 m):
   /// no bound. Catches fewer than 3 beams, a single face, a single round leg.
   double min_eigen_ratio = 1e-9;
+  /// The bound is local (each beam tied to the surface it hits at the truth): a bound whose
+  /// standard deviation in x or y, or in yaw times the farthest leg's distance from the rack
+  /// origin, exceeds this fraction of the smallest leg's size is no bound.
+  double max_spread = 0.5;
 };
 
 /// A rack placed in the sensor frame. `model` is not owned.
