@@ -48,7 +48,8 @@ void AddOptions(CLI::App& app, EvalOptions* o) {
   app.add_option("--misses", o->misses_path,
                  "write the missed racks and false detections, JSON Lines")
       ->type_name("FILE");
-  app.add_flag("--no-oracle", o->no_oracle, "leave out the oracle's pose error floor");
+  app.add_flag("--no-oracle", o->no_oracle,
+               "leave out the oracle (least squares on the points on the legs)");
   AddNumber(app, "--max-scans", &o->max_scans, "only the first N scans of each log, 0: all")
       ->type_name("N");
   app.add_option("--topic", o->topic,
@@ -66,7 +67,8 @@ std::string Fmt(const char* fmt, double v) {
 
 std::string NoiseText(const RangeNoise& n) {
   char buf[128];
-  std::snprintf(buf, sizeof buf, "sigma(r) = sqrt((%g mm)^2 + (%g %% of r)^2)", 1000 * n.sigma, 100 * n.sigma_rel);
+  std::snprintf(buf, sizeof buf, "sigma(r) = sqrt((%g mm)^2 + (%g %% of r)^2)", 1000 * n.sigma,
+                100 * n.sigma_rel);
   return buf;
 }
 
@@ -94,10 +96,11 @@ void PrintBandTable(std::ostream& out, const std::string& scene, const SceneStat
     const CrbStats& c = band.crb;
     if (c.racks > 0) {
       const PoseErrorStats& ce = c.errors;
-      std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", Fmt("%.2f", 1000 * c.CrbX()).c_str(),
-                    Fmt("%.2f", 1000 * c.CrbY()).c_str(), Fmt("%.3f", RadToDeg(c.CrbYaw())).c_str(),
-                    Fmt("%.2f", ce.RmseX() / c.CrbX()).c_str(), Fmt("%.2f", ce.RmseY() / c.CrbY()).c_str(),
-                    Fmt("%.2f", ce.RmseYaw() / c.CrbYaw()).c_str());
+      std::snprintf(
+          line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", Fmt("%.2f", 1000 * c.CrbX()).c_str(),
+          Fmt("%.2f", 1000 * c.CrbY()).c_str(), Fmt("%.3f", RadToDeg(c.CrbYaw())).c_str(),
+          Fmt("%.2f", ce.RmseX() / c.CrbX()).c_str(), Fmt("%.2f", ce.RmseY() / c.CrbY()).c_str(),
+          Fmt("%.2f", ce.RmseYaw() / c.CrbYaw()).c_str());
       out << line;
     }
     out << '\n';
@@ -180,7 +183,8 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
     const SensorNoiseConfig c = LoadDaemonConfig(*o.detector.config).sensor;
     configured = {c.sigma, c.sigma_rel};
   }
-  const std::string configured_from = o.detector.config ? "[sensor] of " + *o.detector.config : "the default [sensor]";
+  const std::string configured_from =
+      o.detector.config ? "[sensor] of " + *o.detector.config : "the default [sensor]";
   std::map<std::string, std::vector<std::string>> noise_sources;  // model and source -> scenes
   std::uint64_t skipped = 0;
   for (const std::string& path : o.logs) {
@@ -235,13 +239,15 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
                   "t/orc");
     out << line;
   }
-  std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", "crb_x", "crb_y", "crb_t", "x/crb", "y/crb",
-                "t/crb");
+  std::snprintf(line, sizeof line, "  %6s %6s %6s  %5s %5s %5s", "crb_x", "crb_y", "crb_t", "x/crb",
+                "y/crb", "t/crb");
   out << line << '\n';
   for (const auto& [name, s] : eval.scenes()) PrintBandTable(out, name, s, oracle);
   PrintBandTable(out, "TOTAL", total, oracle);
-  out << "crb: the Cramer-Rao bound, the accuracy target (sqrt of the mean of the racks' bounds' variances);\n"
-         "x/crb: the detector's RMSE on the same racks over it. orc: least squares on the points on the legs\n"
+  out << "crb: the Cramer-Rao bound, the accuracy target (sqrt of the mean of the racks' "
+         "bounds' variances);\n"
+         "x/crb: the detector's RMSE on the same racks over it. orc: least squares on the "
+         "points on the legs\n"
          "from the truth. Range noise of the bound:\n";
   for (const auto& [model, scenes] : noise_sources) {
     out << "  " << model << ": " << scenes.size() << (scenes.size() == 1 ? " log\n" : " logs\n");

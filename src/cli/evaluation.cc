@@ -38,12 +38,15 @@ void CrbStats::Merge(const CrbStats& o) {
   var_x += o.var_x;
   var_y += o.var_y;
   var_yaw += o.var_yaw;
-  for (std::size_t i = 0; i < o.errors.count(); ++i) errors.Add(o.errors.dx[i], o.errors.dy[i], o.errors.dyaw[i]);
+  for (std::size_t i = 0; i < o.errors.count(); ++i)
+    errors.Add(o.errors.dx[i], o.errors.dy[i], o.errors.dyaw[i]);
 }
 
 double CrbStats::CrbX() const { return racks ? std::sqrt(var_x / double(racks)) : std::nan(""); }
 double CrbStats::CrbY() const { return racks ? std::sqrt(var_y / double(racks)) : std::nan(""); }
-double CrbStats::CrbYaw() const { return racks ? std::sqrt(var_yaw / double(racks)) : std::nan(""); }
+double CrbStats::CrbYaw() const {
+  return racks ? std::sqrt(var_yaw / double(racks)) : std::nan("");
+}
 
 std::optional<RangeNoise> SimulatorNoise(const std::string& comment) {
   const std::string key = "noise sigma ";
@@ -110,7 +113,8 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
   std::vector<RackCrb> crb;
   if (noise) {
     std::vector<PlacedRack> placed;
-    for (const TruthRack& truth : record.truth) placed.push_back({FindRack(models_, truth.rack), truth.T_sensor_rack});
+    for (const TruthRack& truth : record.truth)
+      placed.push_back({FindRack(models_, truth.rack), truth.T_sensor_rack});
     crb = ScanCrb(placed, record.scan, *noise);
   }
 

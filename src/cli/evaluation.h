@@ -23,7 +23,7 @@ struct CrbStats {
   long racks = 0;      ///< matched racks with a bound
   long unbounded = 0;  ///< matched racks without one (too few beams that count)
   double var_x = 0.0, var_y = 0.0, var_yaw = 0.0;  ///< [m^2], [m^2], [rad^2] summed over racks
-  PoseErrorStats errors;  ///< the detector's errors on these racks
+  PoseErrorStats errors;                           ///< the detector's errors on these racks
 
   void Add(const RackCrb& crb, double ex, double ey, double eyaw);
   void Merge(const CrbStats& other);

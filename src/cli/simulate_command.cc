@@ -135,6 +135,8 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
   }
   writer.WriteComment(command);
   {
+    // `rackdet eval` reads the noise from this line ("noise sigma A m + B * range",
+    // SimulatorNoise in evaluation.h) for the Cramér-Rao bound: keep its form.
     std::ostringstream os;
     os << "scenario " << config.scenario << ", sensor " << config.sensor.name << ", target "
        << config.target_rack << ", racks " << Join(rack_names) << ", seed " << config.seed << ", "

@@ -1,12 +1,11 @@
 // The Cramér-Rao bound of a rack's pose (see crb.h), on the simulator's exact ray cast.
 #include "rackdet/eval/crb.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <utility>
-
-#include <Eigen/Eigenvalues>
 
 #include "rackdet/sim/raycast.h"
 
@@ -64,8 +63,7 @@ bool WithinItsModel(const RackModel& rack, const Eigen::Matrix3d& covariance,
 
 double RangeNoise::Sigma(double range) const { return std::hypot(sigma, sigma_rel * range); }
 
-RackCrb CrbFromInformation(const Eigen::Matrix3d& information, int beams,
-                           double min_eigen_ratio) {
+RackCrb CrbFromInformation(const Eigen::Matrix3d& information, int beams, double min_eigen_ratio) {
   RackCrb out;
   out.beams = beams;
   out.information = information;
@@ -74,8 +72,8 @@ RackCrb CrbFromInformation(const Eigen::Matrix3d& information, int beams,
   if (eig.info() != Eigen::Success) return out;
   const Eigen::Vector3d lambda = eig.eigenvalues();  // increasing
   if (!(lambda(2) > 0.0) || !(lambda(0) > min_eigen_ratio * lambda(2))) return out;
-  out.covariance = eig.eigenvectors() * lambda.cwiseInverse().asDiagonal() *
-                   eig.eigenvectors().transpose();
+  out.covariance =
+      eig.eigenvectors() * lambda.cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
   out.bounded = true;
   return out;
 }
@@ -107,7 +105,8 @@ std::vector<RackCrb> ScanCrb(const std::vector<PlacedRack>& racks, const Scan& s
                              const RangeNoise& noise, const CrbConfig& config) {
   RaycastScene scene;
   for (std::size_t r = 0; r < racks.size(); ++r) {
-    if (racks[r].model) scene.AddRackParts(*racks[r].model, racks[r].T_sensor_rack, static_cast<int>(r));
+    if (racks[r].model)
+      scene.AddRackParts(*racks[r].model, racks[r].T_sensor_rack, static_cast<int>(r));
   }
   const std::size_t n = scan.ranges.size();
   std::vector<double> angles(n);
@@ -128,18 +127,21 @@ std::vector<RackCrb> ScanCrb(const std::vector<PlacedRack>& racks, const Scan& s
     if (k >= nc) {  // a square leg's face: not at its ends
       const RaycastScene::Segment& face = scene.segments[k - nc];
       const Point2 p = c.range * dir;
-      if ((p - face.a).norm() < config.edge_margin || (p - face.b).norm() < config.edge_margin) continue;
+      if ((p - face.a).norm() < config.edge_margin || (p - face.b).norm() < config.edge_margin)
+        continue;
     }
     const double sigma = noise.Sigma(c.range);
     if (config.measured_gate_sigmas > 0.0 &&
-        !(scan.IsValid(i) && std::abs(scan.ranges[i] - c.range) <= config.measured_gate_sigmas * sigma)) {
+        !(scan.IsValid(i) &&
+          std::abs(scan.ranges[i] - c.range) <= config.measured_gate_sigmas * sigma)) {
       continue;
     }
     const PlacedRack& rack = racks[static_cast<std::size_t>(r)];
     const Surface s = SurfaceAt(scene, c.primitive, dir, c.range,
                                 Point2(rack.T_sensor_rack.x, rack.T_sensor_rack.y));
     if (std::cos(s.incidence) < cos_max) continue;
-    information[static_cast<std::size_t>(r)] += s.gradient * s.gradient.transpose() / (sigma * sigma);
+    information[static_cast<std::size_t>(r)] +=
+        s.gradient * s.gradient.transpose() / (sigma * sigma);
     used[static_cast<std::size_t>(r)].push_back(static_cast<int>(i));
   }
   std::vector<RackCrb> out;

@@ -524,22 +524,24 @@ TEST(CliEvalTest, ReportsRecallAndWritesJsonAndPlots) {
 TEST(CliEvalTest, ReportsTheCramerRaoBoundWithTheSimulatorsNoise) {
   const fs::path dir = TestDir();
   const std::string log = (dir / "under.scanlog").string();
-  ASSERT_EQ(RunCli({"simulate", "--scenario", "under-rack", "--sensor", "ust10lx", "--seed", "4", "--scans", "6",
-                    "--noise-sigma", "0.005", "--out", log, "--models", kModels})
+  ASSERT_EQ(RunCli({"simulate", "--scenario", "under-rack", "--sensor", "ust10lx", "--seed", "4",
+                    "--scans", "6", "--noise-sigma", "0.005", "--out", log, "--models", kModels})
                 .exit_code,
             0);
   const std::string json = (dir / "eval.json").string();
   const CliResult r = RunCli({"eval", log, "--models", kModels, "--json", json});
   ASSERT_EQ(r.exit_code, 0) << r;
   EXPECT_TRUE(Contains(r.out, "crb_x  crb_y  crb_t  x/crb y/crb t/crb")) << r;
-  EXPECT_TRUE(Contains(r.out, "sigma(r) = sqrt((5 mm)^2 + (0.2 % of r)^2) (the simulator's, in the log): 1 log"))
+  EXPECT_TRUE(Contains(
+      r.out, "sigma(r) = sqrt((5 mm)^2 + (0.2 % of r)^2) (the simulator's, in the log): 1 log"))
       << r;
   const std::string j = Slurp(json);
   const std::size_t under = j.find("\"under\":{");
   ASSERT_NE(under, std::string::npos) << j;
   const std::size_t crb = j.find("\"crb\":{\"racks\":6,\"unbounded\":0,", under);
   ASSERT_NE(crb, std::string::npos) << j;
-  for (const char* key : {"\"crb_x_mm\":", "\"crb_yaw_deg\":", "\"ratio_x\":", "\"ratio_y\":", "\"ratio_yaw\":"}) {
+  for (const char* key :
+       {"\"crb_x_mm\":", "\"crb_yaw_deg\":", "\"ratio_x\":", "\"ratio_y\":", "\"ratio_yaw\":"}) {
     const std::size_t at = j.find(key, crb);
     ASSERT_NE(at, std::string::npos) << key << " in " << j;
     const double value = std::strtod(j.c_str() + at + std::strlen(key), nullptr);

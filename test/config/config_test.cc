@@ -209,10 +209,12 @@ TEST(ConfigTest, SensorNoiseIsReadAndChecked) {
   EXPECT_EQ(ParseDaemonConfig("", "t.toml").sensor.sigma_rel, 0.002);
   const ConfigError negative = ExpectError("[sensor]\nsigma = -0.01\n");
   EXPECT_EQ(negative.line(), 2);
-  EXPECT_NE(negative.reason().find("sensor.sigma: must be >= 0"), std::string::npos) << negative.what();
+  EXPECT_NE(negative.reason().find("sensor.sigma: must be >= 0"), std::string::npos)
+      << negative.what();
   const ConfigError none = ExpectError("[sensor]\nsigma = 0\nsigma_rel = 0\n");
   EXPECT_NE(none.reason().find("both 0"), std::string::npos) << none.what();
-  EXPECT_NE(ExpectError("[sensor]\nsigma_abs = 0.01\n").reason().find("sigma_abs"), std::string::npos);
+  EXPECT_NE(ExpectError("[sensor]\nsigma_abs = 0.01\n").reason().find("sigma_abs"),
+            std::string::npos);
 }
 
 TEST(ConfigTest, MissingFileIsAConfigError) {

@@ -2,12 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "rackdet/sim/simulator.h"
 #include "support/test_racks.h"
@@ -149,8 +148,7 @@ TEST(CrbTest, TooLittleToBoundIsNoBound) {
   EXPECT_FALSE(single.bounded);
   EXPECT_EQ(single.covariance, Eigen::Matrix3d::Zero());
   // Behind the sensor's field of view: no beam.
-  const RackCrb behind =
-      ScanCrb({{&one, Pose2(-2.0, 0.0, 0.0)}}, scan, RangeNoise{}, NoGate())[0];
+  const RackCrb behind = ScanCrb({{&one, Pose2(-2.0, 0.0, 0.0)}}, scan, RangeNoise{}, NoGate())[0];
   EXPECT_EQ(behind.beams, 0);
   EXPECT_FALSE(behind.bounded);
   // Far away, few beams: a bound wider than half a leg is outside its model.
@@ -193,9 +191,9 @@ TEST(CrbTest, AnotherRackInFrontHidesLegsAndTheGateDropsWhatTheRecordingDoesNotS
 // reaches the bound. Each beam keeps the surface it hit at the truth (the bound's model: a
 // smooth range function per beam), a square leg's face as its line, a round leg as its circle.
 struct TiedBeam {
-  Point2 dir;                      // sensor frame
+  Point2 dir;  // sensor frame
   bool round = false;
-  Point2 in_rack = Point2::Zero(); // round: the leg's centre; square: the hit point
+  Point2 in_rack = Point2::Zero();         // round: the leg's centre; square: the hit point
   Point2 normal_in_rack = Point2::Zero();  // square: the face's normal
   double radius = 0.0;
 };

@@ -29,9 +29,8 @@
 // Pure computation; thread-safe (no state).
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "rackdet/core/types.h"
 
@@ -41,8 +40,8 @@ namespace rackdet {
 /// range_sigma_proportional are two independent Gaussians):
 /// sigma(r) = sqrt(sigma^2 + (sigma_rel * r)^2).
 struct RangeNoise {
-  double sigma = 0.010;      ///< [m] constant part
-  double sigma_rel = 0.002;  ///< [-] per metre of range
+  double sigma = 0.010;              ///< [m] constant part
+  double sigma_rel = 0.002;          ///< [-] per metre of range
   double Sigma(double range) const;  ///< [m] at `range` [m]
 };
 
@@ -69,8 +68,8 @@ struct PlacedRack {
 
 /// The bound for one rack. Pose components are x [m], y [m], yaw [rad] of T_sensor_rack.
 struct RackCrb {
-  bool bounded = false;  ///< J is well conditioned: `covariance` holds J^-1
-  int beams = 0;         ///< beams that count
+  bool bounded = false;         ///< J is well conditioned: `covariance` holds J^-1
+  int beams = 0;                ///< beams that count
   std::vector<int> beam_index;  ///< which: indices into the scan's beams, increasing
   Eigen::Matrix3d information = Eigen::Matrix3d::Zero();  ///< J [1/m^2, 1/(m rad), 1/rad^2]
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();   ///< J^-1 when bounded, else zero
@@ -78,10 +77,10 @@ struct RackCrb {
 
 /// One ray against one rack alone: its noise-free first hit and the gradient of the range.
 struct BeamHit {
-  bool hit = false;    ///< the ray hits a leg of the rack (not a panel)
-  int leg = -1;        ///< index into RackModel::legs
-  int primitive = -1;  ///< which surface: a round leg, or one face of a square leg
-  double range = 0.0;  ///< [m]
+  bool hit = false;        ///< the ray hits a leg of the rack (not a panel)
+  int leg = -1;            ///< index into RackModel::legs
+  int primitive = -1;      ///< which surface: a round leg, or one face of a square leg
+  double range = 0.0;      ///< [m]
   double incidence = 0.0;  ///< [rad] between the ray and the surface normal
   Eigen::Vector3d gradient = Eigen::Vector3d::Zero();  ///< d range / d (x [m], y [m], yaw [rad])
 };
