@@ -190,6 +190,7 @@ class ChunkSearch {
   }
 
  private:
+  bool SameCells(int a, int b) const;
   bool Full() const { return static_cast<int>(s_.best.size()) >= config_.max_candidates; }
   void AddBlocks(int k, int band, int group, std::uint64_t sums, unsigned mask);
   void Select(int k);
@@ -218,6 +219,10 @@ class ChunkSearch {
   const std::ptrdiff_t* free_offsets_ = nullptr;
   std::size_t free_count_ = 0;
   int needed_ = 0;  ///< the hit count (of a bound or of an origin) not pruned
+  // The last heading Collect bounded (-1: none yet), its needed_ and first block.
+  int last_collected_ = -1;
+  int last_needed_ = 0;
+  std::size_t last_begin_ = 0;
 };
 
 void ChunkSearch::Select(int k) {
@@ -246,9 +251,35 @@ void ChunkSearch::UpdateNeeded() {
   }
 }
 
+bool ChunkSearch::SameCells(int a, int b) const {
+  const std::vector<CellOffset>& p = m_.heading(a).points;
+  const std::vector<CellOffset>& q = m_.heading(b).points;
+  if (p.size() != q.size()) return false;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (!p[i].SameCell(q[i])) return false;
+  }
+  return true;
+}
+
 void ChunkSearch::Collect(int k) {
   Select(k);
   if (needed_ > n_) return;
+  // Neighbouring headings often round every point to the same cells (a step moves a leg by
+  // half a cell): their blocks' bounds are then the previous heading's, in the same order.
+  const std::size_t begin = s_.blocks.size();
+  if (last_collected_ >= 0 && needed_ == last_needed_ && SameCells(last_collected_, k)) {
+    for (std::size_t i = last_begin_; i < begin; ++i) {
+      MatchChunk::Block b = s_.blocks[i];
+      b.heading = k;
+      s_.blocks.push_back(b);
+    }
+    last_collected_ = k;
+    last_begin_ = begin;
+    return;
+  }
+  last_collected_ = k;
+  last_needed_ = needed_;
+  last_begin_ = begin;
   s_.coarse_offsets.clear();
   for (const CellOffset& o : h_->points) {
     s_.coarse_offsets.push_back(grids_.CoarseIndex(window_.col_min + o.dx, window_.row_min + o.dy));
