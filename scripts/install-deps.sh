@@ -26,6 +26,7 @@ host_pkgs=(
   nlohmann-json3-dev  # header-only, Architecture: all: serves the armhf build too
   libopencv-core-dev libopencv-imgproc-dev  # test/bench/opencv_bench.cc only
   socat python3 systemd
+  valgrind  # scripts/cost.sh: the steady-state allocation check of scripts/test.sh
 )
 
 if [[ $want_armhf -eq 1 ]] && ! dpkg --print-foreign-architectures | grep -qx armhf; then

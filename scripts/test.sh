@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test command README.md gives: installs the dependencies (unless --no-deps), builds and
-# runs the whole suite for the host, then cross-builds for the i.MX6Q (armhf) and runs the
+# runs the whole suite for the host, checks that Detect allocates nothing in steady state
+# (scripts/cost.sh under valgrind), then cross-builds for the i.MX6Q (armhf) and runs the
 # same suite under qemu-arm-static; compares the two builds' replays of data/scans; builds
 # and checks the Debian packages and the installed CMake package; runs the suite under the
 # sanitizers and every fuzz target for a bounded time. Exits non-zero if anything fails.
@@ -19,6 +20,12 @@ for preset in host-release armhf; do
   echo "=== ${preset}: tests"
   ctest --preset "$preset" -j"$jobs"
 done
+
+# Detector::Detect allocates nothing in steady state (after 10 scans): a count by valgrind's
+# DHAT, not a time, so it is stable on a loaded machine. 25 scans of one log, about a minute.
+echo "=== steady-state allocations in Detector::Detect (must be 0)"
+bash scripts/cost.sh --build build/host-release --scans 25 --no-stages --max-detect-allocs 0 \
+  data/scans/dock-approach-rack-a-tim571.log.gz
 
 # The ARM build must detect what the host build detects: the same racks on the same scans,
 # poses within 0.1 mm and 0.01 deg, over the whole regression set.

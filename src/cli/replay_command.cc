@@ -56,11 +56,12 @@ int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
   ThreadPool pool(setup.threads);
   const std::string& topic = o.topic;
   std::uint64_t skipped = 0;
+  DetectionResult result;  // reused: Detect allocates nothing once it has grown
   for (const std::string& path : o.logs) {
     const auto source = OpenAnyScanSource(path, topic);
     std::size_t index = 0;
     while (auto rec = source->Next()) {
-      const DetectionResult result = detector->Detect(rec->scan, pool);
+      detector->Detect(rec->scan, pool, {}, &result);
       daemon::JsonWriter w;
       WriteScanJson(w, path, index++, *rec, result);
       out << w.str() << '\n';

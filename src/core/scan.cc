@@ -26,16 +26,22 @@ Points2 ScanToPoints(const Scan& scan) {
 
 ScanPoints ScanToBeamPoints(const Scan& scan) {
   ScanPoints out;
-  out.points.reserve(scan.ranges.size());
-  out.beam.reserve(scan.ranges.size());
-  out.point_of_beam.assign(scan.ranges.size(), -1);
+  ScanToBeamPoints(scan, &out);
+  return out;
+}
+
+void ScanToBeamPoints(const Scan& scan, ScanPoints* out) {
+  out->points.clear();
+  out->beam.clear();
+  out->points.reserve(scan.ranges.size());
+  out->beam.reserve(scan.ranges.size());
+  out->point_of_beam.assign(scan.ranges.size(), -1);
   for (std::size_t i = 0; i < scan.ranges.size(); ++i) {
     if (!scan.IsValid(i)) continue;
-    out.point_of_beam[i] = static_cast<int>(out.points.size());
-    out.beam.push_back(static_cast<int>(i));
-    out.points.push_back(BeamPoint(scan, i));
+    out->point_of_beam[i] = static_cast<int>(out->points.size());
+    out->beam.push_back(static_cast<int>(i));
+    out->points.push_back(BeamPoint(scan, i));
   }
-  return out;
 }
 
 }  // namespace rackdet

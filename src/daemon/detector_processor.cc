@@ -25,6 +25,9 @@ class DetectorProcessor : public ScanProcessor {
   DetectionResult Process(const Scan& scan, const SearchHint& hint) override {
     return detector_->Detect(scan, pool_, hint);
   }
+  void ProcessInto(const Scan& scan, const SearchHint& hint, DetectionResult* result) override {
+    detector_->Detect(scan, pool_, hint, result);
+  }
   std::vector<std::string> rack_names() const override { return detector_->rack_names(); }
 
  private:

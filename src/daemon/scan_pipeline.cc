@@ -94,7 +94,8 @@ void ScanPipeline::RestartStampOrder() {
 }
 
 void ScanPipeline::PublishResults() {
-  for (ScanDone& done : worker_->TakeResults()) {
+  worker_->TakeResults(&finished_);
+  for (ScanDone& done : finished_) {
     ++stats_.scans_processed;
     if (!done.error.empty()) {
       ++stats_.processor_errors;
@@ -114,6 +115,7 @@ void ScanPipeline::PublishResults() {
     ++stats_.detections_sent;
     hub_.Broadcast(EncodeDetection(m), kMessageDetection);
   }
+  worker_->Recycle(&finished_);  // their buffers serve the next scans
 }
 
 void ScanPipeline::SetDetection(bool enabled) {

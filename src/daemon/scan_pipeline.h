@@ -84,6 +84,7 @@ class ScanPipeline {
   const Logger& log_;
 
   std::unique_ptr<DetectionWorker> worker_;
+  std::vector<ScanDone> finished_;  ///< PublishResults' buffer, handed back to the worker
   std::vector<std::string> racks_;
   bool detection_enabled_ = true;
   SearchHint target_;

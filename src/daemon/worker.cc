@@ -9,6 +9,18 @@
 
 namespace rackdet::daemon {
 
+namespace {
+
+// An empty result, as a default-constructed one, keeping the vectors' capacity.
+void ClearResult(DetectionResult* r) {
+  r->detections.clear();
+  r->rois.clear();
+  r->candidates = r->accepted = 0;
+  r->raster_ms = r->match_ms = r->merge_ms = r->cascade_ms = r->icp_ms = 0;
+}
+
+}  // namespace
+
 double MonotonicNow() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -66,14 +78,28 @@ void DetectionWorker::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
 }
 
 std::vector<ScanDone> DetectionWorker::TakeResults() {
+  std::vector<ScanDone> out;
+  TakeResults(&out);
+  return out;
+}
+
+void DetectionWorker::TakeResults(std::vector<ScanDone>* out) {
+  out->clear();
   std::uint64_t counter = 0;
   // Reset before taking, so a result finished in between raises the eventfd again.
   while (::read(event_fd_, &counter, sizeof counter) < 0 && errno == EINTR) {
   }
   std::lock_guard<std::mutex> lock(mutex_);
-  std::vector<ScanDone> out(std::make_move_iterator(done_.begin()), std::make_move_iterator(done_.end()));
+  for (ScanDone& d : done_) out->push_back(std::move(d));
   done_.clear();
-  return out;
+}
+
+void DetectionWorker::Recycle(std::vector<ScanDone>* done) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (ScanDone& d : *done) spare_.push_back(std::move(d));
+  }
+  done->clear();
 }
 
 bool DetectionWorker::idle() const {
@@ -90,6 +116,7 @@ void DetectionWorker::Run() {
   for (;;) {
     ScanJob job;
     std::shared_ptr<ScanProcessor> processor;
+    ScanDone done;
     {
       std::unique_lock<std::mutex> lock(mutex_);
       cv_.wait(lock, [this] { return stop_ || pending_.has_value(); });
@@ -98,14 +125,21 @@ void DetectionWorker::Run() {
       pending_.reset();
       in_hand_ = true;
       processor = processor_;
+      if (!spare_.empty()) {  // a published result: its buffers are reused
+        done = std::move(spare_.back());
+        spare_.pop_back();
+      }
     }
-    ScanDone done;
+    done.error.clear();
     done.seq = job.seq;
     done.stamp = job.scan.stamp;
     done.received = job.received;
     const double t0 = MonotonicNow();
     try {
-      if (!job.no_valid_beam) done.result = processor->Process(job.scan, job.hint);
+      if (job.no_valid_beam)
+        ClearResult(&done.result);
+      else
+        processor->ProcessInto(job.scan, job.hint, &done.result);
     } catch (const std::exception& e) {
       done.error = e.what();  // reported by the loop; the daemon keeps running
     }

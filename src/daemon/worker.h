@@ -2,13 +2,12 @@
 // result back to the loop through an eventfd. The loop never waits for it.
 //
 // Contract: Submit/CancelPending/SetProcessor/TakeResults/idle are called from the loop's
-// thread; Process() runs on the worker's thread only, one scan at a time. At most one scan
-// waits: a newer one replaces it (the newest scan wins) and the caller counts the drop.
+// thread; Process()/ProcessInto() run on the worker's thread only, one scan at a time. At most one
+// scan waits: a newer one replaces it (the newest scan wins) and the caller counts the drop.
 #pragma once
 
 #include <condition_variable>
 #include <cstdint>
-#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -27,6 +26,11 @@ class ScanProcessor {
   virtual ~ScanProcessor() = default;
   /// Called on the worker thread only, one scan at a time.
   virtual DetectionResult Process(const Scan& scan, const SearchHint& hint) = 0;
+  /// The same into *result, a result of an earlier scan whose buffers may be reused (what
+  /// the worker calls). By default Process above, assigned.
+  virtual void ProcessInto(const Scan& scan, const SearchHint& hint, DetectionResult* result) {
+    *result = Process(scan, hint);
+  }
   /// The rack types it detects (the hello's "racks").
   virtual std::vector<std::string> rack_names() const = 0;
 };
@@ -71,6 +75,12 @@ class DetectionWorker {
   void SetProcessor(std::shared_ptr<ScanProcessor> processor);
   /// Finished scans in order; resets the eventfd.
   std::vector<ScanDone> TakeResults();
+  /// The same into *done (cleared first; its capacity kept).
+  void TakeResults(std::vector<ScanDone>* done);
+  /// Finished scans the loop has published, handed back (*done is left empty): the worker
+  /// reuses their buffers for later scans, so a scan allocates nothing in the worker once
+  /// they have grown.
+  void Recycle(std::vector<ScanDone>* done);
   /// No scan waiting, none in hand, no result untaken.
   bool idle() const;
   /// A scan is in hand (being processed).
@@ -85,7 +95,8 @@ class DetectionWorker {
   std::shared_ptr<ScanProcessor> processor_;
   std::optional<ScanJob> pending_;
   bool in_hand_ = false;
-  std::deque<ScanDone> done_;
+  std::vector<ScanDone> done_;   // finished, in order
+  std::vector<ScanDone> spare_;  // recycled, their buffers kept
   bool stop_ = false;
   std::thread thread_;  // last: started once everything above exists
 };

@@ -3,11 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 
 namespace rackdet {
 namespace {
-
-using Matrix = std::vector<std::vector<char>>;
 
 double CentreDistance(const Hypothesis& a, const Hypothesis& b) {
   const Pose2& ta = a.refined.T_sensor_rack;
@@ -56,12 +55,45 @@ ExplainKey KeyOf(const Hypothesis& h, const DetectorConfig& config) {
   return ExplainKey{h.evidence.present, h.evidence.flush, relative_fit};
 }
 
-// The members of `group` (indices into the representatives) to keep: the consistent subset
-// (no two excluding each other) with the best summed key, exhaustively for small groups,
-// else greedily, best key first.
-std::vector<char> SolveGroup(const std::vector<std::size_t>& group, const Matrix& excludes,
-                             const std::vector<ExplainKey>& keys) {
-  std::vector<char> choice(group.size(), 0);
+// std::stable_sort's order without its temporary buffer (which it allocates on every
+// call): insertion sort, stable, for the few hypotheses of a scan.
+template <typename T, typename Less>
+void StableSortInPlace(std::vector<T>& v, Less less) {
+  for (std::size_t i = 1; i < v.size(); ++i) {
+    T x = v[i];
+    std::size_t j = i;
+    for (; j > 0 && less(x, v[j - 1]); --j) v[j] = v[j - 1];
+    v[j] = x;
+  }
+}
+
+}  // namespace
+
+namespace internal {
+
+// Arbitrate's working memory (ArbitrationScratch). `excludes` is n x n, row-major.
+struct ArbitrationBuffers {
+  std::vector<int> order, reps, rep_of, remaining, conflicts, counted, kept_hypotheses;
+  std::vector<char> excludes, kept, seen, choice;
+  std::vector<ExplainKey> keys;
+  std::vector<std::size_t> group, by_evidence;
+};
+
+}  // namespace internal
+
+namespace {
+
+using Buffers = internal::ArbitrationBuffers;
+
+// The members of `b.group` (indices into the representatives, n of them) to keep, into
+// b.choice: the consistent subset (no two excluding each other) with the best summed key,
+// exhaustively for small groups, else greedily, best key first.
+void SolveGroup(std::size_t n, Buffers& b) {
+  const std::vector<std::size_t>& group = b.group;
+  const auto excludes = [&](std::size_t x, std::size_t y) { return b.excludes[x * n + y] != 0; };
+  const std::vector<ExplainKey>& keys = b.keys;
+  std::vector<char>& choice = b.choice;
+  choice.assign(group.size(), 0);
   constexpr std::size_t kExhaustive = 16;  // groups are 2-4 hypotheses in practice
   if (group.size() <= kExhaustive) {
     ExplainKey best;
@@ -71,8 +103,8 @@ std::vector<char> SolveGroup(const std::vector<std::size_t>& group, const Matrix
       bool consistent = true;
       for (std::size_t a = 0; a < group.size() && consistent; ++a) {
         if (!(mask >> a & 1u)) continue;
-        for (std::size_t b = a + 1; b < group.size(); ++b) {
-          if ((mask >> b & 1u) && excludes[group[a]][group[b]]) consistent = false;
+        for (std::size_t c = a + 1; c < group.size(); ++c) {
+          if ((mask >> c & 1u) && excludes(group[a], group[c])) consistent = false;
         }
         const ExplainKey& member = keys[group[a]];
         key.present += member.present;
@@ -82,50 +114,54 @@ std::vector<char> SolveGroup(const std::vector<std::size_t>& group, const Matrix
       if (consistent && key > best) best = key, best_mask = mask;
     }
     for (std::size_t a = 0; a < group.size(); ++a) choice[a] = (best_mask >> a & 1u) ? 1 : 0;
-    return choice;
+    return;
   }
-  std::vector<std::size_t> by_evidence(group.size());
+  std::vector<std::size_t>& by_evidence = b.by_evidence;
+  by_evidence.resize(group.size());
   for (std::size_t a = 0; a < group.size(); ++a) by_evidence[a] = a;
-  std::stable_sort(by_evidence.begin(), by_evidence.end(),
-                   [&](std::size_t a, std::size_t b) { return keys[group[a]] > keys[group[b]]; });
+  StableSortInPlace(by_evidence,
+                    [&](std::size_t x, std::size_t y) { return keys[group[x]] > keys[group[y]]; });
   for (const std::size_t a : by_evidence) {
     bool free = true;
-    for (std::size_t b = 0; b < group.size(); ++b)
-      free = free && !(choice[b] && excludes[group[a]][group[b]]);
+    for (std::size_t c = 0; c < group.size(); ++c)
+      free = free && !(choice[c] && excludes(group[a], group[c]));
     choice[a] = free;
   }
-  return choice;
 }
 
-// Which representatives survive: each connected component of the exclusion graph is
-// solved alone.
-std::vector<char> KeptRepresentatives(const Matrix& excludes, const std::vector<ExplainKey>& keys) {
-  const std::size_t n = excludes.size();
-  std::vector<char> kept(n, 1), seen(n, 0);
+// Which of the n representatives survive, into b.kept: each connected component of the
+// exclusion graph is solved alone.
+void KeptRepresentatives(std::size_t n, Buffers& b) {
+  b.kept.assign(n, 1);
+  b.seen.assign(n, 0);
+  std::vector<std::size_t>& group = b.group;
   for (std::size_t start = 0; start < n; ++start) {
-    if (seen[start]) continue;
-    std::vector<std::size_t> group{start};
-    seen[start] = 1;
+    if (b.seen[start]) continue;
+    group.clear();
+    group.push_back(start);
+    b.seen[start] = 1;
     for (std::size_t g = 0; g < group.size(); ++g) {
       for (std::size_t o = 0; o < n; ++o) {
-        if (!seen[o] && excludes[group[g]][o]) seen[o] = 1, group.push_back(o);
+        if (!b.seen[o] && b.excludes[group[g] * n + o]) b.seen[o] = 1, group.push_back(o);
       }
     }
     if (group.size() == 1) continue;
     std::sort(group.begin(), group.end());
-    const std::vector<char> choice = SolveGroup(group, excludes, keys);
-    for (std::size_t a = 0; a < group.size(); ++a) kept[group[a]] = choice[a];
+    SolveGroup(n, b);
+    for (std::size_t a = 0; a < group.size(); ++a) b.kept[group[a]] = b.choice[a];
   }
-  return kept;
 }
 
-// Step 1 of Arbitrate. `order` holds the ok hypotheses in ROI order; those excluded are
+// Step 1 of Arbitrate. `b.order` holds the ok hypotheses in ROI order; those excluded are
 // removed from it and marked explained away.
-void ExcludeCoincidentRacks(std::vector<int>& order, std::vector<Hypothesis>& h,
-                            const DetectorConfig& config) {
-  const auto at = [&h](int i) -> Hypothesis& { return h[static_cast<std::size_t>(i)]; };
+void ExcludeCoincidentRacks(Hypothesis* h, const DetectorConfig& config, Buffers& b) {
+  const auto at = [h](int i) -> Hypothesis& { return h[i]; };
+  std::vector<int>& order = b.order;
   // One hypothesis per rack: the first ROI (in ROI order) of each duplicate group.
-  std::vector<int> reps, rep_of;
+  std::vector<int>& reps = b.reps;
+  std::vector<int>& rep_of = b.rep_of;
+  reps.clear();
+  rep_of.clear();
   for (const int i : order) {
     int r = -1;
     for (std::size_t k = 0; k < reps.size() && r < 0; ++k) {
@@ -138,18 +174,20 @@ void ExcludeCoincidentRacks(std::vector<int>& order, std::vector<Hypothesis>& h,
     rep_of.push_back(r);
   }
   const std::size_t n = reps.size();
-  Matrix excludes(n, std::vector<char>(n, 0));
-  std::vector<ExplainKey> keys;
+  b.excludes.assign(n * n, 0);
+  b.keys.clear();
   for (std::size_t a = 0; a < n; ++a) {
-    keys.push_back(KeyOf(at(reps[a]), config));
-    for (std::size_t b = a + 1; b < n; ++b) {
-      excludes[a][b] = excludes[b][a] = LegsCoincide(at(reps[a]).legs, at(reps[b]).legs, config);
+    b.keys.push_back(KeyOf(at(reps[a]), config));
+    for (std::size_t c = a + 1; c < n; ++c) {
+      b.excludes[a * n + c] = b.excludes[c * n + a] =
+          LegsCoincide(at(reps[a]).legs, at(reps[c]).legs, config);
     }
   }
-  const std::vector<char> kept = KeptRepresentatives(excludes, keys);
-  std::vector<int> remaining;
+  KeptRepresentatives(n, b);
+  std::vector<int>& remaining = b.remaining;
+  remaining.clear();
   for (std::size_t k = 0; k < order.size(); ++k) {
-    if (kept[static_cast<std::size_t>(rep_of[k])])
+    if (b.kept[static_cast<std::size_t>(rep_of[k])])
       remaining.push_back(order[k]);
     else
       at(order[k]).outcome.verdict = RoiVerdict::kExplainedAway;
@@ -157,15 +195,15 @@ void ExcludeCoincidentRacks(std::vector<int>& order, std::vector<Hypothesis>& h,
   order.swap(remaining);
 }
 
-// Step 2: per hypothesis, the racks it shares a leg with. Several ROIs on one rack are
-// one conflict.
-std::vector<int> CountConflicts(const std::vector<int>& order, const std::vector<Hypothesis>& h,
-                                const DetectorConfig& config) {
-  const auto at = [&h](int i) -> const Hypothesis& { return h[static_cast<std::size_t>(i)]; };
-  std::vector<int> conflicts(h.size(), 0);
-  for (const int i : order) {
-    std::vector<int> counted;
-    for (const int j : order) {
+// Step 2: per hypothesis (count of them), the racks it shares a leg with, into
+// b.conflicts. Several ROIs on one rack are one conflict.
+void CountConflicts(const Hypothesis* h, int count, const DetectorConfig& config, Buffers& b) {
+  const auto at = [h](int i) -> const Hypothesis& { return h[i]; };
+  b.conflicts.assign(static_cast<std::size_t>(count), 0);
+  std::vector<int>& counted = b.counted;
+  for (const int i : b.order) {
+    counted.clear();
+    for (const int j : b.order) {
       if (i == j || CentreDistance(at(i), at(j)) < config.duplicate_radius ||
           !ShareLeg(at(i).legs, at(j).legs, config)) {
         continue;
@@ -175,9 +213,8 @@ std::vector<int> CountConflicts(const std::vector<int>& order, const std::vector
         same_rack = same_rack || CentreDistance(at(c), at(j)) < config.duplicate_radius;
       if (!same_rack) counted.push_back(j);
     }
-    conflicts[static_cast<std::size_t>(i)] = static_cast<int>(counted.size());
+    b.conflicts[static_cast<std::size_t>(i)] = static_cast<int>(counted.size());
   }
-  return conflicts;
 }
 
 }  // namespace
@@ -188,34 +225,74 @@ double CanonicalYaw(double yaw, double period, const std::optional<double>& prio
   return AngleDiff(yaw, 0.0, period);
 }
 
+ArbitrationScratch::ArbitrationScratch()
+    : impl_(std::make_unique<internal::ArbitrationBuffers>()) {}
+ArbitrationScratch::~ArbitrationScratch() = default;
+ArbitrationScratch::ArbitrationScratch(ArbitrationScratch&&) noexcept = default;
+ArbitrationScratch& ArbitrationScratch::operator=(ArbitrationScratch&&) noexcept = default;
+
+internal::ArbitrationBuffers& ArbitrationScratch::buffers() {
+  if (impl_ == nullptr) impl_ = std::make_unique<internal::ArbitrationBuffers>();  // moved from
+  return *impl_;
+}
+
 std::vector<Detection> Arbitrate(std::vector<Hypothesis>& h, const DetectorConfig& config,
                                  const std::vector<double>& yaw_period_by_rack,
                                  const std::optional<double>& prior_yaw) {
-  std::vector<int> order;
-  for (int i = 0; i < static_cast<int>(h.size()); ++i) {
-    if (h[static_cast<std::size_t>(i)].ok) order.push_back(i);
+  std::vector<Detection> detections;
+  ArbitrationScratch scratch;
+  Arbitrate(h.data(), static_cast<int>(h.size()), config, yaw_period_by_rack, prior_yaw,
+            &detections, &scratch);
+  return detections;
+}
+
+void ArbitrationScratch::Reserve(std::size_t bound) {
+  internal::ArbitrationBuffers& b = buffers();
+  for (std::vector<int>* v :
+       {&b.order, &b.reps, &b.rep_of, &b.remaining, &b.conflicts, &b.counted, &b.kept_hypotheses}) {
+    v->reserve(bound);
   }
-  ExcludeCoincidentRacks(order, h, config);
-  const std::vector<int> conflicts = CountConflicts(order, h, config);
-  const auto conflicts_of = [&](int i) { return conflicts[static_cast<std::size_t>(i)]; };
-  const auto at = [&h](int i) -> Hypothesis& { return h[static_cast<std::size_t>(i)]; };
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    const Hypothesis &ha = at(a), &hb = at(b);
-    if (conflicts_of(a) != conflicts_of(b)) return conflicts_of(a) < conflicts_of(b);
+  for (std::vector<char>* v : {&b.kept, &b.seen, &b.choice}) v->reserve(bound);
+  b.excludes.reserve(bound * bound);
+  b.keys.reserve(bound);
+  b.group.reserve(bound);
+  b.by_evidence.reserve(bound);
+}
+
+void Arbitrate(Hypothesis* h, int count, const DetectorConfig& config,
+               const std::vector<double>& yaw_period_by_rack,
+               const std::optional<double>& prior_yaw, std::vector<Detection>* detections,
+               ArbitrationScratch* scratch) {
+  scratch->Reserve(static_cast<std::size_t>(std::max(0, count)));
+  Buffers& b = scratch->buffers();
+  std::vector<int>& order = b.order;
+  order.clear();
+  for (int i = 0; i < count; ++i) {
+    if (h[i].ok) order.push_back(i);
+  }
+  ExcludeCoincidentRacks(h, config, b);
+  CountConflicts(h, count, config, b);
+  const auto conflicts_of = [&](int i) { return b.conflicts[static_cast<std::size_t>(i)]; };
+  const auto at = [h](int i) -> Hypothesis& { return h[i]; };
+  StableSortInPlace(order, [&](int x, int y) {
+    const Hypothesis &ha = at(x), &hb = at(y);
+    if (conflicts_of(x) != conflicts_of(y)) return conflicts_of(x) < conflicts_of(y);
     if (ha.evidence.flush != hb.evidence.flush) return ha.evidence.flush < hb.evidence.flush;
     if (ha.evidence.present != hb.evidence.present)
       return ha.evidence.present > hb.evidence.present;
     if (ha.refined.score != hb.refined.score) return ha.refined.score > hb.refined.score;
     return ha.refined.fit_error < hb.refined.fit_error;
   });
-  std::vector<Detection> detections;
-  std::vector<int> kept;
+  // Written element by element, so that a reused vector's strings keep their buffers.
+  std::size_t reported = 0;
+  std::vector<int>& kept = b.kept_hypotheses;
+  kept.clear();
   for (const int i : order) {
-    Detection d = at(i).refined;
+    const Pose2& pose = at(i).refined.T_sensor_rack;
     bool duplicate = false;
-    for (const Detection& k : detections) {
-      if (std::hypot(k.T_sensor_rack.x - d.T_sensor_rack.x, k.T_sensor_rack.y - d.T_sensor_rack.y) <
-          config.duplicate_radius) {
+    for (std::size_t k = 0; k < reported; ++k) {
+      const Pose2& other = (*detections)[k].T_sensor_rack;
+      if (std::hypot(other.x - pose.x, other.y - pose.y) < config.duplicate_radius) {
         duplicate = true;
         break;
       }
@@ -232,11 +309,15 @@ std::vector<Detection> Arbitrate(std::vector<Hypothesis>& h, const DetectorConfi
       continue;
     }
     kept.push_back(i);
+    if (reported < detections->size())
+      (*detections)[reported] = at(i).refined;
+    else
+      detections->push_back(at(i).refined);
+    Detection& d = (*detections)[reported++];
     const double period = yaw_period_by_rack[static_cast<std::size_t>(at(i).outcome.rack_index)];
     d.T_sensor_rack.yaw = CanonicalYaw(d.T_sensor_rack.yaw, period, prior_yaw);
-    detections.push_back(d);
   }
-  return detections;
+  detections->resize(reported);
 }
 
 }  // namespace rackdet

@@ -1,5 +1,6 @@
 #include "rackdet/detect/detector.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -50,6 +51,7 @@ Detector::Detector(std::vector<RackPipeline> racks, const DetectorConfig& config
     outline_config.reject_back_facing = false;
     MultiReferenceIcp single(std::move(outline), outline_config);
     models_.push_back(p.model);
+    max_legs_ = std::max(max_legs_, p.model.legs.size());
     yaw_periods_.push_back(p.model.YawPeriod());
     racks_.push_back(Rack{std::move(p), std::move(matcher), std::move(multi), std::move(single)});
   }
@@ -65,21 +67,91 @@ bool Detector::Wanted(int rack_index, const SearchHint& hint) const {
   return hint.rack.empty() || hint.rack == models_[static_cast<std::size_t>(rack_index)].name;
 }
 
+// The working memory of one Detect call. Vectors of one element per ROI are grown, never
+// shrunk: their first n elements are this scan's, the others keep their buffers.
+struct Detector::Scratch {
+  ScanPoints beams;
+  BinaryImage image;
+  TemplateMatcher::Scratch match;
+  std::vector<Candidate> candidates;
+  RoiMergeScratch merge;
+  std::vector<Roi> rois;
+  std::vector<Hypothesis> hypotheses;
+  std::vector<LegFitScratch> leg_fit;  // one per ROI slot
+  std::vector<LegCheckScratch> leg_check;
+  ArbitrationScratch arbitration;
+};
+
+Detector::ScratchPool::ScratchPool() = default;
+Detector::ScratchPool::ScratchPool(const ScratchPool&) {}
+Detector::ScratchPool& Detector::ScratchPool::operator=(const ScratchPool&) { return *this; }
+Detector::ScratchPool::~ScratchPool() = default;
+
+std::unique_ptr<Detector::Scratch> Detector::ScratchPool::Take() {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (!free_.empty()) {
+      std::unique_ptr<Scratch> s = std::move(free_.back());
+      free_.pop_back();
+      return s;
+    }
+  }
+  return std::make_unique<Scratch>();  // more callers at once than ever before
+}
+
+void Detector::ScratchPool::Give(std::unique_ptr<Scratch> scratch) {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  free_.push_back(std::move(scratch));
+}
+
+// Borrows one Scratch from the pool for the duration of a call.
+class Detector::Lease {
+ public:
+  explicit Lease(ScratchPool& pool) : pool_(pool), scratch_(pool.Take()) {}
+  Lease(const Lease&) = delete;
+  Lease& operator=(const Lease&) = delete;
+  ~Lease() { pool_.Give(std::move(scratch_)); }
+  Scratch& operator*() const { return *scratch_; }
+
+ private:
+  ScratchPool& pool_;
+  std::unique_ptr<Scratch> scratch_;
+};
+
 DetectionResult Detector::Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint) const {
+  DetectionResult result;
+  Detect(scan, pool, hint, &result);
+  return result;
+}
+
+void Detector::Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint,
+                      DetectionResult* result) const {
+  const Lease scratch(scratch_);
   // The scan's points once, with their beams: every stage below cuts from these.
-  const ScanPoints beams = ScanToBeamPoints(scan);
-  return Run(beams.points, &scan, &beams, pool, hint);
+  ScanToBeamPoints(scan, &(*scratch).beams);
+  const ScanPoints& beams = (*scratch).beams;
+  Run(beams.points, &scan, &beams, pool, hint, *scratch, result);
 }
 
 DetectionResult Detector::DetectPoints(const Points2& points, ThreadPool& pool,
                                        const SearchHint& hint) const {
-  return Run(points, nullptr, nullptr, pool, hint);
+  DetectionResult result;
+  DetectPoints(points, pool, hint, &result);
+  return result;
 }
 
-std::vector<Candidate> Detector::FindCandidates(const Points2& points, ThreadPool& pool,
-                                                const SearchHint& hint,
-                                                DetectionResult* result) const {
-  std::vector<Candidate> candidates;
+void Detector::DetectPoints(const Points2& points, ThreadPool& pool, const SearchHint& hint,
+                            DetectionResult* result) const {
+  const Lease scratch(scratch_);
+  Run(points, nullptr, nullptr, pool, hint, *scratch, result);
+}
+
+void Detector::FindCandidates(const Points2& points, ThreadPool& pool, const SearchHint& hint,
+                              Scratch& scratch, DetectionResult* result) const {
+  std::vector<Candidate>& candidates = scratch.candidates;
+  candidates.clear();
+  // The matchers' bound (the sliding baseline may pass it and grow the buffer).
+  candidates.reserve(CandidateBound());
   const auto t0 = Clock::now();
   if (config_.method == DetectionMethod::kTraditionalHaar) {
     for (int r = 0; r < static_cast<int>(racks_.size()); ++r) {
@@ -91,20 +163,18 @@ std::vector<Candidate> Detector::FindCandidates(const Points2& points, ThreadPoo
       candidates.insert(candidates.end(), c.begin(), c.end());
     }
     result->cascade_ms = MsSince(t0);
-    return candidates;
+    return;
   }
-  const BinaryImage image = Rasterize(points, config_.raster);  // Eq. (4)
+  Rasterize(points, config_.raster, &scratch.image);  // Eq. (4)
   result->raster_ms = MsSince(t0);
   const auto t1 = Clock::now();
   const SearchHint* window = hint.T_sensor_rack ? &hint : nullptr;
   for (int r = 0; r < static_cast<int>(racks_.size()); ++r) {
     if (!Wanted(r, hint)) continue;
-    const std::vector<Candidate> c =
-        racks_[static_cast<std::size_t>(r)].matcher.Match(image, pool, window);  // Eq. (5)
-    candidates.insert(candidates.end(), c.begin(), c.end());
+    racks_[static_cast<std::size_t>(r)].matcher.Match(scratch.image, pool, window, &candidates,
+                                                      &scratch.match);  // Eq. (5)
   }
   result->match_ms = MsSince(t1);
-  return candidates;
 }
 
 const MultiReferenceIcp* Detector::IcpOf(const Rack& rack) const {
@@ -120,74 +190,136 @@ const MultiReferenceIcp* Detector::IcpOf(const Rack& rack) const {
   return nullptr;
 }
 
+std::size_t Detector::CandidateBound() const {
+  return racks_.size() * static_cast<std::size_t>(std::max(0, config_.matcher.max_candidates));
+}
+
+void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch) const {
+  // Every slot a scan may use gets its buffers at their bounds now: the slots a scan with
+  // more ROIs than any before reaches then do not allocate either.
+  const std::size_t slots = static_cast<std::size_t>(std::max(0, config_.merge.max_rois));
+  const std::size_t candidates = CandidateBound();
+  if (scratch.rois.size() < slots) scratch.rois.resize(slots);
+  if (scratch.hypotheses.size() < slots) scratch.hypotheses.resize(slots);
+  if (scratch.leg_fit.size() < slots) scratch.leg_fit.resize(slots);
+  if (scratch.leg_check.size() < slots) scratch.leg_check.resize(slots);
+  scratch.merge.sorted.reserve(candidates);
+  scratch.merge.kept.reserve(candidates);
+  for (Roi& roi : scratch.rois) roi.members.reserve(candidates);
+  for (Hypothesis& h : scratch.hypotheses) h.legs.reserve(max_legs_);
+  for (LegFitScratch& s : scratch.leg_fit) s.Reserve(points, max_legs_);
+  for (LegCheckScratch& s : scratch.leg_check) s.Reserve(max_legs_);
+  scratch.arbitration.Reserve(slots);
+  // The ICP's buffers, one set per task that may run at once.
+  for (const Rack& rack : racks_) {
+    if (const MultiReferenceIcp* icp = IcpOf(rack)) icp->Reserve(points, pool_size);
+  }
+}
+
 void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints* beams,
-                      Hypothesis& h) const {
+                      Hypothesis& h, LegFitScratch& leg_fit, LegCheckScratch& leg_check) const {
   RoiOutcome& o = h.outcome;
   o.T_refined = o.T_sensor_rack;
   if (!o.accepted) return;
   const Rack& rack = racks_[static_cast<std::size_t>(o.rack_index)];
   const RackModel& model = rack.pipeline.model;
   RoiVerdict verdict = RoiVerdict::kDetected;
-  h.refined =
-      RefinePose(model, IcpOf(rack), o, points, config_, &verdict);  // Eqs. (7)-(9), leg fit
+  RefinePose(model, IcpOf(rack), o, points, config_, &verdict, &h.refined,
+             &leg_fit);  // Eqs. (7)-(9), leg fit
   o.T_refined = h.refined.T_sensor_rack;
   o.fit_error = h.refined.fit_error;
   if (verdict == RoiVerdict::kDetected && scan && beams && config_.check_legs) {
-    h.evidence = CheckLegs(*scan, *beams, model, h.refined.T_sensor_rack, config_.legs);
+    h.evidence = CheckLegs(*scan, *beams, model, h.refined.T_sensor_rack, config_.legs, &leg_check);
     verdict = LegVerdict(h.evidence, config_.legs);
   }
   o.verdict = verdict;
   h.ok = verdict == RoiVerdict::kDetected;
-  if (h.ok) h.legs = PlaceLegs(model, h.refined.T_sensor_rack);
+  if (h.ok) PlaceLegs(model, h.refined.T_sensor_rack, &h.legs);
 }
 
-DetectionResult Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* beams,
-                              ThreadPool& pool, const SearchHint& hint) const {
-  DetectionResult result;
+// What the per-ROI tasks of one Run share: one reference for ParallelFor's std::function,
+// which then stores its lambda without allocating.
+struct Detector::Stage {
+  const Points2& points;
+  const Scan* scan;
+  const ScanPoints* beams;
+  Scratch& scratch;
+  bool slid;
+};
+
+void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* beams,
+                   ThreadPool& pool, const SearchHint& hint, Scratch& scratch,
+                   DetectionResult* result) const {
+  result->rois.clear();
+  result->candidates = result->accepted = 0;
+  result->raster_ms = result->match_ms = result->merge_ms = result->cascade_ms = result->icp_ms = 0;
   // 1st classifier (or, for the Traditional Haar baseline, the sliding cascade).
-  const std::vector<Candidate> candidates = FindCandidates(points, pool, hint, &result);
-  result.candidates = static_cast<int>(candidates.size());
+  FindCandidates(points, pool, hint, scratch, result);
+  result->candidates = static_cast<int>(scratch.candidates.size());
+
+  // The beams bound the points (of every scan of the sensor, not only this one's valid ones).
+  PrepareSlots(scan ? std::max(scan->ranges.size(), points.size()) : points.size(), pool.size(),
+               scratch);
 
   // Merge ROIs: one region per rack hypothesis, with its best pose and its members.
   auto t0 = Clock::now();
-  const std::vector<Roi> rois = MergeRois(candidates, config_.merge, yaw_periods_);
-  result.merge_ms = MsSince(t0);
+  const int n =
+      MergeRois(scratch.candidates, config_.merge, yaw_periods_, &scratch.rois, &scratch.merge);
+  result->merge_ms = MsSince(t0);
+
+  // One slot per ROI (PrepareSlots made max_rois of them; more only if the merge made more).
+  const std::size_t slots = static_cast<std::size_t>(n);
+  result->rois.reserve(std::max(slots, scratch.hypotheses.size()));
+  result->detections.reserve(std::max(slots, scratch.hypotheses.size()));
+  if (scratch.hypotheses.size() < slots) scratch.hypotheses.resize(slots);
+  if (scratch.leg_fit.size() < slots) scratch.leg_fit.resize(slots);
+  if (scratch.leg_check.size() < slots) scratch.leg_check.resize(slots);
+  for (std::size_t i = 0; i < slots; ++i) {
+    Hypothesis& h = scratch.hypotheses[i];
+    h.outcome = RoiOutcome{};
+    h.evidence = LegEvidence{};
+    h.legs.clear();
+    h.ok = false;
+  }
 
   // 2nd classifier, eq. (6), one slot per ROI. The sliding baseline has already applied it.
   t0 = Clock::now();
-  const int n = static_cast<int>(rois.size());
-  std::vector<Hypothesis> hypotheses(rois.size());
-  const bool slid = config_.method == DetectionMethod::kTraditionalHaar;
-  pool.ParallelFor(n, [&](int i) {
-    const Roi& roi = rois[static_cast<std::size_t>(i)];
-    RoiOutcome& o = hypotheses[static_cast<std::size_t>(i)].outcome;
-    if (slid) {
+  const Stage stage{points, scan, beams, scratch,
+                    config_.method == DetectionMethod::kTraditionalHaar};
+  pool.ParallelFor(n, [this, &stage](int i) {
+    const Roi& roi = stage.scratch.rois[static_cast<std::size_t>(i)];
+    RoiOutcome& o = stage.scratch.hypotheses[static_cast<std::size_t>(i)].outcome;
+    if (stage.slid) {
       o.rack_index = roi.best.rack_index;
       o.T_sensor_rack = roi.best.T_sensor_rack;
       o.cascade_score = roi.best.score;
       o.accepted = true;
     } else {
       o = ClassifyRoi(racks_[static_cast<std::size_t>(roi.best.rack_index)].pipeline.cascade, roi,
-                      points, config_);
+                      stage.points, config_);
     }
   });
-  if (!slid) result.cascade_ms = MsSince(t0);
+  if (!stage.slid) result->cascade_ms = MsSince(t0);
 
   // Pose refinement and leg evidence of the accepted ROIs, one slot each.
   t0 = Clock::now();
-  pool.ParallelFor(
-      n, [&](int i) { Verify(points, scan, beams, hypotheses[static_cast<std::size_t>(i)]); });
-  result.icp_ms = MsSince(t0);
+  pool.ParallelFor(n, [this, &stage](int i) {
+    const std::size_t k = static_cast<std::size_t>(i);
+    Verify(stage.points, stage.scan, stage.beams, stage.scratch.hypotheses[k],
+           stage.scratch.leg_fit[k], stage.scratch.leg_check[k]);
+  });
+  result->icp_ms = MsSince(t0);
 
   // One detection per rack.
   std::optional<double> prior_yaw;
   if (hint.T_sensor_rack) prior_yaw = hint.T_sensor_rack->yaw;
-  result.detections = Arbitrate(hypotheses, config_, yaw_periods_, prior_yaw);
-  for (const Hypothesis& h : hypotheses) {
-    result.accepted += h.outcome.accepted ? 1 : 0;
-    result.rois.push_back(h.outcome);
+  Arbitrate(scratch.hypotheses.data(), n, config_, yaw_periods_, prior_yaw, &result->detections,
+            &scratch.arbitration);
+  for (std::size_t i = 0; i < slots; ++i) {
+    const Hypothesis& h = scratch.hypotheses[i];
+    result->accepted += h.outcome.accepted ? 1 : 0;
+    result->rois.push_back(h.outcome);
   }
-  return result;
 }
 
 }  // namespace rackdet

@@ -22,8 +22,14 @@ const char* VerdictName(RoiVerdict v) {
 
 LegDiscs PlaceLegs(const RackModel& rack, const Pose2& T_sensor_rack) {
   LegDiscs legs;
-  for (const RackLeg& leg : rack.legs) legs.push_back({T_sensor_rack * leg.center, leg.size / 2});
+  PlaceLegs(rack, T_sensor_rack, &legs);
   return legs;
+}
+
+void PlaceLegs(const RackModel& rack, const Pose2& T_sensor_rack, LegDiscs* legs) {
+  legs->clear();
+  legs->reserve(rack.legs.size());
+  for (const RackLeg& leg : rack.legs) legs->push_back({T_sensor_rack * leg.center, leg.size / 2});
 }
 
 }  // namespace rackdet

@@ -274,7 +274,6 @@ IcpResult MultiReferenceIcp::Fit(int reference, const Points2& points_init,
   IcpResult result;
   result.T_sensor_rack = T_sensor_rack_init;
   result.reference = reference;
-  result.reference_name = view.name;
   result.points = static_cast<int>(points_init.size());
 
   // Eq. (7), point-to-point, from the coarse pose (identity in the init frame).
@@ -377,6 +376,16 @@ Pose2 MultiReferenceIcp::PointToPlane(const ReferenceView& view, const Correspon
     if (SmallStep(D, config_)) break;
   }
   return T_rack_init;
+}
+
+void MultiReferenceIcp::Reserve(std::size_t points, int callers) const {
+  pool_.Reserve(points, callers);
+}
+
+void MultiReferenceIcp::ScratchPool::Reserve(std::size_t points, int callers) {
+  const std::lock_guard<std::mutex> lock(mutex_);
+  while (static_cast<int>(free_.size()) < callers) free_.push_back(std::make_unique<IcpScratch>());
+  for (std::unique_ptr<IcpScratch>& s : free_) s->Reserve(points);
 }
 
 IcpResult MultiReferenceIcp::RefineWith(int reference, const Points2& points_sensor,

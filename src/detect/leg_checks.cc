@@ -3,12 +3,15 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
 
 namespace rackdet {
 namespace {
+
+constexpr int kMaxSideBeams = 24;  // examined on each side of a leg by IsFlush
 
 // A leg of the rack as the sensor sees it.
 struct LegView {
@@ -30,15 +33,19 @@ struct CoreBeams {
 // a few beams, then the background shows: a silhouette). One line is fitted through the
 // returns of those sides: a free-standing post is in front of it, a stretch of wall on it.
 bool IsFlush(const Scan& scan, const ScanPoints& points, double bearing, double edge_angle,
-             const Point2& support, const LegCheckConfig& config) {
+             const Point2& support, const LegCheckConfig& config, Points2* surface_buffer,
+             Points2* near_buffer) {
   constexpr double kReach = 0.6;  // [m] side returns farther from the leg are another object
   const double step = std::abs(scan.angle_increment);
   const double support_range = support.norm();
-  const int beams = std::clamp(
-      static_cast<int>(std::ceil(config.silhouette_span / (support_range * step))), 3, 24);
-  std::vector<Point2> surface;
+  const int beams =
+      std::clamp(static_cast<int>(std::ceil(config.silhouette_span / (support_range * step))), 3,
+                 kMaxSideBeams);
+  Points2& surface = *surface_buffer;
+  surface.clear();
   for (const double side : {-1.0, 1.0}) {
-    std::vector<Point2> near;
+    Points2& near = *near_buffer;
+    near.clear();
     int closer = 0, examined = 0;
     for (int k = 1; k <= beams; ++k) {
       const double a = bearing + side * (edge_angle + (k + 1) * step);
@@ -145,6 +152,33 @@ CoreBeams ExamineCore(const Scan& scan, const ScanPoints& points, const LegView&
 
 }  // namespace
 
+namespace internal {
+
+// CheckLegs' working memory (LegCheckScratch).
+struct LegCheckBuffers {
+  std::vector<LegView> views;
+  Points2 surface, near;
+};
+
+}  // namespace internal
+
+LegCheckScratch::LegCheckScratch() : impl_(std::make_unique<internal::LegCheckBuffers>()) {}
+LegCheckScratch::~LegCheckScratch() = default;
+LegCheckScratch::LegCheckScratch(LegCheckScratch&&) noexcept = default;
+LegCheckScratch& LegCheckScratch::operator=(LegCheckScratch&&) noexcept = default;
+
+void LegCheckScratch::Reserve(std::size_t legs) {
+  internal::LegCheckBuffers& b = buffers();
+  b.views.reserve(legs);
+  b.surface.reserve(2 * kMaxSideBeams);  // their bounds: grown once
+  b.near.reserve(kMaxSideBeams);
+}
+
+internal::LegCheckBuffers& LegCheckScratch::buffers() {
+  if (impl_ == nullptr) impl_ = std::make_unique<internal::LegCheckBuffers>();  // moved from
+  return *impl_;
+}
+
 int CountInteriorReturns(const Points2& points_sensor, const RackModel& rack, const Pose2& T_sensor_rack,
                          double margin) {
   if (rack.legs.empty()) return 0;
@@ -181,9 +215,19 @@ int CountInteriorReturns(const Scan& scan, const RackModel& rack, const Pose2& T
 
 LegEvidence CheckLegs(const Scan& scan, const ScanPoints& points, const RackModel& rack,
                       const Pose2& T_sensor_rack, const LegCheckConfig& config) {
+  LegCheckScratch scratch;
+  return CheckLegs(scan, points, rack, T_sensor_rack, config, &scratch);
+}
+
+LegEvidence CheckLegs(const Scan& scan, const ScanPoints& points, const RackModel& rack,
+                      const Pose2& T_sensor_rack, const LegCheckConfig& config,
+                      LegCheckScratch* scratch) {
   LegEvidence ev;
   if (scan.ranges.empty() || scan.angle_increment == 0.0) return ev;
-  std::vector<LegView> views;
+  internal::LegCheckBuffers& b = scratch->buffers();
+  std::vector<LegView>& views = b.views;
+  views.clear();
+  scratch->Reserve(rack.legs.size());
   for (const RackLeg& leg : rack.legs) {
     const Point2 c = T_sensor_rack * leg.center;
     const double outer = leg.shape == RackLeg::Shape::kSquare ? leg.size / std::sqrt(2.0) : leg.size / 2;
@@ -206,8 +250,9 @@ LegEvidence CheckLegs(const Scan& scan, const ScanPoints& points, const RackMode
     ++ev.in_view;
     const CoreBeams cb = ExamineCore(scan, points, v, core, fov_min, fov_max, config);
     if (cb.beams == 0) ++ev.unknown;
-    else if (cb.support > 0 && IsFlush(scan, points, v.bearing, std::asin(std::min(1.0, v.outer / v.range)),
-                                       cb.support_sum / cb.support, config))
+    else if (cb.support > 0 &&
+             IsFlush(scan, points, v.bearing, std::asin(std::min(1.0, v.outer / v.range)),
+                     cb.support_sum / cb.support, config, &b.surface, &b.near))
       ++ev.flush;
     else if (cb.support > 0 && config.max_width_excess >= 0.0 &&
              ObservedWidth(scan, points, v.bearing, cb.support_sum / cb.support, config) >

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <utility>
 #include <vector>
 
@@ -230,23 +231,60 @@ Pose2 SolveTargets(const Points2& points_sensor, const std::vector<Target>& targ
 }
 
 // Huber weights of residuals r for the threshold k x their robust sigma (1.4826 x the median
-// |r|, at least 1 mm); empty for k <= 0.
-std::vector<double> HuberWeights(const std::vector<double>& r, double k) {
-  if (k <= 0.0 || r.empty()) return {};
-  std::vector<double> a(r.size());
-  for (std::size_t i = 0; i < r.size(); ++i) a[i] = std::abs(r[i]);
-  std::vector<double> sorted = a;
-  const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
-  std::nth_element(sorted.begin(), mid, sorted.end());
+// |r|, at least 1 mm), into *w (empty for k <= 0); *a and *sorted are working memory.
+void HuberWeights(const std::vector<double>& r, double k, std::vector<double>* a,
+                  std::vector<double>* sorted, std::vector<double>* w) {
+  w->clear();
+  if (k <= 0.0 || r.empty()) return;
+  a->resize(r.size());
+  for (std::size_t i = 0; i < r.size(); ++i) (*a)[i] = std::abs(r[i]);
+  sorted->assign(a->begin(), a->end());
+  const auto mid = sorted->begin() + static_cast<std::ptrdiff_t>(sorted->size() / 2);
+  std::nth_element(sorted->begin(), mid, sorted->end());
   const double threshold = k * std::max(1e-3, 1.4826 * *mid);
-  std::vector<double> w(r.size(), 1.0);
+  w->assign(r.size(), 1.0);
   for (std::size_t i = 0; i < r.size(); ++i) {
-    if (a[i] > threshold) w[i] = threshold / a[i];
+    if ((*a)[i] > threshold) (*w)[i] = threshold / (*a)[i];
   }
-  return w;
 }
 
 }  // namespace
+
+namespace internal {
+
+// FitLegs' working memory (LegFitScratch).
+struct LegFitBuffers {
+  Points2 near_rack, points;
+  std::vector<Target> targets;
+  std::vector<double> residuals, abs_residuals, sorted, weights;
+  std::vector<int> on_leg;
+  std::vector<LinearTerm> priors;
+};
+
+}  // namespace internal
+
+LegFitScratch::LegFitScratch() : impl_(std::make_unique<internal::LegFitBuffers>()) {}
+LegFitScratch::~LegFitScratch() = default;
+LegFitScratch::LegFitScratch(LegFitScratch&&) noexcept = default;
+LegFitScratch& LegFitScratch::operator=(LegFitScratch&&) noexcept = default;
+
+void LegFitScratch::Reserve(std::size_t points, std::size_t legs) {
+  internal::LegFitBuffers& b = buffers();
+  b.near_rack.reserve(points);
+  b.points.reserve(points);
+  b.targets.reserve(points);
+  b.residuals.reserve(points);
+  b.abs_residuals.reserve(points);
+  b.sorted.reserve(points);
+  b.weights.reserve(points);
+  b.priors.reserve(points);
+  b.on_leg.reserve(legs);
+}
+
+internal::LegFitBuffers& LegFitScratch::buffers() {
+  if (impl_ == nullptr) impl_ = std::make_unique<internal::LegFitBuffers>();  // moved from
+  return *impl_;
+}
 
 Pose2 FitLegSurfaces(const RackModel& rack, const Points2& points_sensor,
                      const Pose2& T_sensor_rack_associate, const Pose2& T_sensor_rack_start,
@@ -260,6 +298,14 @@ Pose2 FitLegSurfaces(const RackModel& rack, const Points2& points_sensor,
 
 LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
                      const Pose2& T_sensor_rack_init, const LegFitConfig& config) {
+  LegFitScratch scratch;
+  return FitLegs(rack, points_sensor, T_sensor_rack_init, config, &scratch);
+}
+
+LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
+                     const Pose2& T_sensor_rack_init, const LegFitConfig& config,
+                     LegFitScratch* scratch) {
+  internal::LegFitBuffers& b = scratch->buffers();
   LegFitResult result;
   result.T_sensor_rack = T_sensor_rack_init;
   if (rack.legs.empty()) return result;
@@ -270,22 +316,27 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
   }
   extent += config.max_distance + config.max_shift;
   const Pose2 T_rack_sensor_init = T_sensor_rack_init.Inverse();
-  Points2 near_rack;
+  // Every buffer's bound is the number of points: grown once, not scan after scan.
+  scratch->Reserve(points_sensor.size(), rack.legs.size());
+  Points2& near_rack = b.near_rack;
+  near_rack.clear();
   for (const Point2& p : points_sensor) {
     if ((T_rack_sensor_init * p).squaredNorm() <= extent * extent) near_rack.push_back(p);
   }
 
   Pose2 T_rack_sensor = T_rack_sensor_init;
-  Points2 points;
-  std::vector<Target> targets;
-  std::vector<double> residuals;
+  Points2& points = b.points;
+  std::vector<Target>& targets = b.targets;
+  std::vector<double>& residuals = b.residuals;
+  points.clear();
   for (int round = 0; round < config.rounds; ++round) {
     // The points near a leg at the current pose whose beams meet it, tied to their legs'
     // faces there.
     points.clear();
     targets.clear();
     residuals.clear();
-    std::vector<int> on_leg(rack.legs.size(), 0);
+    std::vector<int>& on_leg = b.on_leg;
+    on_leg.assign(rack.legs.size(), 0);
     const Point2 sensor = T_rack_sensor * Point2(0.0, 0.0);
     for (const Point2& p : near_rack) {
       const Point2 q = T_rack_sensor * p;
@@ -305,14 +356,16 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
     result.points = static_cast<int>(points.size());
     result.legs = static_cast<int>(std::count_if(on_leg.begin(), on_leg.end(), [](int n) { return n > 0; }));
     if (result.points < config.min_points || result.legs < config.min_legs) return result;
-    std::vector<LinearTerm> priors(config.round_leg_prior > 0.0 ? points.size() : 0);
+    std::vector<LinearTerm>& priors = b.priors;
+    priors.assign(config.round_leg_prior > 0.0 ? points.size() : 0, LinearTerm{});
     for (std::size_t i = 0; i < priors.size(); ++i) {
       if (targets[i].circle) {
         priors[i] = AlongCirclePrior(targets[i], T_rack_sensor_init * points[i], config.round_leg_prior);
       }
     }
-    const Pose2 next = SolveTargets(points, targets, HuberWeights(residuals, config.huber), priors,
-                                    T_rack_sensor, config.solver);
+    HuberWeights(residuals, config.huber, &b.abs_residuals, &b.sorted, &b.weights);
+    const Pose2 next =
+        SolveTargets(points, targets, b.weights, priors, T_rack_sensor, config.solver);
     const Pose2 step = next * T_rack_sensor.Inverse();
     T_rack_sensor = next;
     if (std::hypot(step.x, step.y) < 1e-7 && std::abs(step.yaw) < 1e-7) break;

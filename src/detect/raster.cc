@@ -16,6 +16,12 @@ void BinaryImage::CellOf(const Point2& p, int* col, int* row) const {
 
 BinaryImage Rasterize(const Points2& points_sensor, const RasterConfig& config) {
   BinaryImage image;
+  Rasterize(points_sensor, config, &image);
+  return image;
+}
+
+void Rasterize(const Points2& points_sensor, const RasterConfig& config, BinaryImage* out) {
+  BinaryImage& image = *out;
   image.resolution = config.resolution;
   image.x_min = -config.half_extent;
   image.y_min = -config.half_extent;
@@ -35,7 +41,6 @@ BinaryImage Rasterize(const Points2& points_sensor, const RasterConfig& config) 
     if (!image.Contains(col, row)) continue;
     image.data[static_cast<std::size_t>(row) * image.width + col] = 1;
   }
-  return image;
 }
 
 }  // namespace rackdet

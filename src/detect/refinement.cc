@@ -9,17 +9,35 @@ namespace rackdet {
 Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
                      const Points2& points, const DetectorConfig& config, RoiVerdict* verdict) {
   Detection d;
+  LegFitScratch scratch;
+  RefinePose(rack, icp, roi, points, config, verdict, &d, &scratch);
+  return d;
+}
+
+void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
+                const Points2& points, const DetectorConfig& config, RoiVerdict* verdict,
+                Detection* out, LegFitScratch* scratch) {
+  Detection& d = *out;
+  // Field by field, so that the strings keep their buffers.
   d.rack = rack.name;
   d.T_sensor_rack = roi.T_sensor_rack;
   d.score = roi.cascade_score;
   d.match_score = roi.match_score;
+  d.fit_error = 0.0;
+  d.reference = -1;
+  d.reference_name.clear();
+  d.icp_iterations = 0;
+  d.inliers = 0;
+  d.converged = false;
+  d.leg_fit = false;
   *verdict = RoiVerdict::kDetected;
-  if (icp == nullptr) return d;
+  if (icp == nullptr) return;
   const IcpResult r = icp->Refine(points, roi.T_sensor_rack);
   d.T_sensor_rack = r.T_sensor_rack;
   d.fit_error = r.fit_error;
   d.reference = r.reference;
-  d.reference_name = r.reference_name;
+  if (r.reference >= 0)
+    d.reference_name = icp->references()[static_cast<std::size_t>(r.reference)].name;
   d.icp_iterations = r.iterations;
   d.inliers = r.inliers;
   d.converged = r.converged;
@@ -36,11 +54,10 @@ Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const 
     *verdict = RoiVerdict::kIcpShift;
   if (*verdict == RoiVerdict::kDetected && config.method == DetectionMethod::kProposed &&
       config.leg_fit.enabled) {
-    const LegFitResult fit = FitLegs(rack, points, d.T_sensor_rack, config.leg_fit);
+    const LegFitResult fit = FitLegs(rack, points, d.T_sensor_rack, config.leg_fit, scratch);
     d.T_sensor_rack = fit.T_sensor_rack;
     d.leg_fit = fit.applied;
   }
-  return d;
 }
 
 RoiVerdict LegVerdict(const LegEvidence& ev, const LegCheckConfig& config) {

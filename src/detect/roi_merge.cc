@@ -19,11 +19,12 @@ bool BestFirst(const Candidate& a, const Candidate& b) {
   return a.T_sensor_rack.yaw < b.T_sensor_rack.yaw;
 }
 
-// The merged ROIs as indices into `sorted` (BestFirst order).
+// The merged ROIs as indices into `sorted` (BestFirst order), into *rois.
 template <typename PeriodOf>
-std::vector<std::size_t> Merge(const std::vector<Candidate>& sorted, const RoiMergeConfig& config,
-                               PeriodOf period_of) {
-  std::vector<std::size_t> rois;
+void Merge(const std::vector<Candidate>& sorted, const RoiMergeConfig& config, PeriodOf period_of,
+           std::vector<std::size_t>* out) {
+  std::vector<std::size_t>& rois = *out;
+  rois.clear();
   const double radius_sq = config.radius * config.radius;
   for (std::size_t k = 0; k < sorted.size(); ++k) {
     const Candidate& c = sorted[k];
@@ -42,12 +43,24 @@ std::vector<std::size_t> Merge(const std::vector<Candidate>& sorted, const RoiMe
     }
     if (!merged) rois.push_back(k);
   }
+}
+
+template <typename PeriodOf>
+std::vector<std::size_t> Merge(const std::vector<Candidate>& sorted, const RoiMergeConfig& config,
+                               PeriodOf period_of) {
+  std::vector<std::size_t> rois;
+  Merge(sorted, config, period_of, &rois);
   return rois;
 }
 
+void BestFirstCopy(const std::vector<Candidate>& candidates, std::vector<Candidate>* sorted) {
+  sorted->assign(candidates.begin(), candidates.end());
+  std::sort(sorted->begin(), sorted->end(), BestFirst);
+}
+
 std::vector<Candidate> BestFirstCopy(const std::vector<Candidate>& candidates) {
-  std::vector<Candidate> sorted = candidates;
-  std::sort(sorted.begin(), sorted.end(), BestFirst);
+  std::vector<Candidate> sorted;
+  BestFirstCopy(candidates, &sorted);
   return sorted;
 }
 
@@ -97,19 +110,39 @@ std::vector<Candidate> MergeCandidates(const std::vector<Candidate>& candidates,
 
 std::vector<Roi> MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
                            const std::vector<double>& yaw_period_by_rack) {
-  const std::vector<Candidate> sorted = BestFirstCopy(candidates);
+  std::vector<Roi> rois;
+  RoiMergeScratch scratch;
+  rois.resize(
+      static_cast<std::size_t>(MergeRois(candidates, config, yaw_period_by_rack, &rois, &scratch)));
+  return rois;
+}
+
+int MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
+              const std::vector<double>& yaw_period_by_rack, std::vector<Roi>* out,
+              RoiMergeScratch* scratch) {
+  const std::vector<Candidate>& sorted = scratch->sorted;
+  BestFirstCopy(candidates, &scratch->sorted);
   const auto period_of = [&yaw_period_by_rack](int rack_index) {
     return YawPeriodOf(yaw_period_by_rack, rack_index);
   };
-  std::vector<Roi> rois;
-  for (const std::size_t r : Merge(sorted, config, period_of)) rois.push_back(Roi{sorted[r], {}});
+  scratch->kept.reserve(sorted.size());
+  Merge(sorted, config, period_of, &scratch->kept);
+  const std::size_t n = scratch->kept.size();
+  if (out->size() < n) out->resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    Roi& roi = (*out)[i];
+    roi.best = sorted[scratch->kept[i]];
+    roi.members.clear();
+    roi.members.reserve(sorted.size());  // their bound: grown once, not scan after scan
+  }
   // Every candidate, also those past max_rois, joins each ROI it lies near.
   for (const Candidate& c : sorted) {
-    for (Roi& roi : rois) {
+    for (std::size_t i = 0; i < n; ++i) {
+      Roi& roi = (*out)[i];
       if (IsMember(c, roi.best, config, period_of(roi.best.rack_index))) roi.members.push_back(c);
     }
   }
-  return rois;
+  return static_cast<int>(n);
 }
 
 }  // namespace rackdet

@@ -216,6 +216,55 @@ TEST_F(DetectorTest, OneThreadAndFourGiveIdenticalResults) {
   EXPECT_EQ(a.detections.size(), 2u);
 }
 
+// The reusing Detect: one result object and the detector's buffers carried from scan to
+// scan (scenes with more, then fewer ROIs, then an empty scan) give what a fresh call gives.
+TEST_F(DetectorTest, ReusedResultMatchesAFreshOne) {
+  ThreadPool one(1), two(2);
+  std::mt19937_64 noise_rng(5);
+  std::vector<Scan> scans;
+  for (int k = 0; k < 6; ++k) {
+    RaycastScene scene;
+    scene.AddRack(Model("rack-a"), Pose2(1.5 + 0.3 * k, 0.4 - 0.2 * k, 0.3 * k), 0);
+    if (k % 2 == 0) scene.AddRack(Model("rack-b"), Pose2(1.5, -1.2, -1.0 + 0.2 * k), 1);
+    if (k % 3 == 0) scene.AddBox(Pose2(3.0, 2.0, 0.2), 0.4, 0.3);
+    scans.push_back(
+        SimulateScan(*SensorPreset("ust10lx"), scene, Pose2(), NoiseModel{}, noise_rng, 0.0));
+  }
+  Scan empty = scans[0];
+  for (float& r : empty.ranges) r = std::numeric_limits<float>::infinity();
+  scans.push_back(empty);
+  scans.push_back(scans[0]);
+  DetectionResult reused;
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    ThreadPool& pool = k % 2 == 0 ? one : two;
+    const DetectionResult fresh = detector_->Detect(scans[k], one);
+    detector_->Detect(scans[k], pool, {}, &reused);
+    ASSERT_EQ(fresh.candidates, reused.candidates) << "scan " << k;
+    ASSERT_EQ(fresh.accepted, reused.accepted) << "scan " << k;
+    ASSERT_EQ(fresh.rois.size(), reused.rois.size()) << "scan " << k;
+    for (std::size_t i = 0; i < fresh.rois.size(); ++i) {
+      EXPECT_EQ(fresh.rois[i].verdict, reused.rois[i].verdict) << "scan " << k << " roi " << i;
+      EXPECT_EQ(fresh.rois[i].T_refined.x, reused.rois[i].T_refined.x);
+      EXPECT_EQ(fresh.rois[i].T_refined.yaw, reused.rois[i].T_refined.yaw);
+      EXPECT_EQ(fresh.rois[i].fit_error, reused.rois[i].fit_error);
+    }
+    ASSERT_EQ(fresh.detections.size(), reused.detections.size()) << "scan " << k;
+    for (std::size_t i = 0; i < fresh.detections.size(); ++i) {
+      const Detection &a = fresh.detections[i], &b = reused.detections[i];
+      EXPECT_EQ(a.rack, b.rack);
+      EXPECT_EQ(a.reference, b.reference);
+      EXPECT_EQ(a.reference_name, b.reference_name);
+      EXPECT_EQ(a.T_sensor_rack.x, b.T_sensor_rack.x);
+      EXPECT_EQ(a.T_sensor_rack.y, b.T_sensor_rack.y);
+      EXPECT_EQ(a.T_sensor_rack.yaw, b.T_sensor_rack.yaw);
+      EXPECT_EQ(a.score, b.score);
+      EXPECT_EQ(a.fit_error, b.fit_error);
+      EXPECT_EQ(a.icp_iterations, b.icp_iterations);
+      EXPECT_EQ(a.leg_fit, b.leg_fit);
+    }
+  }
+}
+
 TEST_F(DetectorTest, EmptyScanAndOnePoint) {
   ThreadPool pool(1);
   Scan empty;

@@ -110,10 +110,12 @@ void ExpectNoiseFreeExact(const RackModel& rack) {
   for (const Trial& t : MakeTrials(rack, {})) {
     const IcpResult r = icp.Refine(t.points, t.init);
     ASSERT_TRUE(r.converged) << "truth " << t.truth.x << " " << t.truth.y << " " << t.truth.yaw;
-    EXPECT_NEAR(r.T_sensor_rack.x, t.truth.x, 1e-3) << "reference " << r.reference_name;
-    EXPECT_NEAR(r.T_sensor_rack.y, t.truth.y, 1e-3) << "reference " << r.reference_name;
+    EXPECT_NEAR(r.T_sensor_rack.x, t.truth.x, 1e-3)
+        << "reference " << icp.references()[static_cast<std::size_t>(r.reference)].name;
+    EXPECT_NEAR(r.T_sensor_rack.y, t.truth.y, 1e-3)
+        << "reference " << icp.references()[static_cast<std::size_t>(r.reference)].name;
     EXPECT_NEAR(AngleDiff(r.T_sensor_rack.yaw, t.truth.yaw), 0.0, DegToRad(0.05))
-        << "reference " << r.reference_name;
+        << "reference " << icp.references()[static_cast<std::size_t>(r.reference)].name;
     // Not zero: a round leg seen from an angle between two views shows a little arc the
     // nearest view lacks; those points sit a few mm from the view's arc end.
     EXPECT_LT(r.fit_error, 5e-3);
@@ -143,11 +145,14 @@ void ExpectWithinOracleFloor(const RackModel& rack, const SceneOptions& options,
     EXPECT_LT(std::hypot(r.T_sensor_rack.x - t.truth.x, r.T_sensor_rack.y - t.truth.y), 0.03)
         << "truth (" << t.truth.x << ", " << t.truth.y << ", " << t.truth.yaw << ") got ("
         << r.T_sensor_rack.x << ", " << r.T_sensor_rack.y << ", " << r.T_sensor_rack.yaw << ") "
-        << r.reference_name;
+        << icp.references()[static_cast<std::size_t>(r.reference)].name;
     if (std::hypot(r.T_sensor_rack.x - t.truth.x, r.T_sensor_rack.y - t.truth.y) > 0.03) {
       for (int q = 0; q < icp.size(); ++q) {
         const IcpResult z = icp.RefineWith(q, t.points, t.init);
-        std::printf("  %-12s conv %d it %d inl %d/%d err %.4f cost %.3g -> %.3f %.3f %.3f\n", z.reference_name.c_str(), z.converged, z.iterations, z.inliers, z.points, z.fit_error, z.selection_cost, z.T_sensor_rack.x, z.T_sensor_rack.y, z.T_sensor_rack.yaw);
+        std::printf("  %-12s conv %d it %d inl %d/%d err %.4f cost %.3g -> %.3f %.3f %.3f\n",
+                    icp.references()[static_cast<std::size_t>(z.reference)].name.c_str(),
+                    z.converged, z.iterations, z.inliers, z.points, z.fit_error, z.selection_cost,
+                    z.T_sensor_rack.x, z.T_sensor_rack.y, z.T_sensor_rack.yaw);
       }
     }
   }
@@ -185,7 +190,7 @@ TEST(MultiReferenceIcp, PicksTheViewTheRobotHas) {
   int front_ok = 0, front_n = 0, under_ok = 0, under_n = 0;
   for (const Trial& t : MakeTrials(rack, {RangeNoise(0.005), -1.0, 0})) {
     const IcpResult r = icp.Refine(t.points, t.init);
-    const std::string name = r.reference_name;
+    const std::string name = icp.references()[static_cast<std::size_t>(r.reference)].name;
     if (t.under) {
       ++under_n;
       // With a 270 deg field of view under the rack only the legs ahead are seen, their
@@ -231,7 +236,8 @@ TEST(MultiReferenceIcp, SingleOutlineConvergesFromASmallError) {
     EXPECT_TRUE(r.converged);
     EXPECT_NEAR(r.T_sensor_rack.x, t.truth.x, 2e-3);
     EXPECT_NEAR(r.T_sensor_rack.y, t.truth.y, 2e-3);
-    EXPECT_EQ(r.reference_name, kOutlineReferenceName);
+    EXPECT_EQ(single.references()[static_cast<std::size_t>(r.reference)].name,
+              kOutlineReferenceName);
   }
 }
 
@@ -323,7 +329,8 @@ TEST(MultiReferenceIcp, RefineEqualsTheBestRefineWithOverTheCandidates) {
       for (const int r : candidates) {
         const IcpResult other = icp.RefineWith(r, t.points, t.init);
         if (other.converged) {
-          EXPECT_GE(other.selection_cost, best.selection_cost) << other.reference_name;
+          EXPECT_GE(other.selection_cost, best.selection_cost)
+              << icp.references()[static_cast<std::size_t>(other.reference)].name;
         }
       }
     }
@@ -375,13 +382,20 @@ TEST(MultiReferenceIcp, LookupGridsGiveTheKdTreesFits) {
       for (int r = 0; r < grid.size(); ++r) {
         const IcpResult a = grid.RefineWith(r, t.points, t.init);
         const IcpResult b = tree.RefineWith(r, t.points, t.init);
-        ASSERT_EQ(a.converged, b.converged) << rack.name << " " << a.reference_name;
-        ASSERT_EQ(a.iterations, b.iterations) << rack.name << " " << a.reference_name;
-        ASSERT_EQ(a.inliers, b.inliers) << rack.name << " " << a.reference_name;
-        ASSERT_EQ(a.T_sensor_rack.x, b.T_sensor_rack.x) << rack.name << " " << a.reference_name;
-        ASSERT_EQ(a.T_sensor_rack.y, b.T_sensor_rack.y) << rack.name << " " << a.reference_name;
-        ASSERT_EQ(a.T_sensor_rack.yaw, b.T_sensor_rack.yaw) << rack.name << " " << a.reference_name;
-        ASSERT_EQ(a.selection_cost, b.selection_cost) << rack.name << " " << a.reference_name;
+        ASSERT_EQ(a.converged, b.converged)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
+        ASSERT_EQ(a.iterations, b.iterations)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
+        ASSERT_EQ(a.inliers, b.inliers)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
+        ASSERT_EQ(a.T_sensor_rack.x, b.T_sensor_rack.x)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
+        ASSERT_EQ(a.T_sensor_rack.y, b.T_sensor_rack.y)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
+        ASSERT_EQ(a.T_sensor_rack.yaw, b.T_sensor_rack.yaw)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
+        ASSERT_EQ(a.selection_cost, b.selection_cost)
+            << rack.name << " " << grid.references()[static_cast<std::size_t>(a.reference)].name;
       }
     }
   }

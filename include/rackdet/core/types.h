@@ -110,6 +110,8 @@ struct ScanPoints {
 
 /// ScanToPoints with the beam index of each point and the point of each beam.
 ScanPoints ScanToBeamPoints(const Scan& scan);
+/// The same into *out, whose buffers are reused (no allocation once they are large enough).
+void ScanToBeamPoints(const Scan& scan, ScanPoints* out);
 
 /// The fixed geometry of a sensor model (what a `sensor` line of a scan log carries).
 struct SensorSpec {

@@ -4,6 +4,7 @@
 // symmetric rack is reported in one canonical range.
 #pragma once
 
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -36,6 +37,33 @@ namespace rackdet {
 std::vector<Detection> Arbitrate(std::vector<Hypothesis>& hypotheses, const DetectorConfig& config,
                                  const std::vector<double>& yaw_period_by_rack,
                                  const std::optional<double>& prior_yaw = std::nullopt);
+
+namespace internal {
+struct ArbitrationBuffers;
+}  // namespace internal
+
+/// Arbitrate's reusable working memory: one per thread calling it.
+class ArbitrationScratch {
+ public:
+  ArbitrationScratch();
+  ~ArbitrationScratch();
+  ArbitrationScratch(ArbitrationScratch&&) noexcept;
+  ArbitrationScratch& operator=(ArbitrationScratch&&) noexcept;
+  /// Grows the buffers for `hypotheses` at once (Arbitrate grows them as it needs).
+  void Reserve(std::size_t hypotheses);
+  internal::ArbitrationBuffers& buffers();
+
+ private:
+  std::unique_ptr<internal::ArbitrationBuffers> impl_;
+};
+
+/// The same on hypotheses[0, count), the detections into *detections (its elements are
+/// assigned, so that their strings keep their buffers), in `scratch`: once the buffers have
+/// grown, nothing is allocated.
+void Arbitrate(Hypothesis* hypotheses, int count, const DetectorConfig& config,
+               const std::vector<double>& yaw_period_by_rack,
+               const std::optional<double>& prior_yaw, std::vector<Detection>* detections,
+               ArbitrationScratch* scratch);
 
 /// Yaw of a rack with n-fold symmetry expressed in (-period/2, period/2], or, given a prior,
 /// the equivalent yaw closest to it.

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,6 +19,7 @@
 #include "rackdet/detect/hypothesis.h"
 #include "rackdet/detect/icp.h"
 #include "rackdet/detect/leg_checks.h"
+#include "rackdet/detect/leg_fit.h"
 #include "rackdet/detect/reference_view.h"
 #include "rackdet/detect/template_matcher.h"
 
@@ -54,10 +56,18 @@ class Detector {
   Detector(std::vector<RackPipeline> racks, const DetectorConfig& config);
 
   DetectionResult Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint = {}) const;
+  /// The same into *result, whose vectors keep their capacity. The working memory comes
+  /// from buffers the detector owns (one set per concurrent caller, reused scan after
+  /// scan): once they and *result have grown, this allocates nothing (the proposed method
+  /// and the F-Haar baselines; the sliding Traditional Haar baseline still allocates).
+  void Detect(const Scan& scan, ThreadPool& pool, const SearchHint& hint,
+              DetectionResult* result) const;
   /// The same on points already in the sensor frame, without the beams: the leg evidence
   /// check (which needs them) is skipped.
   DetectionResult DetectPoints(const Points2& points_sensor, ThreadPool& pool,
                                const SearchHint& hint = {}) const;
+  void DetectPoints(const Points2& points_sensor, ThreadPool& pool, const SearchHint& hint,
+                    DetectionResult* result) const;
 
   std::vector<std::string> rack_names() const;
   const std::vector<RackModel>& models() const { return models_; }
@@ -70,23 +80,49 @@ class Detector {
     MultiReferenceIcp multi_icp;   // the viewpoint references
     MultiReferenceIcp single_icp;  // the outline reference alone
   };
+  struct Scratch;  // one Detect call's working memory (detector.cc)
+  // Free Scratch sets, one per concurrent caller. Copies and moves start empty.
+  class ScratchPool {
+   public:
+    ScratchPool();
+    ScratchPool(const ScratchPool&);
+    ScratchPool& operator=(const ScratchPool&);
+    ~ScratchPool();
+    std::unique_ptr<Scratch> Take();
+    void Give(std::unique_ptr<Scratch> scratch);
+
+   private:
+    std::mutex mutex_;
+    std::vector<std::unique_ptr<Scratch>> free_;
+  };
+  class Lease;
+  struct Stage;  // what the per-ROI tasks of one Run share (detector.cc)
+
   // The pipeline; `scan` and `beams` (ScanToBeamPoints(*scan), whose points are
   // points_sensor) are null without beams.
-  DetectionResult Run(const Points2& points_sensor, const Scan* scan, const ScanPoints* beams, ThreadPool& pool,
-                      const SearchHint& hint) const;
+  void Run(const Points2& points_sensor, const Scan* scan, const ScanPoints* beams,
+           ThreadPool& pool, const SearchHint& hint, Scratch& scratch,
+           DetectionResult* result) const;
   bool Wanted(int rack_index, const SearchHint& hint) const;
   // The 1st classifier's candidates of every wanted rack type (the sliding cascade's for
-  // the Traditional Haar baseline), timed into *result.
-  std::vector<Candidate> FindCandidates(const Points2& points_sensor, ThreadPool& pool, const SearchHint& hint,
-                                        DetectionResult* result) const;
+  // the Traditional Haar baseline) into scratch.candidates, timed into *result.
+  void FindCandidates(const Points2& points_sensor, ThreadPool& pool, const SearchHint& hint,
+                      Scratch& scratch, DetectionResult* result) const;
   const MultiReferenceIcp* IcpOf(const Rack& rack) const;  // nullptr: the method has none
+  std::size_t CandidateBound() const;  // the matchers' candidates of one scan, at most
+  // Grows the per-ROI buffers (and the ICP's, for pool_size tasks at once) to their bounds
+  // for scans of `points` points.
+  void PrepareSlots(std::size_t points, int pool_size, Scratch& scratch) const;
   // Refinement and leg checks of one hypothesis the cascade judged.
-  void Verify(const Points2& points_sensor, const Scan* scan, const ScanPoints* beams, Hypothesis& h) const;
+  void Verify(const Points2& points_sensor, const Scan* scan, const ScanPoints* beams,
+              Hypothesis& h, LegFitScratch& leg_fit, LegCheckScratch& leg_check) const;
 
   DetectorConfig config_;
   std::vector<Rack> racks_;
   std::vector<RackModel> models_;
   std::vector<double> yaw_periods_;  ///< [rad] models_[i].YawPeriod()
+  std::size_t max_legs_ = 0;         ///< of any rack type
+  mutable ScratchPool scratch_;
 };
 
 }  // namespace rackdet

@@ -49,6 +49,8 @@ using LegDiscs = std::vector<LegDisc, Eigen::aligned_allocator<LegDisc>>;
 
 /// The legs of `rack` at T_sensor_rack.
 LegDiscs PlaceLegs(const RackModel& rack, const Pose2& T_sensor_rack);
+/// The same into *legs (its buffer reused).
+void PlaceLegs(const RackModel& rack, const Pose2& T_sensor_rack, LegDiscs* legs);
 
 /// One ROI's state from the 2nd classifier to the arbitration.
 struct Hypothesis {

@@ -107,8 +107,9 @@ struct IcpResult {
   int iterations = 0;       ///< point-to-point + point-to-plane iterations of this fit
   int inliers = 0;          ///< pairs within the final gate
   double fit_error = 0.0;   ///< [m] RMS point-to-point distance of the inliers
-  int reference = -1;       ///< index of the reference used (the winner for Refine)
-  std::string reference_name;
+  /// Index of the reference used (the winner for Refine); its name is
+  /// references()[reference].name.
+  int reference = -1;
   int points = 0;           ///< scan points within the crop radius
   double selection_cost = 0.0;  ///< [m^2] the eq. (8) score above (lower is better)
 };
@@ -126,6 +127,10 @@ class MultiReferenceIcp {
   /// Eq. (7) against one reference (0 <= reference < size()).
   IcpResult RefineWith(int reference, const Points2& points_sensor,
                        const Pose2& T_sensor_rack_init) const;
+
+  /// Grows the pool to `callers` buffer sets for scans of `points` points (the buffers
+  /// Refine would otherwise grow on first use), so that later calls do not allocate.
+  void Reserve(std::size_t points, int callers) const;
 
   int size() const { return static_cast<int>(references_.size()); }
   const std::vector<ReferenceView>& references() const { return references_; }
@@ -146,6 +151,8 @@ class MultiReferenceIcp {
     ~ScratchPool();
     std::unique_ptr<IcpScratch> Take();
     void Give(std::unique_ptr<IcpScratch> scratch);
+    // At least `callers` free sets, each grown for `points` points.
+    void Reserve(std::size_t points, int callers);
 
    private:
     std::mutex mutex_;

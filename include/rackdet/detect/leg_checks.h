@@ -4,6 +4,8 @@
 // rack that must be empty) refutes what the cascade and ICP accepted.
 #pragma once
 
+#include <memory>
+
 #include "rackdet/core/types.h"
 
 namespace rackdet {
@@ -57,6 +59,31 @@ struct LegEvidence {
 /// function of its arguments; safe from any number of threads.
 LegEvidence CheckLegs(const Scan& scan, const ScanPoints& points, const RackModel& rack,
                       const Pose2& T_sensor_rack, const LegCheckConfig& config = {});
+
+namespace internal {
+struct LegCheckBuffers;
+}  // namespace internal
+
+/// CheckLegs' reusable working memory: one per thread calling it. Once its buffers have
+/// grown, CheckLegs with it allocates nothing.
+class LegCheckScratch {
+ public:
+  LegCheckScratch();
+  ~LegCheckScratch();
+  LegCheckScratch(LegCheckScratch&&) noexcept;
+  LegCheckScratch& operator=(LegCheckScratch&&) noexcept;
+  /// Grows the buffers for a rack of `legs` legs at once (CheckLegs grows them as it needs).
+  void Reserve(std::size_t legs);
+  internal::LegCheckBuffers& buffers();
+
+ private:
+  std::unique_ptr<internal::LegCheckBuffers> impl_;
+};
+
+/// CheckLegs in `scratch`'s buffers: the same evidence.
+LegEvidence CheckLegs(const Scan& scan, const ScanPoints& points, const RackModel& rack,
+                      const Pose2& T_sensor_rack, const LegCheckConfig& config,
+                      LegCheckScratch* scratch);
 /// The same, turning the scan into points first (for callers that check one pose).
 LegEvidence CheckLegs(const Scan& scan, const RackModel& rack, const Pose2& T_sensor_rack,
                       const LegCheckConfig& config = {});

@@ -13,6 +13,7 @@
 // again at the new pose until they settle). Pure computation, no state.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "rackdet/core/types.h"
@@ -89,5 +90,31 @@ struct LegFitResult {
 
 LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
                      const Pose2& T_sensor_rack_init, const LegFitConfig& config = {});
+
+namespace internal {
+struct LegFitBuffers;
+}  // namespace internal
+
+/// FitLegs' reusable working memory: one per thread calling it. Once its buffers have grown,
+/// FitLegs with it allocates nothing.
+class LegFitScratch {
+ public:
+  LegFitScratch();
+  ~LegFitScratch();
+  LegFitScratch(LegFitScratch&&) noexcept;
+  LegFitScratch& operator=(LegFitScratch&&) noexcept;
+  /// Grows the buffers for `points` scan points and `legs` legs at once (FitLegs grows them
+  /// as it needs them).
+  void Reserve(std::size_t points, std::size_t legs);
+  internal::LegFitBuffers& buffers();
+
+ private:
+  std::unique_ptr<internal::LegFitBuffers> impl_;
+};
+
+/// FitLegs in `scratch`'s buffers: the same result.
+LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
+                     const Pose2& T_sensor_rack_init, const LegFitConfig& config,
+                     LegFitScratch* scratch);
 
 }  // namespace rackdet

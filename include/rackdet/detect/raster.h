@@ -37,5 +37,7 @@ struct BinaryImage {
 };
 
 BinaryImage Rasterize(const Points2& points_sensor, const RasterConfig& config);
+/// The same into *image, whose buffer is reused.
+void Rasterize(const Points2& points_sensor, const RasterConfig& config, BinaryImage* image);
 
 }  // namespace rackdet

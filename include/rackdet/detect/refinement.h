@@ -8,6 +8,7 @@
 #include "rackdet/detect/hypothesis.h"
 #include "rackdet/detect/icp.h"
 #include "rackdet/detect/leg_checks.h"
+#include "rackdet/detect/leg_fit.h"
 
 namespace rackdet {
 
@@ -20,6 +21,10 @@ namespace rackdet {
 Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
                      const Points2& points_sensor, const DetectorConfig& config,
                      RoiVerdict* verdict);
+/// The same into *detection (its strings keep their buffers), the leg fit in `scratch`.
+void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
+                const Points2& points_sensor, const DetectorConfig& config, RoiVerdict* verdict,
+                Detection* detection, LegFitScratch* scratch);
 
 /// The verdict of the leg evidence: kDetected, or the first check it fails. Every leg in
 /// view that nothing closer hides must show, standing free: legs flush with a wall, on a

@@ -48,4 +48,16 @@ struct Roi {
 std::vector<Roi> MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
                            const std::vector<double>& yaw_period_by_rack);
 
+/// Reusable buffers of MergeRois (one per calling thread).
+struct RoiMergeScratch {
+  std::vector<Candidate> sorted;  ///< the candidates best first
+  std::vector<std::size_t> kept;  ///< the ROIs, as indices into sorted
+};
+
+/// The same ROIs in (*rois)[0, n), n returned. Elements past n are spare: they keep their
+/// buffers for later calls, so once *rois and *scratch have grown nothing is allocated.
+int MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& config,
+              const std::vector<double>& yaw_period_by_rack, std::vector<Roi>* rois,
+              RoiMergeScratch* scratch);
+
 }  // namespace rackdet

@@ -178,6 +178,8 @@ class ChunkSearch {
     const std::size_t raw_cells = static_cast<std::size_t>(grids_.raw_size());
     if (s_.window_sums.size() != raw_cells) s_.window_sums.assign(raw_cells, -1);
     s_.best.clear();
+    // Its bound: grown once, not scan after scan as the count of candidates varies.
+    s_.best.reserve(static_cast<std::size_t>(std::max(0, config_.max_candidates)));
     s_.blocks.clear();
   }
 
