@@ -83,6 +83,7 @@ MethodFigures RunMethod(const DetectorSetup& base, DetectionMethod method, const
   Evaluation eval(detector->models(), MatchConfig{}, /*oracle=*/false);
   double cpu_share = 0.0;  // sum over scans of CPU time / that sensor's scan period
   long count = 0;
+  DetectionResult result;  // reused, as the daemon does: steady-state Detect allocates nothing
   for (int r = 0; r < repeat; ++r) {
     for (const std::string& path : logs) {
       const auto source = OpenAnyScanSource(path);
@@ -93,7 +94,7 @@ MethodFigures RunMethod(const DetectorSetup& base, DetectionMethod method, const
         const double period = source->sensors().empty() ? 0.0 : source->sensors().front().scan_period;
         const auto wall0 = std::chrono::steady_clock::now();
         const double cpu0 = ProcessCpuSeconds();
-        const DetectionResult result = detector->Detect(rec->scan, pool);
+        detector->Detect(rec->scan, pool, {}, &result);
         const double cpu = ProcessCpuSeconds() - cpu0;
         f.wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
         f.cpu_s += cpu;

@@ -83,11 +83,12 @@ std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::strin
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
   std::uint64_t skipped = 0;
+  DetectionResult result;  // reused: Detect allocates nothing once it has grown
   for (const std::string& path : logs) {
     const auto source = OpenAnyScanSource(path, topic);
     std::size_t index = 0;
     while (auto rec = source->Next()) {
-      const DetectionResult result = detector->Detect(rec->scan, pool);
+      detector->Detect(rec->scan, pool, {}, &result);
       daemon::JsonWriter w;
       WriteScanJson(w, path, index++, *rec, result);
       out << w.str() << '\n';
