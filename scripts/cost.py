@@ -35,7 +35,7 @@ STAGES = [
     ("matcher", r"rackdet::TemplateMatcher::Match\("),
     ("merge", r"rackdet::MergeCandidates\("),
     ("cascade", r"rackdet::(RunCascadeStage|ClassifyRois|CascadeStage)\b|rackdet::HaarCascade::Evaluate\(rackdet::Window"),
-    ("window cut", r"rackdet::ExtractWindow\("),
+    ("window cut", r"rackdet::ExtractWindow(SortedByX)?\("),
     ("icp", r"rackdet::MultiReferenceIcp::Refine\("),
     ("leg fit", r"rackdet::FitLegs\("),
     ("leg checks", r"rackdet::CheckLegs\("),

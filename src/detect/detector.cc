@@ -80,6 +80,7 @@ struct Detector::Scratch {
   std::vector<LegFitScratch> leg_fit;  // one per ROI slot
   std::vector<LegCheckScratch> leg_check;
   ArbitrationScratch arbitration;
+  Points2 points_by_x;  // the cascade's windows are cut from these (SortByX)
 };
 
 Detector::ScratchPool::ScratchPool() = default;
@@ -286,6 +287,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
   t0 = Clock::now();
   const Stage stage{points, scan, beams, scratch,
                     config_.method == DetectionMethod::kTraditionalHaar};
+  if (!stage.slid) SortByX(points, &scratch.points_by_x);
   pool.ParallelFor(n, [this, &stage](int i) {
     const Roi& roi = stage.scratch.rois[static_cast<std::size_t>(i)];
     RoiOutcome& o = stage.scratch.hypotheses[static_cast<std::size_t>(i)].outcome;
@@ -296,7 +298,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
       o.accepted = true;
     } else {
       o = ClassifyRoi(racks_[static_cast<std::size_t>(roi.best.rack_index)].pipeline.cascade, roi,
-                      stage.points, config_);
+                      stage.scratch.points_by_x, config_);
     }
   });
   if (!stage.slid) result->cascade_ms = MsSince(t0);

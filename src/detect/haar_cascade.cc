@@ -32,12 +32,17 @@ int Window::Count() const {
   return n;
 }
 
-Window ExtractWindow(const Points2& points_sensor, const Pose2& T_sensor_rack, double resolution) {
+namespace {
+
+// The cells of the points in [begin, end) under T_sensor_rack.
+template <typename It>
+Window CutWindow(It begin, It end, const Pose2& T_sensor_rack, double resolution) {
   Window w;
   const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
   const double c = std::cos(T_rack_sensor.yaw), s = std::sin(T_rack_sensor.yaw);
   const double inv_res = 1.0 / resolution;
-  for (const Point2& p : points_sensor) {
+  for (It it = begin; it != end; ++it) {
+    const Point2& p = *it;
     // p_rack = T_rack_sensor * p_sensor, then into cells.
     const double u = (T_rack_sensor.x + c * p.x() - s * p.y()) * inv_res + kHalfCols;
     const double v = (T_rack_sensor.y + s * p.x() + c * p.y()) * inv_res + kHalfRows;
@@ -45,6 +50,33 @@ Window ExtractWindow(const Points2& points_sensor, const Pose2& T_sensor_rack, d
     w.set(static_cast<int>(u), static_cast<int>(v), 1);
   }
   return w;
+}
+
+}  // namespace
+
+Window ExtractWindow(const Points2& points_sensor, const Pose2& T_sensor_rack, double resolution) {
+  return CutWindow(points_sensor.begin(), points_sensor.end(), T_sensor_rack, resolution);
+}
+
+Window ExtractWindowSortedByX(const Points2& points_by_x, const Pose2& T_sensor_rack,
+                              double resolution) {
+  // A point in the window is at most the window's half-diagonal from the rack origin (a
+  // rigid motion keeps distances), so its x differs from the origin's by no more; one cell
+  // more keeps rounding well away from the cut.
+  const double radius = (std::hypot(kHalfCols, kHalfRows) + 1.0) * resolution;
+  const auto below = [](const Point2& p, double x) { return p.x() < x; };
+  const auto first = std::lower_bound(points_by_x.begin(), points_by_x.end(),
+                                      T_sensor_rack.x - radius, below);
+  const auto last = std::lower_bound(first, points_by_x.end(), T_sensor_rack.x + radius, below);
+  return CutWindow(first, last, T_sensor_rack, resolution);
+}
+
+void SortByX(const Points2& points, Points2* out) {
+  out->clear();
+  for (const Point2& p : points) {
+    if (std::isfinite(p.x()) && std::isfinite(p.y())) out->push_back(p);
+  }
+  std::sort(out->begin(), out->end(), [](const Point2& a, const Point2& b) { return a.x() < b.x(); });
 }
 
 Window RotateHalfTurn(const Window& w) {

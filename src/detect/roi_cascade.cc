@@ -8,7 +8,7 @@ namespace {
 // The matcher's poses lie on its grid (a raster cell, a heading step), the cascade was
 // trained on windows within half a cell of the truth: a ROI rejected at its best pose is
 // tried at the eight poses roi_jitter cells around it, in the rack's frame.
-void TryJitteredPoses(const HaarCascade& cascade, const Points2& points, double accept_score,
+void TryJitteredPoses(const HaarCascade& cascade, const Points2& points_by_x, double accept_score,
                       double jitter, RoiOutcome& o) {
   const Pose2 base = o.T_sensor_rack;
   const double step = jitter * cascade.resolution();
@@ -17,7 +17,8 @@ void TryJitteredPoses(const HaarCascade& cascade, const Points2& points, double 
     for (int b = -1; b <= 1 && !o.accepted; ++b) {
       if (a == 0 && b == 0) continue;
       const Pose2 p(base.x + step * (c * a - s * b), base.y + step * (s * a + c * b), base.yaw);
-      const CascadeResult cr = cascade.Evaluate(ExtractWindow(points, p, cascade.resolution()));
+      const CascadeResult cr =
+          cascade.Evaluate(ExtractWindowSortedByX(points_by_x, p, cascade.resolution()));
       if (cr.score >= accept_score) {
         o.T_sensor_rack = p;
         o.cascade_score = cr.score;
@@ -29,7 +30,7 @@ void TryJitteredPoses(const HaarCascade& cascade, const Points2& points, double 
 
 }  // namespace
 
-RoiOutcome ClassifyRoi(const HaarCascade& cascade, const Roi& roi, const Points2& points,
+RoiOutcome ClassifyRoi(const HaarCascade& cascade, const Roi& roi, const Points2& points_by_x,
                        const DetectorConfig& config) {
   RoiOutcome o;
   o.rack_index = roi.best.rack_index;
@@ -44,7 +45,8 @@ RoiOutcome ClassifyRoi(const HaarCascade& cascade, const Roi& roi, const Points2
     if (attempts >= config.roi_attempts) break;
     ++attempts;
     const CascadeResult cr =
-        cascade.Evaluate(ExtractWindow(points, c.T_sensor_rack, cascade.resolution()));
+        cascade.Evaluate(ExtractWindowSortedByX(points_by_x, c.T_sensor_rack,
+                                                cascade.resolution()));
     const bool accepted = cr.score >= accept_score;
     if (first || accepted) {
       o.T_sensor_rack = c.T_sensor_rack;
@@ -56,11 +58,12 @@ RoiOutcome ClassifyRoi(const HaarCascade& cascade, const Roi& roi, const Points2
     if (accepted) break;
   }
   if (!first && !o.accepted && config.roi_jitter > 0.0) {
-    TryJitteredPoses(cascade, points, accept_score, config.roi_jitter, o);
+    TryJitteredPoses(cascade, points_by_x, accept_score, config.roi_jitter, o);
   }
   if (first) {  // no member tried (roi_attempts <= 0): the ROI's own pose
     const CascadeResult cr =
-        cascade.Evaluate(ExtractWindow(points, roi.best.T_sensor_rack, cascade.resolution()));
+        cascade.Evaluate(ExtractWindowSortedByX(points_by_x, roi.best.T_sensor_rack,
+                                                cascade.resolution()));
     o.cascade_score = cr.score;
     o.accepted = cr.score >= accept_score;
   }

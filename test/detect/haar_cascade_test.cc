@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <random>
 #include <set>
@@ -46,6 +48,41 @@ TEST(ExtractWindowTest, CellMappingIsCentredOnTheRackOrigin) {
   for (const Point2& p : {Point2(0.626, 0.0), Point2(-0.626, 0.0), Point2(0.0, 0.526), Point2(0.0, -0.526)}) {
     EXPECT_EQ(ExtractWindow(Points2{T_sensor_rack * p}, T_sensor_rack, res).Count(), 0) << p.transpose();
   }
+}
+
+// The fast cut (a slab of x-sorted points) against the plain one over every point, on
+// random scenes and poses, with points on and just outside the windows' edges, duplicates,
+// and non-finite points.
+TEST(ExtractWindowTest, SortedByXCutsTheSameWindows) {
+  std::mt19937 rng(20261218);
+  std::uniform_real_distribution<double> coord(-4.0, 4.0), yaw(-M_PI, M_PI), unit(0.0, 1.0);
+  const double res = 0.0528;
+  Points2 sorted;
+  int cells = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    Points2 points;
+    const Pose2 T_sensor_rack(coord(rng), coord(rng), yaw(rng));
+    for (int i = 0; i < 400; ++i) points.push_back(Point2(coord(rng), coord(rng)));
+    // Points at the window's corners and edges in the rack frame, and a hair outside them.
+    for (const double u : {-12.5, -12.5 + 1e-12, 12.5 - 1e-12, 12.5, 0.0}) {
+      for (const double v : {-10.5, -10.5 + 1e-12, 10.5 - 1e-12, 10.5, 0.0}) {
+        points.push_back(T_sensor_rack * Point2(u * res, v * res));
+      }
+    }
+    for (int i = 0; i < 50; ++i) {  // a cluster around the rack, duplicated
+      const Point2 p =
+          T_sensor_rack * Point2((unit(rng) - 0.5) * 30 * res, (unit(rng) - 0.5) * 25 * res);
+      points.push_back(p);
+      points.push_back(p);
+    }
+    points.push_back(Point2(std::nan(""), 0.0));
+    points.push_back(Point2(0.0, std::numeric_limits<double>::infinity()));
+    SortByX(points, &sorted);
+    const Window slow = ExtractWindow(points, T_sensor_rack, res);
+    ASSERT_EQ(ExtractWindowSortedByX(sorted, T_sensor_rack, res), slow) << "trial " << trial;
+    cells += slow.Count();
+  }
+  EXPECT_GT(cells, 300 * 20) << "the windows were not empty";
 }
 
 TEST(ExtractWindowTest, FollowsTheCandidateHeading) {

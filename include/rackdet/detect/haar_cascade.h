@@ -52,6 +52,16 @@ struct Window {
 /// with its heading (cell mapping in the file comment). Points outside are ignored.
 Window ExtractWindow(const Points2& points_sensor, const Pose2& T_sensor_rack, double resolution);
 
+/// The same window from points sorted by x (ascending; ties in any order): only the points
+/// whose x is within the window's circumradius (plus a cell) of the pose's origin are
+/// visited, the others cannot fall into it. Equal to ExtractWindow on the same points in
+/// any order, since a window is a set of cells (haar_cascade_test compares the two).
+Window ExtractWindowSortedByX(const Points2& points_by_x, const Pose2& T_sensor_rack,
+                              double resolution);
+/// The finite points of `points` sorted by x into *out (whose buffer is reused), for
+/// ExtractWindowSortedByX; a point with a NaN or infinite coordinate never falls into a window.
+void SortByX(const Points2& points, Points2* out);
+
 /// The window of the same scene at the heading + pi: cell (c, r) -> (24 - c, 20 - r).
 Window RotateHalfTurn(const Window& w);
 
