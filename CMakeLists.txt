@@ -235,11 +235,18 @@ if(RACKDET_BUILD_FUZZERS)
   endforeach()
   rackdet_add_fuzzer(config_fuzz LIBS rackdet_config)
   rackdet_add_fuzzer(protocol_fuzz LIBS rackdet_protocol)
-  # Writes the generated seeds (small bags, SCIP 2.0 and CoLa-A sessions) into a directory.
+  # The whole detector on arbitrary scans, with the bundled models of models/ (formats
+  # brings detect and core).
+  rackdet_add_fuzzer(detector_fuzz LIBS rackdet_formats)
+  target_compile_definitions(detector_fuzz PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  # Writes the generated seeds (small bags, SCIP 2.0 and CoLa-A sessions, encoded scans)
+  # into a directory.
   add_executable(rackdet_fuzz_seeds test/fuzz/make_seeds.cc)
   target_link_libraries(rackdet_fuzz_seeds PRIVATE rackdet_formats rackdet_sensors rackdet_sim
     BZip2::BZip2 LZ4::LZ4)
   target_include_directories(rackdet_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/test)
+  # detector_fuzz's seeds start from the first scans of two logs of data/scans.
+  target_compile_definitions(rackdet_fuzz_seeds PRIVATE RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   rackdet_set_warnings(rackdet_fuzz_seeds)
   add_dependencies(rackdet_fuzzers rackdet_fuzz_seeds)
 endif()

@@ -11,7 +11,8 @@
 # Options:
 #   --time S         fuzzing time per target [s] (default 20), after the corpus replay
 #   --only A[,B]     only these targets (scan_log, rosbag_reader, carmen_reader, scip2, cola_a,
-#                    config, protocol, rack_model, reference_io, cascade_io; "_fuzz" optional)
+#                    config, protocol, rack_model, reference_io, cascade_io, detector;
+#                    "_fuzz" optional)
 #   --build-dir DIR  build and work directory (default build/fuzz)
 #   --no-build       use the binaries already in the build directory
 #   -j N             build jobs (default 2)
@@ -36,7 +37,7 @@ while [[ $# -gt 0 ]]; do
     --build-dir) build_dir="$2"; shift 2 ;;
     --no-build) do_build=0; shift ;;
     -j) jobs="$2"; shift 2 ;;
-    -h|--help) sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "fuzz.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -48,11 +49,11 @@ shared="$root/../shared/data/real"
 # target, -max_len [bytes]: long enough for a whole seed of the format, short enough to
 # keep the executions fast (text logs are cut at line boundaries to fit).
 targets=(scan_log rosbag_reader carmen_reader scip2 cola_a config protocol rack_model
-  reference_io cascade_io)
+  reference_io cascade_io detector)
 declare -A max_len=(
   [scan_log]=262144 [rosbag_reader]=65536 [carmen_reader]=65536 [scip2]=16384
   [cola_a]=32768 [config]=8192 [protocol]=4096 [rack_model]=4096 [reference_io]=65536
-  [cascade_io]=32768)
+  [cascade_io]=32768 [detector]=8192)
 declare -A feeds=(
   [scan_log]="native scan log, plain (istream) and gzip (path)"
   [rosbag_reader]="ROS 1 bag, indexed and sequential"
@@ -63,7 +64,8 @@ declare -A feeds=(
   [protocol]="socket request lines and JSON"
   [rack_model]="models/*.rack"
   [reference_io]="models/*.refs (+ write/read round trip)"
-  [cascade_io]="models/*.cascade (+ evaluate, round trip)")
+  [cascade_io]="models/*.cascade (+ evaluate, round trip)"
+  [detector]="scans (1..100000 beams, any angles and ranges) through Detector::Detect")
 
 selected=()
 if [[ -n "$only" ]]; then

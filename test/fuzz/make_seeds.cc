@@ -4,14 +4,22 @@
 // the fuzzer mutates whole bags, index included, within its -max_len (the real bags of
 // data/scans/real are megabytes and only their first bytes fit); and sensor sessions as
 // the emulators' encoders write them (SCIP 2.0 PP + MD/GD replies, CoLa-A LMDscandata
-// telegrams) into DIR/scip2/ and DIR/cola_a/.
+// telegrams) into DIR/scip2/ and DIR/cola_a/; and scans in detector_fuzz's encoding (the
+// first scans of two logs of data/scans, and the awkward cases) into DIR/detector/.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <exception>
 #include <filesystem>
+#include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "rackdet/core/types.h"
+#include "rackdet/formats/scan_log.h"
 #include "rackdet/sensors/cola_a.h"
 #include "rackdet/sensors/scip2.h"
 #include "support/test_bag_writer.h"
@@ -84,6 +92,95 @@ void WriteSensorSeeds(const std::filesystem::path& root) {
   }
 }
 
+template <typename T>
+void Append(std::string* out, T value) {
+  char bytes[sizeof(T)];
+  std::memcpy(bytes, &value, sizeof(T));
+  out->append(bytes, sizeof(T));
+}
+
+// A scan in detector_fuzz's input encoding (see test/fuzz/detector_fuzz.cc): mode, beam
+// count, angles, range limits, the hint's bytes when the mode asks for one, the ranges.
+std::string EncodeDetectorInput(std::uint8_t mode, std::uint32_t beams, const rackdet::Scan& scan,
+                                const std::optional<rackdet::TruthRack>& hint,
+                                std::uint8_t hint_rack) {
+  std::string out;
+  Append(&out, mode);
+  // The target reads 1 + u32 % 4096, or with the top bit 1 + (the rest) % 100000.
+  Append(&out, static_cast<std::uint32_t>(beams > 4096 ? (beams - 1) | 0x80000000u : beams - 1));
+  Append(&out, scan.angle_min);
+  Append(&out, scan.angle_increment);
+  Append(&out, static_cast<float>(scan.range_min));
+  Append(&out, static_cast<float>(scan.range_max));
+  if (mode & 4) {
+    const rackdet::Pose2 p = hint ? hint->T_sensor_rack : rackdet::Pose2();
+    Append(&out, hint_rack);
+    for (double v : {p.x, p.y, p.yaw, 0.5, 0.35}) Append(&out, static_cast<float>(v));
+  }
+  for (float r : scan.ranges) Append(&out, r);
+  return out;
+}
+
+rackdet::LogRecord FirstRecord(const std::string& log) {
+  const auto source = rackdet::OpenScanLog(std::string(RACKDET_SOURCE_DIR) + "/data/scans/" + log);
+  std::optional<rackdet::LogRecord> rec = source->Next();
+  if (!rec) throw std::runtime_error(log + " has no scan");
+  return *rec;
+}
+
+void WriteDetectorSeeds(const std::filesystem::path& root) {
+  const std::filesystem::path dir = root / "detector";
+  std::filesystem::create_directories(dir);
+  const auto write = [&dir](const std::string& name, const std::string& bytes) {
+    t::WriteFile((dir / name).string(), bytes);
+  };
+  const rackdet::LogRecord a = FirstRecord("dock-approach-rack-a-tim571.log.gz");
+  const rackdet::LogRecord b = FirstRecord("dock-approach-rack-b-ust10lx.log.gz");
+  const auto beams_of = [](const rackdet::Scan& s) { return static_cast<std::uint32_t>(s.ranges.size()); };
+  const std::optional<rackdet::TruthRack> truth_a =
+      a.truth.empty() ? std::nullopt : std::optional<rackdet::TruthRack>(a.truth[0]);
+  const std::optional<rackdet::TruthRack> truth_b =
+      b.truth.empty() ? std::nullopt : std::optional<rackdet::TruthRack>(b.truth[0]);
+  write("real-rack-a-tim571", EncodeDetectorInput(0, beams_of(a.scan), a.scan, std::nullopt, 0));
+  // Hint byte 2: the second rack type of the sorted list (rack-b), at the truth's pose.
+  write("real-rack-b-ust10lx-hint", EncodeDetectorInput(4, beams_of(b.scan), b.scan, truth_b, 2));
+  write("real-rack-a-tim571-hint-any", EncodeDetectorInput(4, beams_of(a.scan), a.scan, truth_a, 0));
+
+  rackdet::Scan reversed = a.scan;  // the same beams, clockwise
+  reversed.angle_min = a.scan.Angle(a.scan.ranges.size() - 1);
+  reversed.angle_increment = -a.scan.angle_increment;
+  std::reverse(reversed.ranges.begin(), reversed.ranges.end());
+  write("real-rack-a-reversed", EncodeDetectorInput(0, beams_of(reversed), reversed, std::nullopt, 0));
+
+  rackdet::Scan one = a.scan;
+  one.ranges = {2.0f};
+  write("one-beam", EncodeDetectorInput(0, 1, one, std::nullopt, 0));
+  // The real ranges repeated over 100 000 beams and the same field of view.
+  rackdet::Scan fine = a.scan;
+  fine.angle_increment = a.scan.angle_increment * static_cast<double>(a.scan.ranges.size()) / 100000.0;
+  write("100000-beams", EncodeDetectorInput(0, 100000, fine, std::nullopt, 0));
+  // Three turns of 2000 beams, the real ranges repeated.
+  rackdet::Scan turns = a.scan;
+  turns.angle_min = -rackdet::kPi;
+  turns.angle_increment = 3.0 * 2.0 * rackdet::kPi / 2000.0;
+  write("three-turns", EncodeDetectorInput(0, 2000, turns, std::nullopt, 0));
+  // An increment so large that the later beams' angles overflow to inf.
+  rackdet::Scan huge = a.scan;
+  huge.angle_increment = 1e304;
+  write("angles-overflow", EncodeDetectorInput(0, 100000, huge, std::nullopt, 0));
+  rackdet::Scan tiny = a.scan;
+  tiny.angle_increment = 1e-300;
+  write("tiny-increment", EncodeDetectorInput(0, beams_of(a.scan), tiny, std::nullopt, 0));
+
+  rackdet::Scan special = a.scan;
+  special.ranges = {1.5f};
+  write("all-equal", EncodeDetectorInput(1, 811, special, std::nullopt, 0));
+  write("all-nan", EncodeDetectorInput(2, 811, special, std::nullopt, 0));
+  write("all-inf", EncodeDetectorInput(3, 811, special, std::nullopt, 0));
+  special.ranges = {std::nanf(""), -HUGE_VALF, HUGE_VALF, -1.0f, 1e-40f, 0.0f, 3.0f};
+  write("special-values", EncodeDetectorInput(0, 100000, special, std::nullopt, 0));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -120,6 +217,7 @@ int main(int argc, char** argv) {
       }
     }
     WriteSensorSeeds(argv[1]);
+    WriteDetectorSeeds(argv[1]);
     t::TestBagOptions one;
     t::WriteFile((dir / "one-message.bag").string(), t::BuildBag({t::TestConnection{}}, Messages(1, false), one));
   } catch (const std::exception& e) {
