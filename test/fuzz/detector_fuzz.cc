@@ -82,7 +82,8 @@ class Reader {
 rackdet::Scan MapScan(Reader& in, std::uint32_t* beams) {
   rackdet::Scan scan;
   const std::uint32_t count = in.Get<std::uint32_t>();
-  *beams = 1 + ((count & kLargeCount) != 0 ? (count & ~kLargeCount) % kMaxBeams : count % kSmallBeams);
+  *beams =
+      1 + ((count & kLargeCount) != 0 ? (count & ~kLargeCount) % kMaxBeams : count % kSmallBeams);
   scan.angle_min = in.Get<double>();
   scan.angle_increment = in.Get<double>();
   scan.range_min = in.Get<float>();

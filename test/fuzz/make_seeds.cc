@@ -136,7 +136,9 @@ void WriteDetectorSeeds(const std::filesystem::path& root) {
   };
   const rackdet::LogRecord a = FirstRecord("dock-approach-rack-a-tim571.log.gz");
   const rackdet::LogRecord b = FirstRecord("dock-approach-rack-b-ust10lx.log.gz");
-  const auto beams_of = [](const rackdet::Scan& s) { return static_cast<std::uint32_t>(s.ranges.size()); };
+  const auto beams_of = [](const rackdet::Scan& s) {
+    return static_cast<std::uint32_t>(s.ranges.size());
+  };
   const std::optional<rackdet::TruthRack> truth_a =
       a.truth.empty() ? std::nullopt : std::optional<rackdet::TruthRack>(a.truth[0]);
   const std::optional<rackdet::TruthRack> truth_b =
@@ -144,20 +146,23 @@ void WriteDetectorSeeds(const std::filesystem::path& root) {
   write("real-rack-a-tim571", EncodeDetectorInput(0, beams_of(a.scan), a.scan, std::nullopt, 0));
   // Hint byte 2: the second rack type of the sorted list (rack-b), at the truth's pose.
   write("real-rack-b-ust10lx-hint", EncodeDetectorInput(4, beams_of(b.scan), b.scan, truth_b, 2));
-  write("real-rack-a-tim571-hint-any", EncodeDetectorInput(4, beams_of(a.scan), a.scan, truth_a, 0));
+  write("real-rack-a-tim571-hint-any",
+        EncodeDetectorInput(4, beams_of(a.scan), a.scan, truth_a, 0));
 
   rackdet::Scan reversed = a.scan;  // the same beams, clockwise
   reversed.angle_min = a.scan.Angle(a.scan.ranges.size() - 1);
   reversed.angle_increment = -a.scan.angle_increment;
   std::reverse(reversed.ranges.begin(), reversed.ranges.end());
-  write("real-rack-a-reversed", EncodeDetectorInput(0, beams_of(reversed), reversed, std::nullopt, 0));
+  write("real-rack-a-reversed",
+        EncodeDetectorInput(0, beams_of(reversed), reversed, std::nullopt, 0));
 
   rackdet::Scan one = a.scan;
   one.ranges = {2.0f};
   write("one-beam", EncodeDetectorInput(0, 1, one, std::nullopt, 0));
   // The real ranges repeated over 100 000 beams and the same field of view.
   rackdet::Scan fine = a.scan;
-  fine.angle_increment = a.scan.angle_increment * static_cast<double>(a.scan.ranges.size()) / 100000.0;
+  fine.angle_increment =
+      a.scan.angle_increment * static_cast<double>(a.scan.ranges.size()) / 100000.0;
   write("100000-beams", EncodeDetectorInput(0, 100000, fine, std::nullopt, 0));
   // Three turns of 2000 beams, the real ranges repeated.
   rackdet::Scan turns = a.scan;
