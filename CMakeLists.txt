@@ -50,6 +50,7 @@ find_path(RACKDET_SYSTEMD_INCLUDE_DIR systemd/sd-daemon.h)
 # --- The layers (README, "Layout"): one library each, dependencies pointing one way:
 #
 #   core <- detect <- formats, sensors <- config <- daemon, cli
+#                  <- track (the tracker: no I/O)
 #                  <- sim, train, eval (offline tooling: never linked into rackdetd)
 #                  <- protocol (the socket's messages)
 #
@@ -89,9 +90,12 @@ rackdet_add_layer(eval
   SOURCES src/eval/metrics.cc src/eval/oracle_fit.cc src/eval/crb.cc src/eval/svg.cc
   PUBLIC rackdet_detect
   PRIVATE rackdet_sim)  # the CRB's beams: the simulator's exact ray cast
+rackdet_add_layer(track
+  SOURCES src/track/tracker.cc src/track/leg_pose_fit.cc
+  PUBLIC rackdet_detect)
 rackdet_add_layer(protocol
   SOURCES src/protocol/json.cc src/protocol/json_reader.cc src/protocol/protocol.cc
-  PUBLIC rackdet_detect
+  PUBLIC rackdet_detect rackdet_track
   # Header-only and used by json_reader.cc alone (no public header includes it): nothing to
   # link, so the installed package does not depend on it.
   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)

@@ -104,7 +104,9 @@ ScanFormat DetectScanFormat(const std::string& path, std::string* detail) {
   return format;
 }
 
-std::unique_ptr<ScanSource> OpenAnyScanSource(const std::string& path, const std::string& topic) {
+std::unique_ptr<ScanSource> OpenAnyScanSource(const std::string& path, const std::string& topic,
+                                              const std::string& odom_topic) {
+  (void)odom_topic;  // read by the bag reader (to come)
   std::string why;
   switch (DetectScanFormat(path, &why)) {
     case ScanFormat::kRosbag: {

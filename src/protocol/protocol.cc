@@ -66,6 +66,30 @@ void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_
   w.EndObject();
 }
 
+void WriteTrackEntry(JsonWriter& w, const Track& t, const Pose2* T_base_sensor) {
+  w.BeginObject();
+  w.Key("id").Int(t.id);
+  w.Key("rack").String(t.rack);
+  w.Key("x").Number(t.T_sensor_rack.x);
+  w.Key("y").Number(t.T_sensor_rack.y);
+  w.Key("yaw").Number(t.T_sensor_rack.yaw);
+  w.Key("state").String(TrackStateName(t.state));
+  w.Key("legs").Int(t.legs);
+  const Eigen::Matrix3d& c = t.covariance;
+  w.Key("cov").BeginArray();
+  for (const double v : {c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)}) w.Number(v);
+  w.EndArray();
+  w.Key("age_s").Number(t.age_s);
+  if (T_base_sensor) {
+    const Pose2 T_base_rack = *T_base_sensor * t.T_sensor_rack;
+    w.Key("base");
+    WritePose(w, T_base_rack);
+    w.Key("robot_in_rack");
+    WritePose(w, T_base_rack.Inverse());
+  }
+  w.EndObject();
+}
+
 std::string EncodeDetection(const DetectionMessage& m) {
   JsonWriter w;
   w.BeginObject();
@@ -79,6 +103,11 @@ std::string EncodeDetection(const DetectionMessage& m) {
     for (const Detection& d : m.result->detections) WriteDetectionEntry(w, d, m.T_base_sensor);
   }
   w.EndArray();
+  if (m.tracks) {
+    w.Key("tracks").BeginArray();
+    for (const Track& t : *m.tracks) WriteTrackEntry(w, t, &m.T_base_sensor);
+    w.EndArray();
+  }
   if (m.result) {
     w.Key("pipeline").BeginObject();
     w.Key("candidates").Int(m.result->candidates);

@@ -113,6 +113,15 @@ ScanPoints ScanToBeamPoints(const Scan& scan);
 /// The same into *out, whose buffers are reused (no allocation once they are large enough).
 void ScanToBeamPoints(const Scan& scan, ScanPoints* out);
 
+/// A wheel-odometry reading: the robot base's pose in its odometry frame, T_odom_base, at
+/// `stamp`, as the robot's odometry reports it (a scan log's `odom` line, a ROS
+/// nav_msgs/Odometry, the daemon's `odometry` request). Values are as received: readers do
+/// not judge them; the tracker counts and ignores NaN, stamps that go back and jumps.
+struct OdomSample {
+  double stamp = 0.0;  ///< [s]
+  Pose2 T_odom_base;
+};
+
 /// The fixed geometry of a sensor model (what a `sensor` line of a scan log carries).
 struct SensorSpec {
   std::string name;

@@ -5,6 +5,12 @@
 //   scan <stamp_s> <r_1> ... <r_beam_count>            (metres; inf = no echo; nan = invalid)
 //   intensity <stamp_s> <i_1> ... <i_beam_count>       (optional, after its scan)
 //   truth <stamp_s> <rack_type> <x_m> <y_m> <yaw_rad>  (zero or more after a scan, same stamp)
+//   mounting <x_m> <y_m> <yaw_rad>                     (optional header line after `sensor`:
+//                                                       T_base_sensor; default 0 0 0)
+//   odom <stamp_s> <x_m> <y_m> <yaw_rad>               (optional, between scans: T_odom_base,
+//                                                       the base in its odometry frame at the
+//                                                       stamp; stamps non-decreasing and in
+//                                                       order with the scans', e.g. 50 Hz)
 //
 // Lines starting with '#' and blank lines are ignored. `truth` is the pose of a rack's frame
 // in the sensor frame.
@@ -41,6 +47,9 @@ struct LogRecord {
   std::string sensor;               ///< the sensor (or topic) it came from
   Scan scan;
   std::vector<TruthRack> truth;     ///< ground truth, empty if the log has none
+  /// The odometry read since the previous scan, before this one, in file order (a log's
+  /// `odom` lines, a bag's nav_msgs/Odometry, a CARMEN log's ODOM): stamps up to this scan's.
+  std::vector<OdomSample> odom;
   std::uint64_t line = 0;           ///< line (or record) number of the scan in its file
 };
 
@@ -59,6 +68,10 @@ class ScanSource {
   /// simulator's settings; complete once Next() has returned the first scan. Empty for
   /// formats without comments.
   virtual std::vector<std::string> header_comments() const { return {}; }
+  /// T_base_sensor as the recording states it (a native log's `mounting` line), known
+  /// before the first Next(); nullopt when it does not (the caller's default: 0 0 0, or
+  /// the configuration's).
+  virtual std::optional<Pose2> mounting() const { return std::nullopt; }
 };
 
 /// Opens a native scan log, plain or gzip (detected by content, not by name). Strict:
@@ -81,12 +94,17 @@ std::unique_ptr<ScanSource> OpenScanLog(std::unique_ptr<std::istream> in, const 
 class ScanLogWriter {
  public:
   ScanLogWriter(const std::string& path, const SensorSpec& sensor);
+  /// With a `mounting` header line (T_base_sensor) after the sensor line.
+  ScanLogWriter(const std::string& path, const SensorSpec& sensor, const Pose2& T_base_sensor);
   ~ScanLogWriter();
   ScanLogWriter(const ScanLogWriter&) = delete;
   ScanLogWriter& operator=(const ScanLogWriter&) = delete;
 
   void WriteComment(const std::string& text);
   void Write(const Scan& scan, const std::vector<TruthRack>& truth = {});
+  /// An `odom` line (stamp with 6 decimals, x, y, yaw with 6). Write them in stamp order
+  /// with the scans: those up to a scan's stamp before it.
+  void WriteOdometry(const OdomSample& odom);
   /// Flushes and closes; throws std::runtime_error on a write error. Called by the
   /// destructor too (which swallows errors).
   void Close();
@@ -98,7 +116,9 @@ class ScanLogWriter {
 
 /// Opens any supported recording by its content: native scan log (plain or gzip), and,
 /// where built in, ROS 1 bags and CARMEN logs. `topic` selects a bag's LaserScan topic
-/// (empty: all). Throws std::runtime_error naming the file if the format is not recognized.
-std::unique_ptr<ScanSource> OpenAnyScanSource(const std::string& path, const std::string& topic = "");
+/// (empty: all); `odom_topic` a bag's nav_msgs/Odometry topic (empty: none). Throws
+/// std::runtime_error naming the file if the format is not recognized.
+std::unique_ptr<ScanSource> OpenAnyScanSource(const std::string& path, const std::string& topic = "",
+                                              const std::string& odom_topic = "/odom");
 
 }  // namespace rackdet

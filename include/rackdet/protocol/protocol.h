@@ -14,6 +14,7 @@
 #include "rackdet/core/types.h"
 #include "rackdet/detect/detector.h"
 #include "rackdet/protocol/json.h"
+#include "rackdet/track/tracker.h"
 
 namespace rackdet::daemon {
 
@@ -45,6 +46,8 @@ struct DetectionMessage {
   double processing_ms = 0.0;  ///< [ms] wall time of detection alone
   Pose2 T_base_sensor;
   const DetectionResult* result = nullptr;
+  /// The tracker's tracks at this scan; null: tracking is off and no "tracks" field is sent.
+  const std::vector<Track>* tracks = nullptr;
 };
 std::string EncodeDetection(const DetectionMessage& message);
 
@@ -54,6 +57,11 @@ void WriteSensorFrameFields(JsonWriter& w, const Detection& d);
 
 /// Writes a detection entry's pose fields: sensor frame, base frame, robot in rack frame.
 void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_sensor);
+
+/// A track entry: {"id","rack","x","y","yaw","state","legs","cov":[xx,xy,xyaw,yy,yyaw,yawyaw],
+/// "age_s"} in the sensor frame (what `rackdet replay --track` prints), and with a mounting
+/// "base" and "robot_in_rack" as a detection entry has.
+void WriteTrackEntry(JsonWriter& w, const Track& t, const Pose2* T_base_sensor = nullptr);
 
 /// {"type":"status","event":EVENT, ...fields}
 std::string EncodeStatus(std::string_view event, const std::function<void(JsonWriter&)>& fields = {});

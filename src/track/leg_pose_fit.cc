@@ -1,0 +1,1 @@
+#include "rackdet/track/tracker.h"
