@@ -148,6 +148,13 @@ class Tracker {
 
  private:
   struct Impl;  // filters, odometry buffer, tentative tracks, scratch (tracker.cc)
+  void Predict(std::size_t i, double stamp, const std::optional<Pose2>& odom_now);
+  bool Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
+               std::vector<Detection>* window_detections);
+  void StartTrack(int rack_index, const Pose2& T_sensor_rack, const Eigen::Matrix3d& covariance,
+                  int legs, double stamp, const std::optional<Pose2>& odom_now);
+  void StartFrom(const std::vector<Detection>& detections, double stamp,
+                 const std::optional<Pose2>& odom_now, bool from_prior);
   const Detector* detector_;
   TrackingConfig config_;
   Pose2 T_base_sensor_;
