@@ -137,4 +137,18 @@ std::string HelpFormatter::make_group(std::string group, bool is_positional,
   return out;
 }
 
+Pose2 ParseMounting(const std::string& text, const std::string& flag) {
+  double v[3] = {0.0, 0.0, 0.0};
+  std::size_t start = 0;
+  for (int k = 0; k < 3; ++k) {
+    const std::size_t end = k < 2 ? text.find(',', start) : text.size();
+    if (end == std::string::npos || !ParseNumber(text.substr(start, end - start), &v[k]) ||
+        !std::isfinite(v[k])) {
+      throw UsageError(flag + ": expects X,Y,YAW (metres, metres, radians), got '" + text + "'");
+    }
+    start = end + 1;
+  }
+  return {v[0], v[1], WrapAngle(v[2])};
+}
+
 }  // namespace rackdet::cli

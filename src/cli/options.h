@@ -17,6 +17,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "rackdet/core/types.h"
+
 namespace rackdet::cli {
 
 /// Thrown for a usage error found after parsing (e.g. options that only make sense
@@ -30,6 +32,10 @@ struct UsageError : std::runtime_error {
 bool ParseNumber(const std::string& text, long* value);
 bool ParseNumber(const std::string& text, std::uint64_t* value);
 bool ParseNumber(const std::string& text, double* value);
+
+/// "X,Y,YAW" [m, m, rad] as a pose (a mounting T_base_sensor); throws UsageError naming
+/// `flag` otherwise.
+Pose2 ParseMounting(const std::string& text, const std::string& flag);
 
 /// The help's rendering of a default value: integers without exponent, decimals as %g.
 std::string FormatNumber(double value);

@@ -16,6 +16,8 @@ struct ReplayOptions {
   std::vector<std::string> logs;
   std::string topic;  ///< empty: every sensor
   DetectorFlags detector;
+  ReplayTracking tracking;
+  std::string mounting;  ///< "X,Y,YAW"; empty: the log's
 };
 
 void AddOptions(CLI::App& app, ReplayOptions* o) {
@@ -26,11 +28,20 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  app.add_flag("--track", o->tracking.enabled,
+               "track the racks through the log (with its odometry) and print a \"tracks\" "
+               "array on each scan");
+  app.add_option("--mounting", o->mounting,
+                 "T_base_sensor as X,Y,YAW [m, m, rad] for --track (default: the log's "
+                 "mounting line, else 0,0,0)")
+      ->type_name("X,Y,YAW");
   AddDetectorOptions(app, &o->detector);
 }
 
 int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
-  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.detector, out);
+  ReplayTracking tracking = o.tracking;
+  if (!o.mounting.empty()) tracking.mounting = ParseMounting(o.mounting, "--mounting");
+  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.detector, tracking, out);
   if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
   return 0;
 }

@@ -17,7 +17,8 @@ namespace {
 using daemon::JsonValue;
 
 void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t index,
-                   const LogRecord& rec, const DetectionResult& result) {
+                   const LogRecord& rec, const DetectionResult& result,
+                   const std::vector<Track>* tracks = nullptr) {
   w.BeginObject();
   w.Key("stamp").Number(rec.scan.stamp);
   w.Key("source").String(source);
@@ -29,6 +30,11 @@ void WriteScanJson(daemon::JsonWriter& w, const std::string& source, std::size_t
     w.EndObject();
   }
   w.EndArray();
+  if (tracks) {
+    w.Key("tracks").BeginArray();
+    for (const Track& t : *tracks) daemon::WriteTrackEntry(w, t);
+    w.EndArray();
+  }
   w.EndObject();
 }
 
@@ -79,18 +85,34 @@ ReplayScan ParseScan(const std::string& line) {
 
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
                           const DetectorFlags& flags, std::ostream& out) {
+  return WriteReplay(logs, topic, flags, ReplayTracking{}, out);
+}
+
+std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
+                          const DetectorFlags& flags, const ReplayTracking& tracking,
+                          std::ostream& out) {
   const DetectorSetup setup = MakeDetectorSetup(flags);
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
   std::uint64_t skipped = 0;
   DetectionResult result;  // reused: Detect allocates nothing once it has grown
   for (const std::string& path : logs) {
-    const auto source = OpenAnyScanSource(path, topic);
+    const auto source = OpenAnyScanSource(path, topic, tracking.odom_topic);
+    std::optional<Tracker> tracker;
+    if (tracking.enabled) {
+      tracker.emplace(*detector, tracking.config,
+                      tracking.mounting.value_or(source->mounting().value_or(Pose2())));
+    }
     std::size_t index = 0;
     while (auto rec = source->Next()) {
-      detector->Detect(rec->scan, pool, {}, &result);
+      if (tracker) {
+        for (const OdomSample& o : rec->odom) tracker->AddOdometry(o);
+        tracker->Process(rec->scan, pool, &result);
+      } else {
+        detector->Detect(rec->scan, pool, {}, &result);
+      }
       daemon::JsonWriter w;
-      WriteScanJson(w, path, index++, *rec, result);
+      WriteScanJson(w, path, index++, *rec, result, tracker ? &tracker->tracks() : nullptr);
       out << w.str() << '\n';
     }
     skipped += source->skipped();

@@ -2,7 +2,11 @@
 // order (the contract other tools are written against):
 //   {"stamp": s, "source": "LOG", "scan": i,
 //    "detections": [{"rack": "rack-a", "x": m, "y": m, "yaw": rad, "score": n, ...}]}
-// Poses are T_sensor_rack, in the sensor frame (the frame of the logs' truth lines).
+// and with --track, after "detections":
+//    "tracks": [{"id", "rack", "x", "y", "yaw", "state", "legs",
+//                "cov": [xx, xy, xyaw, yy, yyaw, yawyaw], "age_s"}]
+// Poses are T_sensor_rack, in the sensor frame (the frame of the logs' truth lines); a
+// track's is the filtered pose at the scan's stamp.
 // `rackdet regress` keeps its golden files in this form: a golden file is what `rackdet
 // replay` prints for the same logs.
 #pragma once
@@ -10,11 +14,13 @@
 #include <cstddef>
 #include <cstdint>
 #include <iosfwd>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "cli/detector_options.h"
+#include "rackdet/track/tracker.h"
 
 namespace rackdet::cli {
 
@@ -24,6 +30,23 @@ namespace rackdet::cli {
 /// LoadDetector and OpenAnyScanSource do.
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
                           const DetectorFlags& flags, std::ostream& out);
+
+/// Tracking in a replay: the tracker (rackdet/track/tracker.h) fed with each log's odometry,
+/// a new tracker for each log.
+struct ReplayTracking {
+  bool enabled = false;
+  TrackingConfig config;
+  /// T_base_sensor; nullopt: the log's `mounting` line, else 0 0 0.
+  std::optional<Pose2> mounting;
+  std::string odom_topic = "/odom";  ///< a ROS bag's nav_msgs/Odometry topic
+};
+
+/// WriteReplay with tracking: with `tracking.enabled` each line has a "tracks" array and
+/// "detections" are those of the tracker's searches (the full detector's while nothing is
+/// tracked, the windows' around the tracks otherwise).
+std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
+                          const DetectorFlags& flags, const ReplayTracking& tracking,
+                          std::ostream& out);
 
 /// One detection as `rackdet regress` compares it; the other fields are the detector's
 /// diagnostics and are not read.
