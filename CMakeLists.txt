@@ -132,9 +132,9 @@ rackdet_add_layer(cli NOT_INSTALLED
     src/cli/train_command.cc src/cli/reference_command.cc src/cli/replay_command.cc
     src/cli/eval_command.cc src/cli/bench_command.cc src/cli/convert_command.cc
     src/cli/emulate_command.cc src/cli/listen_command.cc src/cli/replay_jsonl.cc
-    src/cli/regression.cc src/cli/regress_command.cc
+    src/cli/regression.cc src/cli/regress_command.cc src/cli/track_evaluation.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors rackdet_sim
-    rackdet_train rackdet_eval CLI11::CLI11)
+    rackdet_train rackdet_eval rackdet_track CLI11::CLI11)
 target_compile_definitions(rackdet_cli PRIVATE
   RACKDET_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RACKDET_BUILD_BINDIR="${PROJECT_BINARY_DIR}"

@@ -15,11 +15,13 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
+#include "cli/track_evaluation.h"
 #include "rackdet/config/config.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/eval/svg.h"
 #include "rackdet/formats/scan_log.h"
 #include "rackdet/protocol/json.h"
+#include "rackdet/track/tracker.h"
 
 namespace rackdet::cli {
 
@@ -32,6 +34,8 @@ struct EvalOptions {
   long max_scans = 0;  ///< per log; 0: all
   std::string topic;   ///< empty: every sensor
   DetectorFlags detector;
+  bool track = false;    ///< the docking phases of the tracker instead
+  std::string mounting;  ///< "X,Y,YAW" for --track; empty: the log's
 };
 
 void AddOptions(CLI::App& app, EvalOptions* o) {
@@ -55,6 +59,14 @@ void AddOptions(CLI::App& app, EvalOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  app.add_flag("--track", o->track,
+               "evaluate the tracker instead, by docking phase (approach, final, under, still): "
+               "availability, RMSE, longest gap, false tracks per 1000 scans, beside the per-scan "
+               "detector and the per-scan oracle floor");
+  app.add_option("--mounting", o->mounting,
+                 "T_base_sensor as X,Y,YAW [m, m, rad] for --track (default: the log's "
+                 "mounting line, else 0,0,0)")
+      ->type_name("X,Y,YAW");
   AddDetectorOptions(app, &o->detector);
 }
 
@@ -169,7 +181,88 @@ void WriteCurveJson(daemon::JsonWriter& w, const std::vector<std::pair<double, d
   w.EndArray();
 }
 
+void WritePhaseJson(daemon::JsonWriter& w, const PhaseFigures& f) {
+  w.BeginObject();
+  w.Key("scans").Int(f.scans);
+  w.Key("available").Int(f.available);
+  w.Key("availability").Number(f.Availability());
+  w.Key("rmse_x_mm").Number(1000 * f.errors.RmseX());
+  w.Key("rmse_y_mm").Number(1000 * f.errors.RmseY());
+  w.Key("rmse_yaw_deg").Number(RadToDeg(f.errors.RmseYaw()));
+  w.Key("longest_gap_s").Number(f.longest_gap_s);
+  w.Key("longest_gap_scans").Int(f.longest_gap_scans);
+  w.Key("false").Int(f.false_count);
+  w.Key("false_per_1000_scans").Number(f.FalsePer1000());
+  w.EndObject();
+}
+
+void WriteDockRunJson(daemon::JsonWriter& w, const DockRunFigures& f) {
+  w.BeginObject();
+  for (int p = 0; p < kDockPhaseCount; ++p) {
+    const auto i = static_cast<std::size_t>(p);
+    if (f.tracks[i].scans == 0) continue;
+    w.Key(DockPhaseName(static_cast<DockPhase>(p))).BeginObject();
+    w.Key("tracks");
+    WritePhaseJson(w, f.tracks[i]);
+    w.Key("raw");
+    WritePhaseJson(w, f.raw[i]);
+    w.Key("oracle").BeginObject();
+    w.Key("rmse_x_mm").Number(1000 * f.oracle[i].RmseX());
+    w.Key("rmse_y_mm").Number(1000 * f.oracle[i].RmseY());
+    w.Key("rmse_yaw_deg").Number(RadToDeg(f.oracle[i].RmseYaw()));
+    w.EndObject();
+    w.EndObject();
+  }
+  w.EndObject();
+}
+
+// eval --track: the tracker and, beside it, the per-scan detector on every scan.
+int EvalTrack(const EvalOptions& o, std::ostream& out) {
+  const DetectorSetup setup = MakeDetectorSetup(o.detector);
+  const auto detector = MakeDetector(setup);
+  ThreadPool pool(setup.threads);
+  TrackEvaluation eval(detector->models());
+  std::optional<Pose2> mounting;
+  if (!o.mounting.empty()) mounting = ParseMounting(o.mounting, "--mounting");
+  DetectionResult tracked, raw;
+  for (const std::string& path : o.logs) {
+    const auto source = OpenAnyScanSource(path, o.topic);
+    const Pose2 T_base_sensor = mounting.value_or(source->mounting().value_or(Pose2()));
+    Tracker tracker(*detector, TrackingConfig{}, T_base_sensor);
+    eval.BeginLog(SceneName(path));
+    long n = 0;
+    while (auto rec = source->Next()) {
+      if (o.max_scans > 0 && n++ >= o.max_scans) break;
+      for (const OdomSample& odom : rec->odom) tracker.AddOdometry(odom);
+      tracker.Process(rec->scan, pool, &tracked);
+      detector->Detect(rec->scan, pool, {}, &raw);
+      eval.Add(*rec, T_base_sensor, tracker.tracks(), raw.detections, ScanToPoints(rec->scan));
+    }
+  }
+  PrintTrackEvaluation(out, eval);
+  if (const auto& json_path = o.json_path) {
+    daemon::JsonWriter w;
+    w.BeginObject();
+    w.Key("tracking").BeginObject();
+    w.Key("scenes").BeginObject();
+    for (const auto& [scene, f] : eval.scenes()) {
+      w.Key(scene);
+      WriteDockRunJson(w, f);
+    }
+    w.EndObject();
+    w.Key("total");
+    WriteDockRunJson(w, eval.Total());
+    w.EndObject();
+    w.EndObject();
+    std::ofstream f(*json_path);
+    f << w.str() << '\n';
+    if (!f) throw std::runtime_error(*json_path + ": cannot write");
+  }
+  return 0;
+}
+
 int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
+  if (o.track) return EvalTrack(o, out);
   const DetectorSetup setup = MakeDetectorSetup(o.detector);
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
