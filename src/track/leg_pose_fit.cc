@@ -78,6 +78,60 @@ Pose2 RigidFit(const std::vector<LegCentre>& c) {
 
 }  // namespace
 
+std::optional<LegPoseFit> LegPoseCovariance(const RackModel& rack, const Points2& points_sensor,
+                                            const Pose2& pose, int min_legs, double sigma_floor) {
+  const double max_distance = LegFitConfig{}.max_distance;
+  // The covariance: J^T J of the point-to-surface residuals at the pose.
+  const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
+  Point2 reach = Point2::Zero();  // [m] the legs' extent plus the distance, in the rack frame
+  for (const RackLeg& leg : rack.legs) {
+    reach.x() = std::max(reach.x(), std::abs(leg.center.x()) + 0.5 * leg.size + max_distance);
+    reach.y() = std::max(reach.y(), std::abs(leg.center.y()) + 0.5 * leg.size + max_distance);
+  }
+  Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
+  double sum2 = 0.0;
+  int n = 0;
+  std::vector<int> leg_points(rack.legs.size(), 0);
+  for (const Point2& p : points_sensor) {
+    const Point2 dp = p - Point2(pose.x, pose.y);
+    const Point2 q(c * dp.x() + s * dp.y(), -s * dp.x() + c * dp.y());  // R^T (p - t)
+    if (std::abs(q.x()) > reach.x() || std::abs(q.y()) > reach.y()) continue;
+    int best = -1;
+    double best_d = max_distance;
+    Point2 g = Point2::Zero();
+    for (std::size_t i = 0; i < rack.legs.size(); ++i) {
+      Point2 gi;
+      const double d = SignedDistanceToLeg(rack.legs[i], q, &gi);
+      if (std::abs(d) <= std::abs(best_d)) best = static_cast<int>(i), best_d = d, g = gi;
+    }
+    if (best < 0) continue;
+    // q = R^T (p - t): dq/dt = -R^T, dq/dyaw = dR^T/dyaw (p - t).
+    const Point2 gx(-(c * g.x() - s * g.y()), -(s * g.x() + c * g.y()));  // -R g
+    const Point2 dq_dyaw(-s * dp.x() + c * dp.y(), -c * dp.x() - s * dp.y());
+    const Eigen::Vector3d J(gx.x(), gx.y(), g.dot(dq_dyaw));
+    JtJ += J * J.transpose();
+    sum2 += best_d * best_d;
+    ++n;
+    ++leg_points[static_cast<std::size_t>(best)];
+  }
+  const int legs = static_cast<int>(std::count_if(leg_points.begin(), leg_points.end(),
+                                                  [](int k) { return k > 0; }));
+  if (n < 6 || legs < min_legs) return std::nullopt;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(JtJ);
+  // A direction the points do not constrain (one leg's arc seen end-on) is no measurement.
+  if (!(eig.eigenvalues()(0) > 1e-6 * eig.eigenvalues()(2)) || !(eig.eigenvalues()(0) > 0.0)) {
+    return std::nullopt;
+  }
+  LegPoseFit out;
+  out.T_sensor_rack = pose;
+  out.points = n;
+  out.legs = legs;
+  out.rms = std::sqrt(sum2 / n);
+  const double sigma = std::max(out.rms, sigma_floor);
+  out.covariance = sigma * sigma * JtJ.inverse();
+  return out;
+}
+
 std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& points_sensor,
                                         const Pose2& T_sensor_rack_prior, int min_legs,
                                         double max_shift, double max_rotation,
@@ -117,50 +171,7 @@ std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& po
     return std::nullopt;
   }
 
-  // The covariance: J^T J of the point-to-surface residuals at the pose.
-  const Pose2 T_rack_sensor = pose.Inverse();
-  const double c = std::cos(pose.yaw), s = std::sin(pose.yaw);
-  Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
-  double sum2 = 0.0;
-  int n = 0;
-  std::vector<int> leg_points(rack.legs.size(), 0);
-  for (const Point2& p : points_sensor) {
-    const Point2 q = T_rack_sensor * p;
-    int best = -1;
-    double best_d = config.max_distance;
-    Point2 g = Point2::Zero();
-    for (std::size_t i = 0; i < rack.legs.size(); ++i) {
-      Point2 gi;
-      const double d = SignedDistanceToLeg(rack.legs[i], q, &gi);
-      if (std::abs(d) <= std::abs(best_d)) best = static_cast<int>(i), best_d = d, g = gi;
-    }
-    if (best < 0) continue;
-    // q = R^T (p - t): dq/dt = -R^T, dq/dyaw = dR^T/dyaw (p - t).
-    const Point2 dp = p - Point2(pose.x, pose.y);
-    const Point2 gx(-(c * g.x() - s * g.y()), -(s * g.x() + c * g.y()));  // -R g
-    const Point2 dq_dyaw(-s * dp.x() + c * dp.y(), -c * dp.x() - s * dp.y());
-    const Eigen::Vector3d J(gx.x(), gx.y(), g.dot(dq_dyaw));
-    JtJ += J * J.transpose();
-    sum2 += best_d * best_d;
-    ++n;
-    ++leg_points[static_cast<std::size_t>(best)];
-  }
-  const int legs = static_cast<int>(std::count_if(leg_points.begin(), leg_points.end(),
-                                                  [](int k) { return k > 0; }));
-  if (n < 6 || legs < std::max(min_legs, 2)) return std::nullopt;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(JtJ);
-  // A direction the points do not constrain (one leg's arc seen end-on) is no measurement.
-  if (!(eig.eigenvalues()(0) > 1e-6 * eig.eigenvalues()(2)) || !(eig.eigenvalues()(0) > 0.0)) {
-    return std::nullopt;
-  }
-  LegPoseFit out;
-  out.T_sensor_rack = pose;
-  out.points = n;
-  out.legs = legs;
-  out.rms = std::sqrt(sum2 / n);
-  const double sigma = std::max(out.rms, sigma_floor);
-  out.covariance = sigma * sigma * JtJ.inverse();
-  return out;
+  return LegPoseCovariance(rack, points_sensor, pose, std::max(min_legs, 2), sigma_floor);
 }
 
 }  // namespace rackdet

@@ -240,36 +240,32 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
   Eigen::Matrix3d& P = track.covariance;
   const Pose2 predicted = track.T_sensor_rack;
 
-  // The fast path: the detector in a window that grows with the prediction's uncertainty.
-  SearchHint hint;
-  hint.rack = model.name;
-  hint.T_sensor_rack = predicted;
-  hint.radius = std::clamp(3.0 * std::sqrt(std::max(P(0, 0), P(1, 1))), config_.search_radius, 1.0);
-  hint.yaw_window = std::clamp(3.0 * std::sqrt(P(2, 2)), config_.search_yaw, 0.6);
-  detector_->Detect(scan, pool, hint, &m.window);
-  ++stats_.window_searches;
-  window_detections->insert(window_detections->end(), m.window.detections.begin(),
-                            m.window.detections.end());
-
   const double gate_xy = std::max(config_.gate_xy, f.first_gate);
   const double gate_yaw = std::max(config_.gate_yaw, f.first_yaw_gate);
-  std::optional<LegPoseFit> z;
-  bool from_detection = false;
-  if (const Detection* d = Nearest(m.window.detections, model.name, predicted)) {
-    // The detection's pose (ICP and the leg fit, 3+ legs); the legs' fit at it for the
-    // covariance.
-    z = FitRackToLegs(model, m.beams.points, d->T_sensor_rack, 2, 0.03, 0.03,
-                      config_.measurement_sigma);
-    if (z) z->T_sensor_rack = d->T_sensor_rack, from_detection = true;
+  // The fast path: the rack model fitted to its legs near where the prediction puts them (two
+  // legs are enough for a known rack), checked against the beams: no beam may pass through
+  // a leg it claims, and two legs must stand free.
+  std::optional<LegPoseFit> z = FitRackToLegs(model, m.beams.points, predicted, 2, gate_xy,
+                                              gate_yaw, config_.measurement_sigma);
+  if (z) {
+    const LegEvidence e = CheckLegs(scan, m.beams, model, z->T_sensor_rack, detector_->config().legs);
+    if (e.present < 2 || e.absent > 0) z.reset();
   }
+  bool from_detection = false;
   if (!z) {
-    // Two legs are enough for a known rack: fitted near where the prediction puts them, then
-    // checked against the beams (no beam may pass through a leg it claims).
-    z = FitRackToLegs(model, m.beams.points, predicted, 2, gate_xy, gate_yaw,
-                      config_.measurement_sigma);
-    if (z) {
-      const LegEvidence e = CheckLegs(scan, m.beams, model, z->T_sensor_rack, detector_->config().legs);
-      if (e.present < 2 || e.absent > 0) z.reset();
+    // Else the detector, in a window that grows with the prediction's uncertainty.
+    SearchHint hint;
+    hint.rack = model.name;
+    hint.T_sensor_rack = predicted;
+    hint.radius = std::clamp(3.0 * std::sqrt(std::max(P(0, 0), P(1, 1))), config_.search_radius, 1.0);
+    hint.yaw_window = std::clamp(3.0 * std::sqrt(P(2, 2)), config_.search_yaw, 0.6);
+    detector_->Detect(scan, pool, hint, &m.window);
+    ++stats_.window_searches;
+    window_detections->insert(window_detections->end(), m.window.detections.begin(),
+                              m.window.detections.end());
+    if (const Detection* d = Nearest(m.window.detections, model.name, predicted)) {
+      z = LegPoseCovariance(model, m.beams.points, d->T_sensor_rack, 2, config_.measurement_sigma);
+      if (z) z->T_sensor_rack = d->T_sensor_rack, from_detection = true;
     }
   }
   if (!z) return false;

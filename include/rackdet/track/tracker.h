@@ -180,4 +180,10 @@ std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& po
                                         double max_shift, double max_rotation,
                                         double sigma_floor);
 
+/// The covariance part of FitRackToLegs alone, at a pose found otherwise (a detection's): the
+/// points within the leg fit's 3 cm of a leg surface, at least `min_legs` legs with points.
+std::optional<LegPoseFit> LegPoseCovariance(const RackModel& rack, const Points2& points_sensor,
+                                            const Pose2& T_sensor_rack, int min_legs,
+                                            double sigma_floor);
+
 }  // namespace rackdet
