@@ -79,7 +79,8 @@ rackdet_add_layer(sensors
   PUBLIC rackdet_core
   PRIVATE rackdet_formats)  # replay: reads recorded logs as if live
 rackdet_add_layer(sim
-  SOURCES src/sim/raycast.cc src/sim/simulator.cc src/sim/sensor_emulators.cc
+  SOURCES src/sim/raycast.cc src/sim/simulator.cc src/sim/docking_run.cc
+    src/sim/sensor_emulators.cc
   PUBLIC rackdet_core
   PRIVATE rackdet_sensors)  # the emulators speak the sensors' protocols
 rackdet_add_layer(train
@@ -165,7 +166,7 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS scip2 cola_a sensor_input)
     rackdet_add_gtest(${stage}_test SOURCES test/sensors/${stage}_test.cc LIBS rackdet_sensors ${_offline})
   endforeach()
-  foreach(stage IN ITEMS raycast simulator)
+  foreach(stage IN ITEMS raycast simulator docking_run)
     rackdet_add_gtest(${stage}_test SOURCES test/sim/${stage}_test.cc LIBS rackdet_sim ${_offline})
   endforeach()
   foreach(stage IN ITEMS cascade_trainer reference_views)

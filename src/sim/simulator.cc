@@ -5,9 +5,11 @@
 #include <cstdlib>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
+#include "sim/internal/docking_run.h"
 #include "sim/internal/sim_common.h"
 
 namespace rackdet {
@@ -691,10 +693,36 @@ std::vector<Pose2> UnderRackPoses(int scans, double dt, std::mt19937_64& rng) {
   return out;
 }
 
+void CheckConfig(const ScenarioConfig& config) {
+  const SensorSpec& sensor = config.sensor;
+  if (sensor.beam_count <= 0 || !(sensor.scan_period > 0.0) || !(sensor.range_max > 0.0)) {
+    throw std::invalid_argument("sensor '" + sensor.name +
+                                "' needs beams, a scan period and a range");
+  }
+  if (config.scans < 0) throw std::invalid_argument("scans must be >= 0");
+}
+
+// docking-run's motion to the target, world rack 0 of DockWorld.
+internal::DockingMotion DockingMotionOf(const ScenarioConfig& config, const World& world,
+                                        std::mt19937_64& motion_rng) {
+  const PlacedRack& target = world.racks[0];
+  const RackExtent e = ExtentOf(config.racks[static_cast<std::size_t>(target.model)]);
+  return internal::DockingMotion(target.T_world_rack, e.half_x, motion_rng);
+}
+
 }  // namespace
 
 std::vector<std::string> ScenarioNames() {
-  return {"dock-approach", "under-rack", "aisle", "clutter-negative"};
+  return {"dock-approach", "under-rack", "aisle", "clutter-negative", "docking-run"};
+}
+
+int DockingRunScans(const ScenarioConfig& config, double dwell) {
+  CheckConfig(config);
+  std::mt19937_64 world_rng(DeriveSeed(config.seed, 0));
+  std::mt19937_64 motion_rng(DeriveSeed(config.seed, 1));
+  const World world = DockWorld(config, world_rng);
+  const double end = DockingMotionOf(config, world, motion_rng).arrival() + std::max(0.0, dwell);
+  return static_cast<int>(std::ceil(end / config.sensor.scan_period)) + 1;
 }
 
 std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config) {
@@ -705,19 +733,17 @@ std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config) {
 }
 
 void SimulateScenario(const ScenarioConfig& config, const std::function<void(SimFrame&&)>& sink) {
+  CheckConfig(config);
   const SensorSpec& sensor = config.sensor;
-  if (sensor.beam_count <= 0 || !(sensor.scan_period > 0.0) || !(sensor.range_max > 0.0)) {
-    throw std::invalid_argument("sensor '" + sensor.name +
-                                "' needs beams, a scan period and a range");
-  }
-  if (config.scans < 0) throw std::invalid_argument("scans must be >= 0");
   const double dt = sensor.scan_period;
   std::mt19937_64 world_rng(DeriveSeed(config.seed, 0));
   std::mt19937_64 motion_rng(DeriveSeed(config.seed, 1));
   std::mt19937_64 noise_rng(DeriveSeed(config.seed, 2));
 
   World world;
-  std::vector<Pose2> poses;
+  std::vector<Pose2> poses;  // T_world_base of each scan
+  std::optional<internal::DockingMotion> docking;
+  std::optional<internal::WheelOdometry> odometry;
   const std::string& name = config.scenario;
   if (name == "dock-approach" || name == "under-rack") {
     world = DockWorld(config, world_rng);
@@ -735,16 +761,29 @@ void SimulateScenario(const ScenarioConfig& config, const std::function<void(Sim
   } else if (name == "clutter-negative") {
     world = ClutterWorld(config, world_rng);
     poses = DriveApproaches(world.tables, world.table_half_x, config.scans, dt, motion_rng);
+  } else if (name == "docking-run") {
+    world = DockWorld(config, world_rng);
+    docking.emplace(DockingMotionOf(config, world, motion_rng));
+    for (int k = 0; k < config.scans; ++k) poses.push_back(docking->At(static_cast<double>(k) * dt));
+    // A stream of its own, so that the other streams draw as they did before odometry.
+    std::mt19937_64 odom_rng(DeriveSeed(config.seed, 3));
+    odometry.emplace(odom_rng);
   } else {
     std::string names;
     for (const auto& n : ScenarioNames()) names += (names.empty() ? "" : ", ") + n;
     throw std::invalid_argument("unknown scenario '" + name + "' (expected one of " + names + ")");
   }
 
+  // Composing with the identity would still round the yaw (WrapAngle): without a mounting
+  // the sensor takes the base's poses as they are, as it did before mountings.
+  const Pose2& T_base_sensor = config.T_base_sensor;
+  const bool mounted = T_base_sensor.x != 0.0 || T_base_sensor.y != 0.0 || T_base_sensor.yaw != 0.0;
   for (std::size_t k = 0; k < poses.size(); ++k) {
     SimFrame f;
     const double t = static_cast<double>(k) * dt;
-    f.T_world_sensor = poses[k];
+    f.T_world_base = poses[k];
+    f.T_world_sensor = mounted ? poses[k] * T_base_sensor : poses[k];
+    if (odometry) odometry->SamplesUpTo(t, *docking, &f.odom);
     const RaycastScene scene = SceneAt(world, t);
     f.scan =
         SimulateScan(sensor, scene, f.T_world_sensor, config.noise, noise_rng, t, &f.beam_objects);

@@ -1,12 +1,15 @@
 // A realistic 2-D LiDAR simulator: sensor presets, a seeded noise model, scan simulation
 // against a RaycastScene, and whole scenarios (docking approaches, aisles, clutter) with
-// ground truth. Pure computation: no files, no clocks, no global state. The sensor frame is
-// the robot frame here.
+// ground truth. Pure computation: no files, no clocks, no global state.
 //
 // Determinism: every random draw comes from the std::mt19937_64 passed in (SimulateScan) or
 // derived from ScenarioConfig::seed (SimulateScenario), through our own uniform/normal
 // transforms (not <random>'s distributions, whose algorithms differ between standard
 // libraries). The same inputs give the same scans bit for bit on one platform.
+//
+// Frames: the scenarios drive the robot's base; the sensor is mounted on it at
+// ScenarioConfig::T_base_sensor (default 0 0 0: the sensor frame is the base frame, as
+// before mountings existed) and scans at T_world_sensor = T_world_base * T_base_sensor.
 //
 // Per-beam object ids (`beam_objects`, one int per beam of the scan):
 //   >= 0              a true surface return from rack part RackPartObject(rack_index, part)
@@ -92,7 +95,7 @@ int CountVisibleLegs(const std::vector<int>& beam_objects, int rack_index, int m
 std::vector<int> PointObjects(const Scan& scan, const std::vector<int>& beam_objects);
 
 /// The scenarios SimulateScenario knows: "dock-approach", "under-rack", "aisle",
-/// "clutter-negative".
+/// "clutter-negative", "docking-run".
 std::vector<std::string> ScenarioNames();
 
 /// A whole run. The world (racks, walls, clutter, people) is drawn once from the seed; the
@@ -106,6 +109,14 @@ std::vector<std::string> ScenarioNames();
 ///   aisle: a row of racks of every type given, the robot drives along it at ~0.5 m/s.
 ///   clutter-negative: no rack; tables (leg spacings unlike any rack's), chairs, pallets,
 ///     walking people, boxes, posts, walls; the robot approaches and enters the tables.
+///   docking-run: dock-approach's world, one continuous run with wheel odometry. The base
+///     starts 2.5-3.5 m from the target rack's centre before its short side (-x of the
+///     rack), with a lateral (+-0.4 m) and a heading (+-15 deg) error, follows a smooth path
+///     that aligns with the rack's long (x) axis, drives in between the legs to the lift pose
+///     (the base origin at the rack centre, within 1 cm, heading along the rack's x) and
+///     stands still there until the scan count is reached (DockingRunScans: 3 s of it).
+///     Speed up to 0.4 m/s, slower towards the end. SimFrame::odom carries the odometry.
+///     The target is world rack 0 and within range all along: truth[0] of every frame.
 struct ScenarioConfig {
   std::string scenario = "dock-approach";
   SensorSpec sensor;  ///< e.g. *SensorPreset("tim571")
@@ -115,6 +126,8 @@ struct ScenarioConfig {
   std::uint64_t seed = 1;
   int scans = 300;
   int min_leg_returns = 2;  ///< returns for a leg to count as visible
+  /// The sensor's pose on the base (docking-run: e.g. 0.25 0 0, the base's front).
+  Pose2 T_base_sensor;
 };
 
 struct SimFrame {
@@ -124,12 +137,21 @@ struct SimFrame {
   std::vector<int> truth_rack_index;  ///< per truth: the rack's index (object ids above)
   std::vector<int> legs_visible;      ///< per truth: CountVisibleLegs(min_leg_returns)
   std::vector<int> beam_objects;      ///< per beam (encoding above)
-  Pose2 T_world_sensor;               ///< where the robot was
+  Pose2 T_world_sensor;               ///< where the sensor was (the scan's frame)
+  Pose2 T_world_base;                 ///< where the robot's base was
+  /// docking-run: the wheel odometry samples (50 Hz, T_odom_base, the identity at t = 0)
+  /// with stamps in (the previous frame's stamp, this frame's]; the first frame's from
+  /// t = 0 on. Empty in the other scenarios.
+  std::vector<OdomSample> odom;
 };
 
 /// Runs a scenario. Throws std::invalid_argument for an unknown scenario, a target rack
 /// not in `racks`, a sensor without beams, or scans < 0.
 std::vector<SimFrame> SimulateScenario(const ScenarioConfig& config);
+
+/// The scans docking-run needs with `config`'s seed, sensor and target to arrive at the lift
+/// pose and stand still there `dwell` [s]. Throws as SimulateScenario.
+int DockingRunScans(const ScenarioConfig& config, double dwell = 3.0);
 
 /// The same frames, handed to `sink` one at a time in order (for long runs that should not
 /// be held in memory). Same exceptions, thrown before the first frame.
