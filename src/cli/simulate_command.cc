@@ -1,10 +1,13 @@
 // rackdet simulate: a scenario's simulated scans, with ground truth, into a scan log. The
 // same arguments give the same file byte for byte.
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "cli/commands.h"
 #include "cli/options.h"
@@ -31,12 +34,39 @@ CLI::Validator SensorValidator() {
       "");
 }
 
+// Odometry and mounting in the log: ScanLogWriter's mounting constructor and WriteOdometry
+// (formats/scan_log.h) are declared but not yet defined. Set this to 1 once they are: the
+// log then gets a `mounting` line (when the mounting is not 0 0 0) and docking-run's `odom`
+// lines. Until then the mounting is in a comment and the odometry is not written.
+#define RACKDET_SIMULATE_WRITES_ODOMETRY 0
+
+/// X,Y,YAW [m, m, rad] into *pose; an error message for the user, or empty.
+std::string ParseMounting(const std::string& text, Pose2* pose) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string field;
+  while (std::getline(ss, field, ',')) {
+    double d = 0.0;
+    if (!ParseNumber(field, &d) || !std::isfinite(d)) {
+      return "expects X,Y,YAW (m, m, rad), got '" + text + "'";
+    }
+    v.push_back(d);
+  }
+  if (v.size() != 3 || text.back() == ',') return "expects X,Y,YAW (m, m, rad), got '" + text + "'";
+  if (std::abs(v[2]) > 2.0 * kPi) {
+    return "YAW must be within [-2 pi, 2 pi] rad (radians, not degrees?), got " + text;
+  }
+  *pose = Pose2(v[0], v[1], WrapAngle(v[2]));
+  return {};
+}
+
 struct SimulateOptions {
   std::string scenario;
   std::string out_path;
   std::string sensor = "tim571";
   std::uint64_t seed = 1;
-  long scans = 300;
+  std::optional<long> scans;           ///< none: 300, docking-run DockingRunScans
+  std::optional<std::string> mounting;  ///< none: 0,0,0, docking-run 0.25,0,0
   std::string rack = "rack-a";
   std::optional<std::string> models;  ///< none: DefaultModelsDir()
   NoiseModel noise;                   ///< angle_jitter is angle_jitter_deg's
@@ -60,10 +90,22 @@ void AddOptions(CLI::App& app, SimulateOptions* o) {
       ->capture_default_str()
       ->check(SensorValidator());
   AddNumber(app, "--seed", &o->seed, "random seed");
-  AddNumber(app, "--scans", &o->scans, "number of scans")
+  AddNumber(app, "--scans", &o->scans,
+            "number of scans (default 300; docking-run: until it has stood 3 s at the lift "
+            "pose)")
       ->type_name("K")
       ->check(InRange(1, 1000000));
-  app.add_option("--rack", o->rack, "the target rack type for dock-approach / under-rack")
+  app.add_option("--mounting", o->mounting,
+                 "the sensor's pose on the robot base, T_base_sensor [m, m, rad] (default "
+                 "0,0,0; docking-run: 0.25,0,0, the base's front)")
+      ->type_name("X,Y,YAW")
+      ->check(CLI::Validator(
+          [](std::string& text) {
+            Pose2 unused;
+            return ParseMounting(text, &unused);
+          },
+          ""));
+  app.add_option("--rack", o->rack, "the target rack type for dock-approach / under-rack / docking-run")
       ->type_name("NAME")
       ->capture_default_str();
   app.add_option("--models", o->models, kModelsDirHelp)->type_name("DIR");
@@ -100,8 +142,10 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
   config.scenario = o.scenario;
   config.sensor = ParseSensor(o.sensor);
   config.seed = o.seed;
-  config.scans = static_cast<int>(o.scans);
   config.target_rack = o.rack;
+  const bool docking_run = config.scenario == "docking-run";
+  config.T_base_sensor = docking_run ? Pose2(0.25, 0.0, 0.0) : Pose2();
+  if (o.mounting) ParseMounting(*o.mounting, &config.T_base_sensor);  // checked at parsing
 
   NoiseModel& noise = config.noise;
   noise = o.noise;
@@ -120,8 +164,22 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
     throw UsageError("--rack: no rack '" + config.target_rack + "' in " + models_dir + " (" +
                      Join(rack_names) + ")");
   }
+  config.scans = static_cast<int>(o.scans.value_or(300));
+  if (docking_run && !o.scans) config.scans = DockingRunScans(config);
+  const Pose2& mounting = config.T_base_sensor;
+  const bool mounted = mounting.x != 0.0 || mounting.y != 0.0 || mounting.yaw != 0.0;
 
+#if RACKDET_SIMULATE_WRITES_ODOMETRY
+  std::optional<ScanLogWriter> writer_storage;
+  if (mounted) {
+    writer_storage.emplace(o.out_path, config.sensor, mounting);
+  } else {
+    writer_storage.emplace(o.out_path, config.sensor);
+  }
+  ScanLogWriter& writer = *writer_storage;
+#else
   ScanLogWriter writer(o.out_path, config.sensor);
+#endif
   // The command line without the output name, so that the same settings give the same
   // bytes wherever the file is written.
   std::string command = "rackdet simulate";
@@ -147,9 +205,18 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
        << " rad, resolution " << noise.range_resolution << " m";
     writer.WriteComment(os.str());
     writer.WriteComment("truth: every rack whose centre is within range_max; T_sensor_rack");
+    if (mounted) {
+      std::ostringstream m;
+      m << "mounting (T_base_sensor) " << mounting.x << " " << mounting.y << " " << mounting.yaw;
+      writer.WriteComment(m.str());
+    }
   }
-  std::size_t scans_written = 0, truth_lines = 0, with_truth = 0;
+  std::size_t scans_written = 0, truth_lines = 0, with_truth = 0, odom_samples = 0;
   SimulateScenario(config, [&](SimFrame&& f) {
+#if RACKDET_SIMULATE_WRITES_ODOMETRY
+    for (const OdomSample& sample : f.odom) writer.WriteOdometry(sample);  // before its scan
+#endif
+    odom_samples += f.odom.size();
     writer.Write(f.scan, f.truth);
     ++scans_written;
     truth_lines += f.truth.size();
@@ -158,7 +225,12 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
   writer.Close();
   out << "rackdet simulate: " << scans_written << " scans of " << config.scenario << " ("
       << config.sensor.name << ", seed " << config.seed << ") to " << o.out_path << ", "
-      << truth_lines << " truth lines in " << with_truth << " scans\n";
+      << truth_lines << " truth lines in " << with_truth << " scans";
+  if (odom_samples > 0) {
+    out << ", " << odom_samples << " odometry samples"
+        << (RACKDET_SIMULATE_WRITES_ODOMETRY ? "" : " (not written: not yet in the log format)");
+  }
+  out << "\n";
   return 0;
 }
 

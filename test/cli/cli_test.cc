@@ -107,7 +107,7 @@ TEST(CliTest, EveryCommandsHelpListsAllItsOptions) {
                                              "--method", "--resolution", "--heading-step-deg"};
   std::map<std::string, std::vector<std::string>> options = {
       {"simulate",
-       {"--scenario", "--out", "--sensor", "--seed", "--scans", "--rack", "--models", "--no-noise",
+       {"--scenario", "--out", "--sensor", "--seed", "--scans", "--mounting", "--rack", "--models", "--no-noise",
         "--noise-sigma", "--noise-prop", "--dropout", "--spurious", "--mixed-pixels", "--angle-jitter-deg",
         "--range-resolution"}},
       {"info", {"LOG...", "--topic"}},
@@ -143,9 +143,10 @@ TEST(CliTest, EveryCommandsHelpListsAllItsOptions) {
 TEST(CliTest, HelpShowsEachOptionsDefaultAndRange) {
   const CliResult s = RunCli({"simulate", "--help"});
   ASSERT_EQ(s.exit_code, 0) << s;
-  for (const char* line : {"--scans K [1, 1000000]", "number of scans (default 300)", "--seed UINT",
+  for (const char* line : {"--scans K [1, 1000000]", "number of scans (default 300;", "--seed UINT",
                            "random seed (default 1)", "--noise-sigma M [0, 10]", "(default 0.01)",
-                           "--scenario NAME {dock-approach,under-rack,aisle,clutter-negative}"}) {
+                           "--scenario NAME {dock-approach,under-rack,aisle,clutter-negative,docking-run}",
+                           "--mounting X,Y,YAW"}) {
     EXPECT_TRUE(Contains(s.out, line)) << line << " missing from\n" << s;
   }
   const CliResult r = RunCli({"replay", "--help"});
@@ -402,6 +403,34 @@ TEST(CliReplayTest, SameSeedSameFileAndDeterministicReplay) {
   const CliResult four = RunCli({"replay", a, "--models", kModels, "--threads", "4"});
   ASSERT_EQ(one.exit_code, 0) << one;
   EXPECT_EQ(one.out, four.out) << "one thread and four differ";
+}
+
+// docking-run: by default until 3 s after the arrival, the sensor at the base's front (in a
+// comment until the log format carries the mounting), odometry counted.
+TEST(CliSimulateTest, DockingRunDefaultsAndMounting) {
+  const fs::path dir = TestDir();
+  const std::string log = (dir / "docking.scanlog").string();
+  const CliResult r = RunCli({"simulate", "--scenario", "docking-run", "--seed", "2", "--out", log,
+                              "--models", kModels});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "odometry samples")) << r;
+  EXPECT_FALSE(Contains(r.out, " 300 scans")) << r;
+  EXPECT_TRUE(Contains(Slurp(log), "\n# mounting (T_base_sensor) 0.25 0 0\n"));
+  const CliResult m = RunCli({"simulate", "--scenario", "docking-run", "--scans", "3", "--mounting",
+                              "0.1,0,3.1", "--out", log, "--models", kModels});
+  ASSERT_EQ(m.exit_code, 0) << m;
+  EXPECT_TRUE(Contains(Slurp(log), "\n# mounting (T_base_sensor) 0.1 0 3.1\n"));
+  for (const char* bad : {"1,2", "1,2,3,", "1,x,0", "0,0,90"}) {
+    const CliResult b = RunCli({"simulate", "--scenario", "docking-run", "--scans", "3", "--mounting", bad,
+                                "--out", log, "--models", kModels});
+    EXPECT_EQ(b.exit_code, 2) << bad << b;
+    EXPECT_TRUE(Contains(b.err, "--mounting")) << bad << b;
+  }
+  // Without a mounting no comment: the other scenarios' logs are as before.
+  ASSERT_EQ(RunCli({"simulate", "--scenario", "under-rack", "--scans", "2", "--out", log, "--models", kModels})
+                .exit_code,
+            0);
+  EXPECT_FALSE(Contains(Slurp(log), "mounting"));
 }
 
 TEST(CliReplayTest, BadMethodAndMissingModelsAreClearErrors) {
