@@ -65,7 +65,7 @@ struct SimulateOptions {
   std::string out_path;
   std::string sensor = "tim571";
   std::uint64_t seed = 1;
-  std::optional<long> scans;           ///< none: 300, docking-run DockingRunScans
+  std::optional<long> scans;            ///< none: 300, docking-run DockingRunScans
   std::optional<std::string> mounting;  ///< none: 0,0,0, docking-run 0.25,0,0
   std::string rack = "rack-a";
   std::optional<std::string> models;  ///< none: DefaultModelsDir()
@@ -105,7 +105,8 @@ void AddOptions(CLI::App& app, SimulateOptions* o) {
             return ParseMounting(text, &unused);
           },
           ""));
-  app.add_option("--rack", o->rack, "the target rack type for dock-approach / under-rack / docking-run")
+  app.add_option("--rack", o->rack,
+                 "the target rack type for dock-approach / under-rack / docking-run")
       ->type_name("NAME")
       ->capture_default_str();
   app.add_option("--models", o->models, kModelsDirHelp)->type_name("DIR");

@@ -60,8 +60,8 @@ DockingMotion::DockingMotion(const Pose2& T_world_target, double target_half_x,
 Pose2 DockingMotion::At(double t) const {
   if (t <= 0.0) return path_.poses.front();
   if (t >= t_.back()) return path_.poses.back();
-  const std::size_t k = static_cast<std::size_t>(std::upper_bound(t_.begin(), t_.end(), t) -
-                                                 t_.begin());
+  const std::size_t k =
+      static_cast<std::size_t>(std::upper_bound(t_.begin(), t_.end(), t) - t_.begin());
   const double f = (t - t_[k - 1]) / (t_[k] - t_[k - 1]);
   return path_.At(path_.s[k - 1] + f * (path_.s[k] - path_.s[k - 1]));
 }

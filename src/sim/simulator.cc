@@ -764,7 +764,8 @@ void SimulateScenario(const ScenarioConfig& config, const std::function<void(Sim
   } else if (name == "docking-run") {
     world = DockWorld(config, world_rng);
     docking.emplace(DockingMotionOf(config, world, motion_rng));
-    for (int k = 0; k < config.scans; ++k) poses.push_back(docking->At(static_cast<double>(k) * dt));
+    for (int k = 0; k < config.scans; ++k)
+      poses.push_back(docking->At(static_cast<double>(k) * dt));
     // A stream of its own, so that the other streams draw as they did before odometry.
     std::mt19937_64 odom_rng(DeriveSeed(config.seed, 3));
     odometry.emplace(odom_rng);

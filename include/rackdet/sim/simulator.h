@@ -16,7 +16,7 @@
 //                     (raycast.h: rack_index = object / 16, leg = object % 16, 15 = panel);
 //                     rack_index is the placed rack's index in the scene (SimulateScenario:
 //                     SimFrame::truth_rack_index gives it for each truth rack; 0 is the
-//                     target rack in dock-approach and under-rack).
+//                     target rack in dock-approach, under-rack and docking-run).
 //   kBeamClutter (-1) a true surface return from anything else (walls, boxes, people, tables)
 //   kBeamNoReturn     no point: no echo (inf), dropout, or invalid (nan, below range_min)
 //   kBeamArtifact     a point that lies on no surface: a mixed pixel or a spurious return
@@ -115,7 +115,9 @@ std::vector<std::string> ScenarioNames();
 ///     that aligns with the rack's long (x) axis, drives in between the legs to the lift pose
 ///     (the base origin at the rack centre, within 1 cm, heading along the rack's x) and
 ///     stands still there until the scan count is reached (DockingRunScans: 3 s of it).
-///     Speed up to 0.4 m/s, slower towards the end. SimFrame::odom carries the odometry.
+///     Speed up to 0.4 m/s, 0.15 m/s in under the rack. SimFrame::odom: wheel odometry
+///     with a translation scale error (+-3 %), a rotation scale error (+-2 %) and a yaw-rate
+///     bias (+-0.2 deg/s while moving), drawn per run from a stream of the seed of its own.
 ///     The target is world rack 0 and within range all along: truth[0] of every frame.
 struct ScenarioConfig {
   std::string scenario = "dock-approach";
