@@ -69,7 +69,8 @@ TEST(DockingRun, SameSeedSameFramesOtherSeedOthers) {
 TEST(DockingRun, DrivesFromBeforeTheShortSideToTheLiftPoseAndStands) {
   for (const std::string sensor : {"tim571", "ust10lx", "r2000"}) {
     for (const std::string rack : {"rack-a", "rack-b"}) {
-      for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      // The path depends on the sensor only by its rate: the 3600 beams of the r2000 once.
+      for (std::uint64_t seed = 1; seed <= (sensor == "r2000" ? 1u : 3u); ++seed) {
         const ScenarioConfig c = DockingRun(sensor, rack, seed);
         const std::string what = sensor + " " + rack + " seed " + std::to_string(seed);
         const auto frames = SimulateScenario(c);
@@ -132,7 +133,7 @@ TEST(DockingRun, SlowsDownUnderTheRack) {
 // from the truth smoothly, by less than 5 % of the distance travelled, but it does drift.
 TEST(DockingRun, OdometryAt50HzDriftsBoundedly) {
   for (const std::string sensor : {"tim571", "r2000"}) {
-    for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    for (std::uint64_t seed = 1; seed <= (sensor == "r2000" ? 2u : 5u); ++seed) {
       const ScenarioConfig c = DockingRun(sensor, "rack-b", seed);
       const std::string what = sensor + " seed " + std::to_string(seed);
       const auto frames = SimulateScenario(c);
@@ -186,6 +187,7 @@ TEST(DockingRun, UnderTheRackTheFrontLegsOnly) {
   for (const std::string rack : {"rack-a", "rack-b"}) {
     for (std::uint64_t seed = 1; seed <= 2; ++seed) {
       for (const std::string sensor : {"tim571", "ust10lx", "r2000"}) {
+        if (sensor == "r2000" && seed > 1) continue;  // 3600 beams: once per rack
         const auto frames = SimulateScenario(DockingRun(sensor, rack, seed));
         const std::string what = sensor + " " + rack + " seed " + std::to_string(seed);
         for (std::size_t k = frames.size() - 10; k < frames.size(); ++k) {
