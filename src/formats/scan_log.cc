@@ -6,8 +6,14 @@
 //   ranges             4 decimals (0.1 mm; well below any 2-D LiDAR's noise)
 //   intensities        shortest text that reads back to the same float (exact)
 //   truth x, y, yaw    6 decimals (1 um, 1 urad)
+//   mounting           6 decimals
+//   odom               stamp with 6 decimals, x, y, yaw with 6
 // A truth or intensity stamp matches its scan when they differ by at most 1 us, so that a
 // tool writing stamps with more or fewer digits still pairs them.
+//
+// Odometry: the `odom` lines read before a scan line (since the previous scan's truth and
+// intensity lines) go to that scan's LogRecord::odom; those after the last scan reach no
+// record. Their values, stamps included, may be nan or inf: the tracker judges them.
 #include "rackdet/formats/scan_log.h"
 
 #include <charconv>
@@ -95,6 +101,7 @@ class NativeScanLog : public ScanSource {
   std::vector<SensorSpec> sensors() const override { return {sensor_}; }
   const std::string& path() const override { return name_; }
   std::vector<std::string> header_comments() const override { return header_comments_; }
+  std::optional<Pose2> mounting() const override { return mounting_; }
 
  private:
   [[noreturn]] void Fail(std::uint64_t line, const std::string& what) const {
@@ -103,16 +110,21 @@ class NativeScanLog : public ScanSource {
   bool ReadRawLine(std::string* line, std::uint64_t* number);
   bool NextContentLine(std::string* line, std::uint64_t* number);
   void ReadHeaderAndSensor();
+  void ReadMounting();
+  void FailMisplaced(std::string_view keyword, std::uint64_t number, bool after_odom) const;
   double ParseNumber(Tokens& t, std::uint64_t line, const char* what);
   void ExpectEnd(Tokens& t, std::uint64_t line, const char* record);
   void ParseScan(std::string_view line, std::uint64_t number, LogRecord* rec);
   void ParseTruth(std::string_view line, std::uint64_t number, LogRecord* rec);
   void ParseIntensity(std::string_view line, std::uint64_t number, LogRecord* rec);
+  void ParseOdom(std::string_view line, std::uint64_t number, LogRecord* rec);
 
   std::unique_ptr<std::istream> in_;
   std::string name_;
   const internal::GzipInputStream* gz_;  // the same object as in_ when gzip, else null
   SensorSpec sensor_;
+  std::optional<Pose2> mounting_;
+  std::uint64_t last_scan_line_ = 0;  // 0 before the first scan
   std::uint64_t line_number_ = 0;  // of the last raw line read from the stream
   // The one-line lookahead: a content line read past the end of the previous record.
   bool has_pending_ = false;
@@ -227,6 +239,30 @@ void NativeScanLog::ReadHeaderAndSensor() {
   if (!std::isfinite(sensor_.scan_period) || sensor_.scan_period < 0.0) {
     Fail(n, "scan_period must be finite and >= 0");
   }
+  ReadMounting();
+}
+
+// The optional `mounting` line comes right after the sensor line, so that mounting() is
+// known before the first Next(); any other line read here is kept as the lookahead.
+void NativeScanLog::ReadMounting() {
+  std::uint64_t n = 0;
+  if (!NextContentLine(&line_, &n)) return;
+  Tokens t(line_);
+  if (t.Next() != "mounting") {
+    pending_.swap(line_);
+    pending_number_ = n;
+    has_pending_ = true;
+    return;
+  }
+  Pose2 m;
+  m.x = ParseNumber(t, n, "the mounting x [m]");
+  m.y = ParseNumber(t, n, "the mounting y [m]");
+  m.yaw = ParseNumber(t, n, "the mounting yaw [rad]");
+  ExpectEnd(t, n, "mounting");
+  if (!std::isfinite(m.x) || !std::isfinite(m.y) || !std::isfinite(m.yaw)) {
+    Fail(n, "the mounting pose must be finite");
+  }
+  mounting_ = m;
 }
 
 void NativeScanLog::ParseScan(std::string_view line, std::uint64_t number, LogRecord* rec) {
@@ -317,25 +353,64 @@ void NativeScanLog::ParseIntensity(std::string_view line, std::uint64_t number, 
   rec->scan.intensities = std::move(values);
 }
 
+void NativeScanLog::ParseOdom(std::string_view line, std::uint64_t number, LogRecord* rec) {
+  Tokens t(line);
+  t.Next();  // "odom"
+  OdomSample odom;
+  // Any number, nan and inf included: the tracker judges the values, not the reader.
+  odom.stamp = ParseNumber(t, number, "the odom stamp [s]");
+  odom.T_odom_base.x = ParseNumber(t, number, "the odom x [m]");
+  odom.T_odom_base.y = ParseNumber(t, number, "the odom y [m]");
+  odom.T_odom_base.yaw = ParseNumber(t, number, "the odom yaw [rad]");
+  ExpectEnd(t, number, "odom");
+  rec->odom.push_back(odom);
+}
+
+// A line that cannot start a record (nor be odometry before one).
+void NativeScanLog::FailMisplaced(std::string_view keyword, std::uint64_t number,
+                                  bool after_odom) const {
+  if (keyword == "truth" || keyword == "intensity") {
+    if (last_scan_line_ == 0) {
+      Fail(number, "a " + std::string(keyword) + " line before the first scan");
+    }
+    Fail(number, "a " + std::string(keyword) + " line that does not follow its scan" +
+                     (after_odom ? " (a scan's truth and intensity lines come before the odom "
+                                   "lines after it)"
+                                 : ""));
+  }
+  if (keyword == "sensor") {
+    Fail(number, "a second sensor line (a native log has one sensor, before the first scan)");
+  }
+  if (keyword == "mounting") {
+    if (mounting_ && last_scan_line_ == 0 && !after_odom) {
+      Fail(number, "a second mounting line (a native log has one, right after the sensor line)");
+    }
+    Fail(number,
+         "a mounting line that is not right after the sensor line (it must come "
+         "before any scan or odom line)");
+  }
+  Fail(number, "unknown record " + Quote(keyword) + " (expected scan, odom, truth or intensity)");
+}
+
 std::optional<LogRecord> NativeScanLog::Next() {
   std::uint64_t number = 0;
-  if (!NextContentLine(&line_, &number)) return std::nullopt;
-  {
+  LogRecord rec;
+  // The odom lines before the scan line belong to this record; those after the last scan
+  // line of the file reach no record.
+  while (true) {
+    if (!NextContentLine(&line_, &number)) return std::nullopt;
     Tokens t(line_);
     const std::string_view keyword = t.Next();
-    if (keyword != "scan") {
-      if (keyword == "truth" || keyword == "intensity") {
-        Fail(number, "a " + std::string(keyword) + " line before the first scan");
-      }
-      if (keyword == "sensor") {
-        Fail(number, "a second sensor line (a native log has one sensor, before the first scan)");
-      }
-      Fail(number, "unknown record " + Quote(keyword) + " (expected scan, truth or intensity)");
+    if (keyword == "scan") break;
+    if (keyword == "odom") {
+      ParseOdom(line_, number, &rec);
+      continue;
     }
+    FailMisplaced(keyword, number, !rec.odom.empty());
   }
   in_header_ = false;
-  LogRecord rec;
   ParseScan(line_, number, &rec);
+  last_scan_line_ = number;
   // The scan's trailing truth and intensity lines; the first other line is kept for the
   // next call, so that a call never reads further than one line past its record.
   while (NextContentLine(&line_, &number)) {
@@ -431,40 +506,70 @@ struct ScanLogWriter::Impl {
     out->write(line.data(), static_cast<std::streamsize>(line.size()));
     line.clear();
   }
+  void AppendPose(const Pose2& p) {
+    AppendFixed(&line, p.x, 6);
+    line.push_back(' ');
+    AppendFixed(&line, p.y, 6);
+    line.push_back(' ');
+    AppendFixed(&line, p.yaw, 6);
+  }
+  /// Checks the arguments before it creates the file (a refused header leaves no file),
+  /// then writes the header, the sensor line and, if given, the mounting line.
+  void Open(const std::string& file, const SensorSpec& spec, const Pose2* T_base_sensor);
 };
 
 ScanLogWriter::ScanLogWriter(const std::string& path, const SensorSpec& sensor)
     : impl_(std::make_unique<Impl>()) {
-  if (!IsToken(sensor.name)) {
+  impl_->Open(path, sensor, nullptr);
+}
+
+ScanLogWriter::ScanLogWriter(const std::string& path, const SensorSpec& sensor,
+                             const Pose2& T_base_sensor)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->Open(path, sensor, &T_base_sensor);
+}
+
+void ScanLogWriter::Impl::Open(const std::string& file, const SensorSpec& spec,
+                               const Pose2* T_base_sensor) {
+  if (T_base_sensor != nullptr &&
+      (!std::isfinite(T_base_sensor->x) || !std::isfinite(T_base_sensor->y) ||
+       !std::isfinite(T_base_sensor->yaw))) {
+    throw std::invalid_argument("ScanLogWriter: the mounting pose must be finite");
+  }
+  if (!IsToken(spec.name)) {
     throw std::invalid_argument("ScanLogWriter: the sensor name must be one word, got '" +
-                                sensor.name + "'");
+                                spec.name + "'");
   }
-  if (sensor.beam_count <= 0) throw std::invalid_argument("ScanLogWriter: beam_count must be > 0");
-  Impl& m = *impl_;
-  m.path = path;
-  m.sensor = sensor;
+  if (spec.beam_count <= 0) throw std::invalid_argument("ScanLogWriter: beam_count must be > 0");
+  path = file;
+  sensor = spec;
   if (EndsWith(path, ".gz")) {
-    m.gz = std::make_unique<internal::GzipWriteBuf>(path);
-    m.gz_stream = std::make_unique<std::ostream>(m.gz.get());
-    m.out = m.gz_stream.get();
+    gz = std::make_unique<internal::GzipWriteBuf>(path);
+    gz_stream = std::make_unique<std::ostream>(gz.get());
+    out = gz_stream.get();
   } else {
-    m.plain.open(path, std::ios::binary | std::ios::trunc);
-    if (!m.plain) throw std::runtime_error(path + ": cannot create");
-    m.out = &m.plain;
+    plain.open(path, std::ios::binary | std::ios::trunc);
+    if (!plain) throw std::runtime_error(path + ": cannot create");
+    out = &plain;
   }
-  m.line = "rackdet-scanlog 1";
-  m.Emit();
-  m.line = "sensor " + sensor.name + " ";
-  AppendShortest(&m.line, sensor.angle_min);
-  m.line.push_back(' ');
-  AppendShortest(&m.line, sensor.angle_increment);
-  m.line += " " + std::to_string(sensor.beam_count) + " ";
-  AppendShortest(&m.line, sensor.range_min);
-  m.line.push_back(' ');
-  AppendShortest(&m.line, sensor.range_max);
-  m.line.push_back(' ');
-  AppendShortest(&m.line, sensor.scan_period);
-  m.Emit();
+  line = "rackdet-scanlog 1";
+  Emit();
+  line = "sensor " + sensor.name + " ";
+  AppendShortest(&line, sensor.angle_min);
+  line.push_back(' ');
+  AppendShortest(&line, sensor.angle_increment);
+  line += " " + std::to_string(sensor.beam_count) + " ";
+  AppendShortest(&line, sensor.range_min);
+  line.push_back(' ');
+  AppendShortest(&line, sensor.range_max);
+  line.push_back(' ');
+  AppendShortest(&line, sensor.scan_period);
+  Emit();
+  if (T_base_sensor != nullptr) {
+    line = "mounting ";
+    AppendPose(*T_base_sensor);
+    Emit();
+  }
 }
 
 ScanLogWriter::~ScanLogWriter() {
@@ -528,13 +633,19 @@ void ScanLogWriter::Write(const Scan& scan, const std::vector<TruthRack>& truth)
   }
   for (const TruthRack& t : truth) {
     m.line = "truth " + stamp + " " + t.rack + " ";
-    AppendFixed(&m.line, t.T_sensor_rack.x, 6);
-    m.line.push_back(' ');
-    AppendFixed(&m.line, t.T_sensor_rack.y, 6);
-    m.line.push_back(' ');
-    AppendFixed(&m.line, t.T_sensor_rack.yaw, 6);
+    m.AppendPose(t.T_sensor_rack);
     m.Emit();
   }
+}
+
+void ScanLogWriter::WriteOdometry(const OdomSample& odom) {
+  Impl& m = *impl_;
+  if (m.closed) throw std::logic_error("ScanLogWriter: write after Close()");
+  m.line = "odom ";
+  AppendFixed(&m.line, odom.stamp, 6);
+  m.line.push_back(' ');
+  m.AppendPose(odom.T_odom_base);
+  m.Emit();
 }
 
 void ScanLogWriter::Close() {

@@ -13,7 +13,9 @@
 //                                                       order with the scans', e.g. 50 Hz)
 //
 // Lines starting with '#' and blank lines are ignored. `truth` is the pose of a rack's frame
-// in the sensor frame.
+// in the sensor frame. A scan's intensity and truth lines follow it directly; the odom lines
+// after them belong to the next scan (LogRecord::odom), and those after the last scan to no
+// record. Odom values, stamps included, may be nan or inf (the tracker judges them).
 #pragma once
 
 #include <cstdint>
@@ -77,9 +79,12 @@ class ScanSource {
 /// Opens a native scan log, plain or gzip (detected by content, not by name). Strict:
 /// any malformed line throws FormatError with file and line. Throws std::runtime_error if
 /// the file cannot be opened. Streaming: the header and sensor line are read (and checked)
-/// here, so sensors() is known before the first Next(); each Next() reads its scan line, its
-/// truth and intensity lines, and one line of lookahead, never more. A truth or intensity
-/// stamp must equal its scan's to within 1 us.
+/// here, and the line after them (the `mounting` line if there is one, else kept as the
+/// lookahead), so sensors() and mounting() are known before the first Next(); each Next()
+/// reads the odom lines before its scan line, the scan line, its truth and intensity lines,
+/// and one line of lookahead, never more. A truth or intensity stamp must equal its scan's
+/// to within 1 us. A `mounting` line anywhere but right after the sensor line, a second one,
+/// or an odom line without exactly four numbers is a FormatError.
 std::unique_ptr<ScanSource> OpenScanLog(const std::string& path);
 
 /// Parses a native scan log from an already open stream (for tests and pipes).
@@ -88,9 +93,10 @@ std::unique_ptr<ScanSource> OpenScanLog(std::unique_ptr<std::istream> in, const 
 /// Writes the native format; gzip-compressed (level 1: fast enough to record live) when the
 /// path ends in ".gz". Precision, to which a write-read round trip is exact: the sensor line
 /// and intensities in the shortest form that reads back identically, stamps with 6 decimals
-/// (1 us), ranges with 4 (0.1 mm), truth x, y, yaw with 6; inf and nan literally. Write()
-/// throws std::invalid_argument for a scan whose beam count differs from the sensor's or a
-/// rack type that is not one word. Not thread-safe.
+/// (1 us), ranges with 4 (0.1 mm), truth, mounting and odom x, y, yaw with 6; inf and nan
+/// literally. Write() throws std::invalid_argument for a scan whose beam count differs from
+/// the sensor's or a rack type that is not one word; the constructor for a non-finite
+/// mounting. Not thread-safe.
 class ScanLogWriter {
  public:
   ScanLogWriter(const std::string& path, const SensorSpec& sensor);
