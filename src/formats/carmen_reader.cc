@@ -127,6 +127,7 @@ struct RawLaser {
   std::vector<float> remissions;
   double stamp = 0.0;  ///< [s]
   std::uint64_t line = 0;
+  std::vector<OdomSample> odom;  ///< the ODOM records since the previous laser record
 };
 
 // CARMEN's carmen_laser_guess_angle_increment for records without geometry.
@@ -202,6 +203,29 @@ std::optional<RawLaser> ParseLaser(const std::vector<std::string_view>& t, Kind 
   return r;
 }
 
+// ODOM x y theta tv rv accel timestamp hostname logger_timestamp: the pose and the
+// timestamp (the field lasers are stamped with); values are kept as they are, nan included.
+std::optional<OdomSample> ParseOdom(const std::vector<std::string_view>& t, std::string* why) {
+  constexpr std::size_t kStampAt = 7;
+  if (t.size() < kStampAt + 1) {
+    *why = "ODOM has " + std::to_string(t.size()) + " fields, expected at least " +
+           std::to_string(kStampAt + 1);
+    return std::nullopt;
+  }
+  OdomSample odom;
+  double* const targets[] = {&odom.T_odom_base.x, &odom.T_odom_base.y, &odom.T_odom_base.yaw,
+                             &odom.stamp};
+  const std::size_t fields[] = {1, 2, 3, kStampAt};
+  for (std::size_t k = 0; k < 4; ++k) {
+    if (!ToDouble(t[fields[k]], targets[k])) {
+      *why = "ODOM field " + std::to_string(fields[k] + 1) + " '" + std::string(t[fields[k]]) +
+             "' is not a number";
+      return std::nullopt;
+    }
+  }
+  return odom;
+}
+
 }  // namespace
 
 bool IsCarmenRecordName(const std::string& word) {
@@ -224,6 +248,7 @@ struct CarmenReader::Impl {
   std::map<std::string, std::size_t> sensor_index;
   double flaser_max_range = kCarmenDefaultMaxRange;
   std::deque<RawLaser> pending;
+  std::vector<OdomSample> odom_since;  // ODOM records read since the last laser record
   bool ended = false;
 
   Impl(const std::string& p, const CarmenReaderConfig& c) : path(p), config(c), lines(p) {}
@@ -242,16 +267,26 @@ struct CarmenReader::Impl {
       ++line_number;
       const auto t = Tokens(line);
       if (t.empty() || t[0][0] == '#') continue;
-      const auto kind = LaserKind(t[0]);
-      if (!kind) continue;  // ODOM, PARAM, NEFF, ... are not scans
-      if (!config.sensor.empty() && t[0] != config.sensor) continue;
       std::string why;
+      if (t[0] == "ODOM") {
+        if (auto odom = ParseOdom(t, &why)) {
+          odom_since.push_back(*odom);
+        } else {
+          Skip(line_number, why);
+        }
+        continue;
+      }
+      const auto kind = LaserKind(t[0]);
+      if (!kind) continue;  // PARAM, NEFF, ... are not scans
+      if (!config.sensor.empty() && t[0] != config.sensor) continue;
       auto r = ParseLaser(t, *kind, &why);
       if (!r) {
         Skip(line_number, why);
         continue;
       }
       r->line = line_number;
+      r->odom = std::move(odom_since);
+      odom_since.clear();
       return r;
     }
     if (!ended && !lines.error().empty()) {
@@ -294,6 +329,7 @@ struct CarmenReader::Impl {
     LogRecord rec;
     rec.sensor = r.sensor;
     rec.line = r.line;
+    rec.odom = std::move(r.odom);
     Scan& s = rec.scan;
     s.stamp = r.stamp;
     s.angle_min = r.start_angle;

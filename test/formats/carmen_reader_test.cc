@@ -268,3 +268,77 @@ TEST(CarmenReaderTest, MissingFileIsAnError) {
 
 }  // namespace
 }  // namespace rackdet
+
+namespace rackdet {
+namespace {
+
+TEST(CarmenReaderTest, OdomRecordsBecomeTheNextLaserRecordsOdometry) {
+  const std::string path = Temp("odom.log");
+  WriteText(path,
+            "# message formats defined: PARAM SYNC ODOM FLASER RLASER TRUEPOS\n"
+            "ODOM 0 0 0 0 0 0 0.000246 pippo 0.000246\n"
+            "ODOM 0.1 -0.2 0.3 0.5 0.1 0 0.011612 pippo 0.011612\n"
+            "FLASER 3 1 2 3 0 0 0 0 0 0 0.02 host 0.02\n"
+            "NEFF 0.5\n"
+            "ODOM 0.2 -0.2 nan 0 0 0 0.03 pippo 0.03\n"
+            "ODOM 0.3 -0.2 0.3 0 0\n"  // too few fields: skipped and counted
+            "RAWLASER1 0 -1.5 3 1.5 20 0.01 0 3 1 2 3 0 0.04 host 0.04\n"
+            "FLASER 3 1 2 3 0 0 0 0 0 0 0.05 host 0.05\n"
+            "ODOM 0.4 -0.2 0.3 0 0 0 0.06 pippo 0.06\n");  // after the last laser: no record
+  CarmenReader reader(path);
+  const auto records = ReadAll(reader);
+  ASSERT_EQ(records.size(), 3u);
+  ASSERT_EQ(records[0].odom.size(), 2u);
+  EXPECT_EQ(records[0].odom[0].stamp, 0.000246);  // the timestamp field, as for lasers
+  EXPECT_EQ(records[0].odom[1].stamp, 0.011612);
+  EXPECT_EQ(records[0].odom[1].T_odom_base.x, 0.1);
+  EXPECT_EQ(records[0].odom[1].T_odom_base.y, -0.2);
+  EXPECT_EQ(records[0].odom[1].T_odom_base.yaw, 0.3);
+  ASSERT_EQ(records[1].odom.size(), 1u);  // the RAWLASER1 record
+  EXPECT_EQ(records[1].sensor, "RAWLASER1");
+  EXPECT_TRUE(std::isnan(records[1].odom[0].T_odom_base.yaw));  // the tracker judges it
+  EXPECT_TRUE(records[2].odom.empty());
+  EXPECT_EQ(reader.skipped(), 1u);
+  ASSERT_EQ(reader.warnings().size(), 1u);
+  EXPECT_NE(reader.warnings()[0].find("odom.log:7: ODOM has 6 fields, expected at least 8"),
+            std::string::npos)
+      << reader.warnings()[0];
+
+  // With one record type selected, the odometry before the others goes to the next one kept.
+  CarmenReaderConfig flaser;
+  flaser.sensor = "FLASER";
+  CarmenReader only(path, flaser);
+  const auto kept = ReadAll(only);
+  ASSERT_EQ(kept.size(), 2u);
+  EXPECT_EQ(kept[0].odom.size(), 2u);
+  EXPECT_EQ(kept[1].odom.size(), 1u);
+}
+
+TEST(CarmenReaderTest, RealLogsOdometryGoesWithTheirScans) {
+  struct Case {
+    const char* file;
+    std::size_t first_odom, total_odom;  // ODOM lines before the first / the last FLASER
+    double first_x;                      // of the last ODOM before the first FLASER
+  };
+  const Case cases[] = {{"intel-corrected.log.gz", 170, 14493, 0.698035},
+                        {"aces-corrected.log.gz", 137, 7625, 0.909588}};
+  for (const Case& c : cases) {
+    REQUIRE_SHARED(path, c.file);
+    SCOPED_TRACE(c.file);
+    CarmenReader reader(path);
+    const auto records = ReadAll(reader);
+    ASSERT_FALSE(records.empty());
+    ASSERT_EQ(records[0].odom.size(), c.first_odom);
+    EXPECT_EQ(records[0].odom.back().T_odom_base.x, c.first_x);
+    EXPECT_EQ(records[0].odom.back().stamp, records[0].scan.stamp);
+    std::size_t total = 0;
+    // In file order: Intel's has 156 ODOM records stamped after the FLASER that follows
+    // them; they stay with it (the tracker judges stamps, the reader does not).
+    for (const LogRecord& r : records) total += r.odom.size();
+    EXPECT_EQ(total, c.total_odom);
+    EXPECT_EQ(reader.skipped(), 0u);
+  }
+}
+
+}  // namespace
+}  // namespace rackdet

@@ -1,5 +1,5 @@
-// CARMEN log reader (plain or gzip): laser records become scans, everything else (ODOM,
-// PARAM, NEFF, SYNC, TRUEPOS, comments) is passed over.
+// CARMEN log reader (plain or gzip): laser records become scans, ODOM records odometry,
+// everything else (PARAM, NEFF, SYNC, TRUEPOS, comments) is passed over.
 //
 //   FLASER n r_1..r_n x y theta odom_x odom_y odom_theta timestamp hostname logger_timestamp
 //   RLASER   (same fields as FLASER; the rear laser)
@@ -9,7 +9,14 @@
 //                robot_x robot_y robot_theta tv rv forward_safety side_safety turn_axis
 //                timestamp hostname logger_timestamp)
 //
+//   ODOM x y theta tv rv accel timestamp hostname logger_timestamp
+//
 // Each record type is its own sensor (LogRecord::sensor = "FLASER", "RAWLASER1", ...).
+//
+// Odometry: an ODOM record is an OdomSample (T_odom_base = x, y, theta; stamp = timestamp,
+// the field the laser records are stamped with) in the LogRecord::odom of the next laser
+// record read (of the selected type, if one is); ODOM records after the last laser record
+// reach no record. The odometry pose inside FLASER/RLASER/ROBOTLASER lines is not read.
 //
 // Geometry of FLASER/RLASER, which carry none, is what CARMEN's own readers guess
 // (carmen_laser_guess_angle_increment): the first beam at -pi/2, 1 deg apart for 180 or 181
@@ -25,7 +32,8 @@
 // are invalid (range_min is 1 cm).
 //
 // Contract: one reader per thread. A malformed laser line (too few fields, a field that is
-// not a number) is counted in skipped() with its line in warnings(), never thrown.
+// not a number) or ODOM line (fewer than 8 fields, x, y, theta or timestamp not a number)
+// is counted in skipped() with its line in warnings(), never thrown.
 #pragma once
 
 #include <cstdint>
