@@ -68,7 +68,8 @@ rackdet_add_layer(detect
     src/detect/arbitration.cc src/detect/detector_config.cc src/detect/detector.cc
   PUBLIC rackdet_core)
 rackdet_add_layer(formats
-  SOURCES src/formats/scan_log.cc src/formats/rosbag_reader.cc src/formats/carmen_reader.cc
+  SOURCES src/formats/scan_log.cc src/formats/rosbag_reader.cc src/formats/rosbag_odometry.cc
+    src/formats/carmen_reader.cc src/formats/internal/ros_definition.cc
     src/formats/scan_source.cc src/formats/model_io.cc src/formats/reference_io.cc
     src/formats/reference_binary.cc src/formats/cascade_io.cc src/formats/detector_io.cc
     src/formats/internal/gzip_stream.cc
@@ -158,8 +159,8 @@ if(RACKDET_BUILD_TESTS)
       icp leg_fit leg_checks arbitration detector)
     rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
-  foreach(stage IN ITEMS scan_log model_io rosbag_reader carmen_reader scan_source reference_io
-      cascade_io)
+  foreach(stage IN ITEMS scan_log scan_log_odometry model_io rosbag_reader rosbag_odometry
+      carmen_reader scan_source reference_io cascade_io)
     rackdet_add_gtest(${stage}_test SOURCES test/formats/${stage}_test.cc LIBS rackdet_formats ${_offline})
   endforeach()
   foreach(stage IN ITEMS scip2 cola_a sensor_input)

@@ -4,11 +4,12 @@
 #include <cstring>
 #include <fstream>
 #include <map>
-#include <sstream>
 #include <stdexcept>
 
 #include <bzlib.h>
 #include <lz4frame.h>
+
+#include "formats/internal/ros_definition.h"
 
 namespace rackdet {
 namespace {
@@ -226,43 +227,10 @@ Inflated InflateLz4(const std::uint8_t* in, std::size_t n, std::size_t expected)
   return r;
 }
 
-std::string Trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t\r");
-  if (b == std::string::npos) return "";
-  const auto e = s.find_last_not_of(" \t\r");
-  return s.substr(b, e - b + 1);
-}
-
-// The "type name" declarations of a message definition section, whitespace normalized.
-std::vector<std::vector<std::string>> DefinitionSections(const std::string& text) {
-  std::vector<std::vector<std::string>> sections(1);
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("===", 0) == 0) {
-      sections.emplace_back();
-      continue;
-    }
-    const auto hash = line.find('#');
-    if (hash != std::string::npos) line.resize(hash);
-    line = Trim(line);
-    if (line.empty() || line.find('=') != std::string::npos) continue;  // constants
-    std::istringstream words(line);
-    std::string type, name, extra;
-    words >> type >> name;
-    if (words >> extra) {
-      sections.back().push_back(line);  // not a declaration: keep it so it cannot match
-      continue;
-    }
-    sections.back().push_back(type + " " + name);
-  }
-  return sections;
-}
-
 }  // namespace
 
 bool IsLaserScanDefinition(const std::string& definition) {
-  const auto sections = DefinitionSections(definition);
+  const auto sections = internal::DefinitionSections(definition);
   const std::vector<std::string>& top = sections.front();
   static const char* const kFields[] = {
       "float32 angle_min", "float32 angle_max", "float32 angle_increment",
@@ -348,6 +316,7 @@ struct Connection {
   BagConnection info;
   std::uint64_t record_pos = 0;
   bool wanted = false;  ///< its messages are read (decoded, or counted as skipped)
+  bool odom_wanted = false;  ///< an Odometry of the odom topic: read as odometry
 };
 
 struct IndexEntry {
@@ -370,6 +339,7 @@ struct RosbagReader::Impl {
   std::map<std::string, std::size_t> sensor_of_topic;
   std::uint64_t skipped = 0;
   std::vector<std::string> warnings;
+  std::vector<OdomSample> pending_odom;  // odometry read since the last scan
   std::uint64_t message_number = 0;
   bool indexed = false;
   std::string note;
@@ -446,33 +416,52 @@ struct RosbagReader::Impl {
     c->info.type = FieldStr(info, "type");
     c->info.md5sum = FieldStr(info, "md5sum");
     const auto def = info.find("message_definition");
+    const std::string* definition = def == info.end() ? nullptr : &def->second;
     if (c->info.type == kLaserScanType) {
-      const bool md5_ok = c->info.md5sum == kLaserScanMd5;
-      const bool def_ok = def != info.end() && IsLaserScanDefinition(def->second);
-      if (md5_ok && (def == info.end() || def_ok)) {
-        c->info.laser_scan = true;
-      } else if (c->info.md5sum == "*" && def_ok) {
-        c->info.laser_scan = true;
-      } else if (!md5_ok) {
-        c->info.rejected = "LaserScan definition differs: md5sum " + c->info.md5sum +
-                           ", expected " + kLaserScanMd5;
-      } else {
-        c->info.rejected =
-            "LaserScan definition differs: its message_definition does not declare "
-            "sensor_msgs/LaserScan's fields";
-      }
+      c->info.laser_scan =
+          DefinitionMatches(c->info.md5sum, definition, "LaserScan", kLaserScanType, kLaserScanMd5,
+                            IsLaserScanDefinition, &c->info.rejected);
+    } else if (c->info.type == kOdometryType) {
+      c->info.odometry = DefinitionMatches(c->info.md5sum, definition, "Odometry", kOdometryType,
+                                           kOdometryMd5, IsOdometryDefinition, &c->info.rejected);
     }
     const bool topic_ok = config.topic.empty() || c->info.topic == config.topic;
     c->wanted = c->info.type == kLaserScanType && topic_ok;
+    c->odom_wanted = c->info.type == kOdometryType && IsOdomTopic(c->info.topic);
     return true;
+  }
+
+  bool IsOdomTopic(const std::string& topic) const {
+    return !config.odom_topic.empty() && topic == config.odom_topic;
+  }
+
+  // A connection is decoded when its md5sum is ours and its definition, if it has one,
+  // declares our fields; or when its md5sum is a wildcard and its definition does.
+  static bool DefinitionMatches(const std::string& md5sum, const std::string* definition,
+                                const char* what, const char* type, const char* md5,
+                                bool (*is_definition)(const std::string&), std::string* rejected) {
+    const bool md5_ok = md5sum == md5;
+    const bool def_ok = definition != nullptr && is_definition(*definition);
+    if ((md5_ok && (definition == nullptr || def_ok)) || (md5sum == "*" && def_ok)) return true;
+    if (!md5_ok) {
+      *rejected = std::string(what) + " definition differs: md5sum " + md5sum + ", expected " + md5;
+    } else {
+      *rejected = std::string(what) +
+                  " definition differs: its message_definition does not declare " + type +
+                  "'s fields";
+    }
+    return false;
   }
 
   void AddConnection(const Connection& c) {
     const auto [it, fresh] = conns.emplace(c.info.id, c);
     if (!fresh) return;
-    if (!c.info.rejected.empty() && c.wanted) {
+    if (!c.info.rejected.empty() && (c.wanted || c.odom_wanted)) {
       Warn(c.record_pos, "topic " + c.info.topic + ": " + c.info.rejected +
                              "; its messages are skipped");
+    } else if (IsOdomTopic(c.info.topic) && !c.odom_wanted) {
+      Warn(c.record_pos, "odom topic " + c.info.topic + " is " + c.info.type + ", not " +
+                             kOdometryType + "; no odometry is read from it");
     }
   }
 
@@ -506,6 +495,10 @@ struct RosbagReader::Impl {
       return std::nullopt;
     }
     const Connection& c = it->second;
+    if (c.odom_wanted) {
+      if (count) DecodeOdom(c, head, data, size, where);
+      return std::nullopt;
+    }
     if (!c.wanted) return std::nullopt;
     if (!c.info.laser_scan) {
       if (count) {
@@ -520,10 +513,7 @@ struct RosbagReader::Impl {
       return std::nullopt;
     }
     if (scan->stamp == 0.0) {
-      if (const auto t = FieldU64(head.fields, "time")) {
-        scan->stamp = static_cast<double>(*t & 0xffffffffu) +
-                      1e-9 * static_cast<double>(*t >> 32);
-      }
+      if (const auto t = FieldU64(head.fields, "time")) scan->stamp = RecordTime(*t);
     }
     if (!sensor_of_topic.count(c.info.topic)) {
       SensorSpec spec;
@@ -540,8 +530,35 @@ struct RosbagReader::Impl {
     LogRecord rec;
     rec.sensor = c.info.topic;
     rec.scan = std::move(*scan);
-    if (count) rec.line = ++message_number;
+    if (count) {
+      rec.line = ++message_number;
+      rec.odom = std::move(pending_odom);
+      pending_odom.clear();
+    }
     return rec;
+  }
+
+  // An Odometry message of the odom topic, kept for the next scan's record.
+  void DecodeOdom(const Connection& c, const RecordHead& head, const std::uint8_t* data,
+                  std::size_t size, std::uint64_t where) {
+    if (!c.info.odometry) {
+      ++skipped;  // the reason was given once, when the connection was declared
+      return;
+    }
+    std::optional<OdomSample> odom = DecodeOdometry(data, size);
+    if (!odom) {
+      Skip(where, "malformed nav_msgs/Odometry on " + c.info.topic);
+      return;
+    }
+    if (odom->stamp == 0.0) {
+      if (const auto t = FieldU64(head.fields, "time")) odom->stamp = RecordTime(*t);
+    }
+    pending_odom.push_back(*odom);
+  }
+
+  // A record's `time` field: uint32 sec, then uint32 nsec.
+  static double RecordTime(std::uint64_t t) {
+    return static_cast<double>(t & 0xffffffffu) + 1e-9 * static_cast<double>(t >> 32);
   }
 
   // --- Through the index ---------------------------------------------------------------
@@ -634,7 +651,7 @@ struct RosbagReader::Impl {
         data.resize(static_cast<std::size_t>(bytes));
         if (!ReadAt(idx.data_pos, data.size(), data.data())) return fail(ipos, "read error");
         const auto c = found.find(*conn);
-        const bool wanted = c != found.end() && c->second.wanted;
+        const bool wanted = c != found.end() && (c->second.wanted || c->second.odom_wanted);
         for (std::uint32_t e = 0; e < *count && wanted; ++e) {
           IndexEntry entry;
           entry.sec = LoadU32(data.data() + 12 * e);

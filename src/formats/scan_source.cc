@@ -106,12 +106,12 @@ ScanFormat DetectScanFormat(const std::string& path, std::string* detail) {
 
 std::unique_ptr<ScanSource> OpenAnyScanSource(const std::string& path, const std::string& topic,
                                               const std::string& odom_topic) {
-  (void)odom_topic;  // read by the bag reader (to come)
   std::string why;
   switch (DetectScanFormat(path, &why)) {
     case ScanFormat::kRosbag: {
       RosbagReaderConfig config;
       config.topic = topic;
+      config.odom_topic = odom_topic;
       return std::make_unique<RosbagReader>(path, config);
     }
     case ScanFormat::kCarmen: {

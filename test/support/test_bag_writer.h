@@ -1,6 +1,6 @@
-// A tiny ROS 1 bag v2.0 writer for tests only: LaserScan (or any) messages in chunks stored
-// uncompressed, bz2 or lz4 (compressed here with libbz2 / liblz4's frame API), with or
-// without the index. Just enough of the format to build the cases the reader must handle.
+// A tiny ROS 1 bag v2.0 writer for tests only: LaserScan, Odometry (or any) messages in
+// chunks stored uncompressed, bz2 or lz4 (compressed here with libbz2 / liblz4's frame API),
+// with or without the index. Just enough of the format to build the cases the reader must handle.
 #pragma once
 
 #include <algorithm>
@@ -21,6 +21,7 @@ namespace rackdet::testing {
 inline std::string U32(std::uint32_t v) { return std::string(reinterpret_cast<char*>(&v), 4); }
 inline std::string U64(std::uint64_t v) { return std::string(reinterpret_cast<char*>(&v), 8); }
 inline std::string F32(float v) { return std::string(reinterpret_cast<char*>(&v), 4); }
+inline std::string F64(double v) { return std::string(reinterpret_cast<char*>(&v), 8); }
 inline std::string Time(std::uint32_t sec, std::uint32_t nsec) { return U32(sec) + U32(nsec); }
 
 inline std::string Field(const std::string& name, const std::string& value) {
@@ -63,6 +64,48 @@ inline const char* TestLaserScanDefinition() {
          "float32[] ranges\nfloat32[] intensities\n"
          "================================================================================\n"
          "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n";
+}
+
+/// nav_msgs/Odometry as ROS 1 serializes it; the covariances and the twist are filled with
+/// recognizable values that a reader must skip.
+struct TestOdometry {
+  std::uint32_t seq = 0, sec = 100, nsec = 0;
+  std::string frame = "odom", child_frame = "base_link";
+  double x = 0.0, y = 0.0, z = 0.0;
+  double qx = 0.0, qy = 0.0, qz = 0.0, qw = 1.0;
+
+  std::string Serialize() const {
+    std::string s = U32(seq) + Time(sec, nsec) + U32(static_cast<std::uint32_t>(frame.size())) +
+                    frame + U32(static_cast<std::uint32_t>(child_frame.size())) + child_frame;
+    for (double v : {x, y, z, qx, qy, qz, qw}) s += F64(v);
+    for (int i = 0; i < 36; ++i) s += F64(1000.0 + i);  // pose covariance
+    for (int i = 0; i < 6; ++i) s += F64(-7.0 - i);     // twist
+    for (int i = 0; i < 36; ++i) s += F64(2000.0 + i);  // twist covariance
+    return s;
+  }
+};
+
+/// nav_msgs/Odometry's message_definition as a ROS 1 recorder stores it (the comments cut).
+inline const char* TestOdometryDefinition() {
+  return "# This represents an estimate of a position and velocity in free space.\n"
+         "Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
+         "geometry_msgs/TwistWithCovariance twist\n"
+         "================================================================================\n"
+         "MSG: std_msgs/Header\nuint32 seq\ntime stamp\nstring frame_id\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/PoseWithCovariance\nPose pose\nfloat64[36] covariance\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/Quaternion\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/TwistWithCovariance\nTwist twist\nfloat64[36] covariance\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/Twist\nVector3  linear\nVector3  angular\n"
+         "================================================================================\n"
+         "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n";
 }
 
 struct TestConnection {

@@ -1,4 +1,5 @@
-// ROS 1 bag (format 2.0) reader for sensor_msgs/LaserScan messages.
+// ROS 1 bag (format 2.0) reader for sensor_msgs/LaserScan messages, with the odometry of
+// one nav_msgs/Odometry topic.
 //
 // A bag is a sequence of records, each a length-prefixed header of `name=value` fields
 // (op: 0x03 bag header, 0x05 chunk, 0x07 connection, 0x02 message data, 0x04 index data,
@@ -16,6 +17,15 @@
 // range_min) stays an invalid beam, Scan::IsValid() excludes it.
 //
 // LogRecord::line is the scan's 1-based message number in reading order.
+//
+// Odometry: the nav_msgs/Odometry messages of RosbagReaderConfig::odom_topic (md5sum
+// kOdometryMd5, or a wildcard with the same definition, checked as for LaserScan) become
+// OdomSample (header.stamp, or the record's time if that is 0 as for scans;
+// pose.pose.position x, y; the yaw of pose.pose.orientation; covariances and twist are not
+// read), in the LogRecord::odom of the next scan in reading order (time order through the
+// index); those after the last scan reach no record. A bag without that topic gives no
+// odometry and no error; an odom topic of another type or definition is said once in
+// warnings() (its messages are skipped and counted, a malformed one too).
 //
 // Contract: one reader per thread; Next() is not thread-safe. Malformed records (a message
 // that does not decode, a chunk that does not decompress, a record cut off by a truncated
@@ -41,9 +51,13 @@ namespace rackdet {
 /// md5sum of sensor_msgs/LaserScan as ROS computes it from the message definition.
 inline constexpr const char* kLaserScanMd5 = "90c7ef2dc6895d81024acba2ac42f369";
 inline constexpr const char* kLaserScanType = "sensor_msgs/LaserScan";
+/// md5sum of nav_msgs/Odometry (from its definition, as ROS computes it).
+inline constexpr const char* kOdometryMd5 = "cd5e73d190d741a2f92e81eda573aca7";
+inline constexpr const char* kOdometryType = "nav_msgs/Odometry";
 
 struct RosbagReaderConfig {
   std::string topic;      ///< the LaserScan topic to read; empty: every LaserScan topic
+  std::string odom_topic = "/odom";  ///< the nav_msgs/Odometry topic to read; empty: none
   bool use_index = true;  ///< false: always read sequentially (file order)
 };
 
@@ -54,7 +68,8 @@ struct BagConnection {
   std::string type;
   std::string md5sum;
   bool laser_scan = false;  ///< a LaserScan whose definition matches ours
-  std::string rejected;     ///< why a LaserScan connection is not decoded; empty if fine
+  bool odometry = false;    ///< a nav_msgs/Odometry whose definition matches ours
+  std::string rejected;     ///< why a LaserScan or Odometry connection is not decoded
 };
 
 class RosbagReader : public ScanSource {
@@ -98,5 +113,18 @@ std::optional<Scan> DecodeLaserScan(const std::uint8_t* data, std::size_t size,
 /// sensor_msgs/LaserScan fields in order: comments, blank lines, constants and the
 /// embedded dependency definitions after "===" are ignored.
 bool IsLaserScanDefinition(const std::string& definition);
+
+/// Decodes a serialized nav_msgs/Odometry (ROS 1 serialization, little-endian): header
+/// stamp, pose.pose.position x, y and the yaw of pose.pose.orientation (any quaternion, not
+/// necessarily normalized; values as they are, nan included). Returns std::nullopt if the
+/// bytes do not hold exactly one Odometry. `frame_id`, if given, receives the header's frame.
+std::optional<OdomSample> DecodeOdometry(const std::uint8_t* data, std::size_t size,
+                                         std::string* frame_id = nullptr);
+
+/// True if `definition` declares nav_msgs/Odometry's fields in order (header,
+/// child_frame_id, pose, twist), and the embedded definitions it carries of Header,
+/// PoseWithCovariance, Pose, Point, Quaternion, TwistWithCovariance, Twist and Vector3 are
+/// the ones decoded; as for LaserScan, comments and constants are ignored.
+bool IsOdometryDefinition(const std::string& definition);
 
 }  // namespace rackdet
