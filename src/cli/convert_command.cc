@@ -1,4 +1,5 @@
-// rackdet convert IN OUT.scanlog [--topic T]: any recording to the native scan log.
+// rackdet convert IN OUT.scanlog [--topic T] [--odom-topic TOPIC]: any recording to the
+// native scan log, with its odometry (`odom` lines) and its mounting line when it has one.
 #include <cstdio>
 #include <memory>
 #include <ostream>
@@ -14,6 +15,7 @@ namespace {
 struct ConvertOptions {
   std::string in_path, out_path;
   std::string topic;  ///< empty: IN must have one sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
 };
 
 void AddOptions(CLI::App& app, ConvertOptions* o) {
@@ -28,6 +30,7 @@ void AddOptions(CLI::App& app, ConvertOptions* o) {
                  "the LaserScan topic of a bag (or the CARMEN record type, e.g. FLASER); required "
                  "when IN has several sensors")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
 }
 
 std::string Names(const std::vector<SensorSpec>& sensors) {
@@ -47,7 +50,8 @@ int Convert(const ConvertOptions& o, std::ostream& out, std::ostream& err) {
   const std::string& out_path = o.out_path;
   const std::string& topic = o.topic;
 
-  auto source = OpenAnyScanSource(in_path, topic);
+  auto source = OpenAnyScanSource(in_path, topic, o.odom_topic);
+  const std::optional<Pose2> mounting = source->mounting();  // known before the first scan
   if (topic.empty() && source->sensors().size() > 1) {
     throw UsageError(in_path + " has " + std::to_string(source->sensors().size()) +
                      " sensors (" + Names(source->sensors()) + "); choose one with --topic");
@@ -76,13 +80,19 @@ int Convert(const ConvertOptions& o, std::ostream& out, std::ostream& err) {
   }
   spec.name = name.empty() ? "sensor" : name;
 
-  std::uint64_t written = 0, dropped = 0;
+  std::uint64_t written = 0, dropped = 0, odometry = 0;
   {
-    ScanLogWriter writer(out_path, spec);
+    const auto made = mounting ? std::make_unique<ScanLogWriter>(out_path, spec, *mounting)
+                               : std::make_unique<ScanLogWriter>(out_path, spec);
+    ScanLogWriter& writer = *made;
     writer.WriteComment("converted by rackdet convert from " + in_path +
                         (rec->sensor.empty() ? "" : " (" + rec->sensor + ")"));
     const std::string sensor = rec->sensor;
     for (; rec; rec = source->Next()) {
+      // The odometry before a scan is written whether the scan is kept or not: it is the
+      // robot's motion, whichever sensor's scan it came with.
+      for (const OdomSample& odom : rec->odom) writer.WriteOdometry(odom);
+      odometry += rec->odom.size();
       if (rec->sensor != sensor) {
         if (!topic.empty()) continue;
         writer.Close();
@@ -101,6 +111,8 @@ int Convert(const ConvertOptions& o, std::ostream& out, std::ostream& err) {
   }
   out << "converted " << written << " scans of " << spec.name << " from " << in_path
       << " to " << out_path;
+  if (odometry > 0) out << " with " << odometry << " odometry samples";
+  if (mounting) out << (odometry > 0 ? " and" : " with") << " its mounting line";
   if (source->skipped() > 0) out << "; " << source->skipped() << " malformed records skipped";
   if (dropped > 0) out << "; " << dropped << " scans with another geometry dropped";
   out << "\n";

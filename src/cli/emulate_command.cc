@@ -24,6 +24,7 @@ struct EmulateOptions {
   std::optional<double> rate;  ///< [Hz] none: the log's scan period, else 10 Hz
   bool loop = false;
   std::string topic;
+  std::string odom_topic = "/odom";  ///< read with the scans, not served
 };
 
 void AddOptions(CLI::App& app, EmulateOptions* o) {
@@ -46,14 +47,18 @@ void AddOptions(CLI::App& app, EmulateOptions* o) {
       ->check(Above(0));
   app.add_flag("--loop", o->loop, "start the log again at its end");
   app.add_option("--topic", o->topic, "the LaserScan topic of a bag with several")->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
 }
 
 // The log's scans, from the start again at its end when looping.
 class LogFeed {
  public:
-  LogFeed(std::string path, std::string topic, bool loop)
-      : path_(std::move(path)), topic_(std::move(topic)), loop_(loop) {
-    source_ = OpenAnyScanSource(path_, topic_);
+  LogFeed(std::string path, std::string topic, std::string odom_topic, bool loop)
+      : path_(std::move(path)),
+        topic_(std::move(topic)),
+        odom_topic_(std::move(odom_topic)),
+        loop_(loop) {
+    source_ = OpenAnyScanSource(path_, topic_, odom_topic_);
   }
 
   std::optional<LogRecord> First() { return source_->Next(); }
@@ -63,13 +68,13 @@ class LogFeed {
     for (int pass = 0; pass < 2; ++pass) {
       if (std::optional<LogRecord> rec = source_->Next()) return std::move(rec->scan);
       if (!loop_) return std::nullopt;
-      source_ = OpenAnyScanSource(path_, topic_);
+      source_ = OpenAnyScanSource(path_, topic_, odom_topic_);
     }
     return std::nullopt;  // a log that yields nothing even from its start
   }
 
  private:
-  std::string path_, topic_;
+  std::string path_, topic_, odom_topic_;
   bool loop_;
   std::unique_ptr<ScanSource> source_;
 };
@@ -83,7 +88,7 @@ int Emulate(const EmulateOptions& o, std::ostream& out, std::ostream& err) {
   const bool loop = o.loop;
 
   // The geometry the sensor announces is the first scan's.
-  auto feed = std::make_shared<LogFeed>(o.log, o.topic, loop);
+  auto feed = std::make_shared<LogFeed>(o.log, o.topic, o.odom_topic, loop);
   std::optional<LogRecord> first = feed->First();
   if (!first) {
     err << "rackdet emulate: " << o.log << " holds no scans\n";

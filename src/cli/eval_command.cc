@@ -15,6 +15,7 @@
 #include "cli/commands.h"
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
+#include "cli/options.h"
 #include "rackdet/config/config.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/eval/svg.h"
@@ -31,6 +32,7 @@ struct EvalOptions {
   bool no_oracle = false;
   long max_scans = 0;  ///< per log; 0: all
   std::string topic;   ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
   DetectorFlags detector;
 };
 
@@ -55,6 +57,7 @@ void AddOptions(CLI::App& app, EvalOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
   AddDetectorOptions(app, &o->detector);
 }
 
@@ -188,7 +191,7 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
   std::map<std::string, std::vector<std::string>> noise_sources;  // model and source -> scenes
   std::uint64_t skipped = 0;
   for (const std::string& path : o.logs) {
-    const auto source = OpenAnyScanSource(path, o.topic);
+    const auto source = OpenAnyScanSource(path, o.topic, o.odom_topic);
     const std::string scene = SceneName(path);
     std::optional<RangeNoise> noise;  // known at the log's first scan
     long n = 0;

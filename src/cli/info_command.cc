@@ -17,6 +17,7 @@ namespace {
 struct InfoOptions {
   std::vector<std::string> logs;
   std::string topic;  ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
 };
 
 void AddOptions(CLI::App& app, InfoOptions* o) {
@@ -29,6 +30,7 @@ void AddOptions(CLI::App& app, InfoOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic or a CARMEN laser record type (default: all)")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
 }
 
 std::string Fmt(const char* format, double v) {
@@ -94,15 +96,18 @@ void PrintSensor(const SensorSpec& spec, const SensorStats* stats, std::ostream&
       << Percent(stats->error, stats->beams) << ")\n";
 }
 
-void Describe(const std::string& path, const std::string& topic, std::ostream& out) {
+void Describe(const std::string& path, const std::string& topic, const std::string& odom_topic,
+              std::ostream& out) {
   std::string why;
   const ScanFormat format = DetectScanFormat(path, &why);
-  auto source = OpenAnyScanSource(path, topic);
+  auto source = OpenAnyScanSource(path, topic, odom_topic);
+  std::uint64_t odom = 0;
   std::map<std::string, SensorStats> stats;  // by sensor name, in name order
   std::map<std::string, std::uint64_t> truth;  // truth lines by rack type
   std::uint64_t truth_lines = 0;
   while (auto rec = source->Next()) {
     Accumulate(rec->scan, &stats[rec->sensor]);
+    odom += rec->odom.size();
     for (const TruthRack& t : rec->truth) {
       ++truth[t.rack];
       ++truth_lines;
@@ -127,6 +132,12 @@ void Describe(const std::string& path, const std::string& topic, std::ostream& o
     }
     out << "\n";
   }
+  // Printed only when there is some, so that a log without odometry reads as before.
+  if (const auto m = source->mounting()) {
+    out << "  mounting    x " << Fmt("%.3f", m->x) << " m, y " << Fmt("%.3f", m->y) << " m, yaw "
+        << Fmt("%.2f", RadToDeg(m->yaw)) << " deg\n";
+  }
+  if (odom > 0) out << "  odometry    " << odom << " samples\n";
   if (source->skipped() > 0) out << "  skipped     " << source->skipped() << " malformed records\n";
 }
 
@@ -135,7 +146,7 @@ int Info(const InfoOptions& o, std::ostream& out, std::ostream& err) {
   for (std::size_t i = 0; i < o.logs.size(); ++i) {
     if (i > 0) out << "\n";
     try {
-      Describe(o.logs[i], o.topic, out);
+      Describe(o.logs[i], o.topic, o.odom_topic, out);
     } catch (const std::exception& e) {
       err << "rackdet info: " << e.what() << "\n";
       rc = 1;

@@ -27,6 +27,12 @@ bool ParseNumber(const std::string& text, double* value) {
   return !text.empty() && *end == '\0';
 }
 
+CLI::Option* AddOdomTopicOption(CLI::App& app, std::string* odom_topic) {
+  const std::string help = "a ROS bag's nav_msgs/Odometry topic, read with the scans (default " +
+                           *odom_topic + "; \"\": none)";
+  return app.add_option("--odom-topic", *odom_topic, help)->type_name("TOPIC");
+}
+
 std::string FormatNumber(double value) {
   char buf[64];
   if (std::isfinite(value) && value == std::floor(value) && std::fabs(value) < 1e15) {

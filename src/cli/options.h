@@ -25,6 +25,10 @@ struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// --odom-topic TOPIC, beside --topic: the nav_msgs/Odometry topic read from ROS bags into
+/// *odom_topic (which holds the default, /odom; an empty value reads none).
+CLI::Option* AddOdomTopicOption(CLI::App& app, std::string* odom_topic);
+
 /// Parses `text` as the tool does; false if it is not a number of that type. Integers:
 /// strtol / strtoull base 10, the whole text, no sign for the unsigned one.
 bool ParseNumber(const std::string& text, long* value);

@@ -32,6 +32,7 @@ struct RegressOptions {
   RegressTolerance tolerance;
   std::vector<std::string> logs;
   std::string topic;  ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
   DetectorFlags detector;
 };
 
@@ -63,6 +64,7 @@ void AddOptions(CLI::App& app, RegressOptions* o) {
       "--topic", o->topic, "a ROS bag's LaserScan topic / CARMEN laser type (default: all)");
   topic->type_name("T");
   replayed->excludes(topic);
+  replayed->excludes(AddOdomTopicOption(app, &o->odom_topic));
   AddDetectorOptions(app, &o->detector);
 }
 
@@ -114,7 +116,7 @@ std::string NewReplay(const RegressOptions& o, std::ostream& err) {
     return text.str();
   }
   std::ostringstream text;
-  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.detector, text);
+  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.odom_topic, o.detector, text);
   if (skipped > 0) err << "rackdet regress: " << skipped << " malformed record(s) skipped\n";
   return text.str();
 }

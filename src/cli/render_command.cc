@@ -12,6 +12,7 @@
 
 #include "cli/commands.h"
 #include "cli/detector_options.h"
+#include "cli/options.h"
 #include "cli/paths.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/eval/svg.h"
@@ -30,6 +31,7 @@ struct RenderOptions {
   double half_extent = 0.0;  ///< [m] 0: fit
   long size_px = 800;
   std::string topic;  ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
   bool detect = false;
   DetectorFlags detector;  ///< --models also names the models drawn
 };
@@ -65,6 +67,7 @@ void AddOptions(CLI::App& app, RenderOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
   app.add_flag("--detect", o->detect,
                "run the detector and draw its detections (red) and the ROIs the cascade judged");
   AddDetectorOptions(app, &o->detector);
@@ -131,7 +134,7 @@ int Render(const RenderOptions& o, std::ostream& out, std::ostream& err) {
 
   const std::string& log = o.log;
   const std::vector<RackModel> models = LoadModels(o.detector.models, err);
-  auto source = OpenAnyScanSource(log, o.topic);
+  auto source = OpenAnyScanSource(log, o.topic, o.odom_topic);
   MissingModels missing;
   std::unique_ptr<Detector> detector;
   std::unique_ptr<ThreadPool> pool;

@@ -6,6 +6,7 @@
 
 #include "cli/commands.h"
 #include "cli/detector_options.h"
+#include "cli/options.h"
 #include "cli/replay_jsonl.h"
 
 namespace rackdet::cli {
@@ -15,6 +16,7 @@ namespace {
 struct ReplayOptions {
   std::vector<std::string> logs;
   std::string topic;  ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
   DetectorFlags detector;
 };
 
@@ -26,11 +28,12 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
   AddDetectorOptions(app, &o->detector);
 }
 
 int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
-  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.detector, out);
+  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.odom_topic, o.detector, out);
   if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
   return 0;
 }

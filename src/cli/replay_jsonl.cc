@@ -78,14 +78,15 @@ ReplayScan ParseScan(const std::string& line) {
 }  // namespace
 
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
-                          const DetectorFlags& flags, std::ostream& out) {
+                          const std::string& odom_topic, const DetectorFlags& flags,
+                          std::ostream& out) {
   const DetectorSetup setup = MakeDetectorSetup(flags);
   const auto detector = MakeDetector(setup);
   ThreadPool pool(setup.threads);
   std::uint64_t skipped = 0;
   DetectionResult result;  // reused: Detect allocates nothing once it has grown
   for (const std::string& path : logs) {
-    const auto source = OpenAnyScanSource(path, topic);
+    const auto source = OpenAnyScanSource(path, topic, odom_topic);
     std::size_t index = 0;
     while (auto rec = source->Next()) {
       detector->Detect(rec->scan, pool, {}, &result);

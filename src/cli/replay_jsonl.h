@@ -19,11 +19,12 @@
 namespace rackdet::cli {
 
 /// Runs the detector `flags` set up over each scan of each log (any recording
-/// OpenAnyScanSource reads, `topic` as there) and writes one line per scan to `out`. Returns
-/// the number of malformed records the readers skipped. Throws as MakeDetectorSetup,
+/// OpenAnyScanSource reads, `topic` and `odom_topic` as there) and writes one line per scan to
+/// `out`. Returns the number of malformed records the readers skipped. Throws as MakeDetectorSetup,
 /// LoadDetector and OpenAnyScanSource do.
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
-                          const DetectorFlags& flags, std::ostream& out);
+                          const std::string& odom_topic, const DetectorFlags& flags,
+                          std::ostream& out);
 
 /// One detection as `rackdet regress` compares it; the other fields are the detector's
 /// diagnostics and are not read.
