@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <fcntl.h>
@@ -110,19 +111,19 @@ TEST(CliTest, EveryCommandsHelpListsAllItsOptions) {
        {"--scenario", "--out", "--sensor", "--seed", "--scans", "--rack", "--models", "--no-noise",
         "--noise-sigma", "--noise-prop", "--dropout", "--spurious", "--mixed-pixels", "--angle-jitter-deg",
         "--range-resolution"}},
-      {"info", {"LOG...", "--topic"}},
-      {"render", {"LOG", "--scan", "--out", "--all-dir", "--every", "--extent", "--size", "--topic", "--detect"}},
-      {"replay", {"LOG...", "--topic"}},
-      {"regress", {"LOG...", "--golden", "--update", "--tol-xy-mm", "--tol-yaw-deg", "--replayed", "--topic"}},
-      {"eval", {"LOG...", "--json", "--plots", "--misses", "--no-oracle", "--max-scans", "--topic"}},
+      {"info", {"LOG...", "--topic", "--odom-topic"}},
+      {"render", {"LOG", "--scan", "--out", "--all-dir", "--every", "--extent", "--size", "--topic", "--odom-topic", "--detect"}},
+      {"replay", {"LOG...", "--topic", "--odom-topic"}},
+      {"regress", {"LOG...", "--golden", "--update", "--tol-xy-mm", "--tol-yaw-deg", "--replayed", "--topic", "--odom-topic"}},
+      {"eval", {"LOG...", "--json", "--plots", "--misses", "--no-oracle", "--max-scans", "--topic", "--odom-topic"}},
       {"bench", {"LOG...", "--methods", "--max-scans", "--haar-scans", "--repeat"}},
       {"train",
        {"--rack", "--models", "--out", "--seed", "--positives", "--negatives-per-stage", "--stages", "--hit-rate",
         "--false-alarm", "--target-false-alarm", "--max-weak", "--features-per-round", "--max-draws", "--held-out",
         "--sensors", "--threads"}},
       {"reference", {"--rack", "--out", "--views", "--spacing", "--distance", "--occlusion", "--no-outline"}},
-      {"convert", {"IN", "OUT", "--topic"}},
-      {"emulate", {"--protocol", "--log", "--port", "--rate", "--loop", "--topic"}},
+      {"convert", {"IN", "OUT", "--topic", "--odom-topic"}},
+      {"emulate", {"--protocol", "--log", "--port", "--rate", "--loop", "--topic", "--odom-topic"}},
       {"listen", {"--socket", "--count", "--json", "--timeout"}},
   };
   for (const char* command : {"render", "replay", "regress", "eval", "bench"}) {
@@ -535,6 +536,45 @@ TEST(CliConvertTest, ConvertsARealBagTopicToTheNativeFormat) {
   const CliResult info = RunCli({"info", out});
   ASSERT_EQ(info.exit_code, 0) << info;
   EXPECT_TRUE(Contains(info.out, "360")) << info;
+}
+
+TEST(CliConvertTest, CarriesOdometryAndTheMountingLine) {
+  const fs::path dir = TestDir();
+  rackdet::SensorSpec s;
+  s.name = "tiny";
+  s.angle_increment = 0.5;
+  s.beam_count = 2;
+  s.range_max = 30.0;
+  const std::string in = (dir / "odom.scanlog").string();
+  {
+    rackdet::ScanLogWriter w(in, s, rackdet::Pose2(0.3, -0.1, 3.14));
+    for (int k = 0; k < 3; ++k) {
+      w.WriteOdometry({9.95 + 0.1 * k, rackdet::Pose2(0.1 * k, 0.0, kNan)});
+      rackdet::Scan scan;
+      scan.stamp = 10.0 + 0.1 * k;
+      scan.ranges = {1.0f, 2.0f};
+      w.Write(scan);
+    }
+    w.Close();
+  }
+  const std::string out = (dir / "odom_converted.scanlog.gz").string();
+  const CliResult r = RunCli({"convert", in, out});
+  ASSERT_EQ(r.exit_code, 0) << r;
+  EXPECT_TRUE(Contains(r.out, "with 3 odometry samples and its mounting line")) << r;
+  auto source = rackdet::OpenScanLog(out);
+  ASSERT_TRUE(source->mounting().has_value());
+  EXPECT_EQ(source->mounting()->yaw, 3.14);
+  int k = 0;
+  while (auto rec = source->Next()) {
+    ASSERT_EQ(rec->odom.size(), 1u);
+    EXPECT_EQ(rec->odom[0].T_odom_base.x, 0.1 * k);
+    EXPECT_TRUE(std::isnan(rec->odom[0].T_odom_base.yaw));
+    ++k;
+  }
+  EXPECT_EQ(k, 3);
+  const CliResult info = RunCli({"info", out});
+  EXPECT_TRUE(Contains(info.out, "odometry    3 samples")) << info;
+  EXPECT_TRUE(Contains(info.out, "mounting    x 0.300 m")) << info;
 }
 
 }  // namespace
