@@ -16,6 +16,7 @@
 #include "cli/detector_options.h"
 #include "cli/evaluation.h"
 #include "cli/track_evaluation.h"
+#include "cli/options.h"
 #include "rackdet/config/config.h"
 #include "rackdet/core/thread_pool.h"
 #include "rackdet/eval/svg.h"
@@ -33,6 +34,7 @@ struct EvalOptions {
   bool no_oracle = false;
   long max_scans = 0;  ///< per log; 0: all
   std::string topic;   ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
   DetectorFlags detector;
   bool track = false;    ///< the docking phases of the tracker instead
   std::string mounting;  ///< "X,Y,YAW" for --track; empty: the log's
@@ -59,6 +61,7 @@ void AddOptions(CLI::App& app, EvalOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
   app.add_flag("--track", o->track,
                "evaluate the tracker instead, by docking phase (approach, final, under, still): "
                "availability, RMSE, longest gap, false tracks per 1000 scans, beside the per-scan "
@@ -226,7 +229,7 @@ int EvalTrack(const EvalOptions& o, std::ostream& out) {
   if (!o.mounting.empty()) mounting = ParseMounting(o.mounting, "--mounting");
   DetectionResult tracked, raw;
   for (const std::string& path : o.logs) {
-    const auto source = OpenAnyScanSource(path, o.topic);
+    const auto source = OpenAnyScanSource(path, o.topic, o.odom_topic);
     const Pose2 T_base_sensor = mounting.value_or(source->mounting().value_or(Pose2()));
     Tracker tracker(*detector, TrackingConfig{}, T_base_sensor);
     eval.BeginLog(SceneName(path));
@@ -281,7 +284,7 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
   std::map<std::string, std::vector<std::string>> noise_sources;  // model and source -> scenes
   std::uint64_t skipped = 0;
   for (const std::string& path : o.logs) {
-    const auto source = OpenAnyScanSource(path, o.topic);
+    const auto source = OpenAnyScanSource(path, o.topic, o.odom_topic);
     const std::string scene = SceneName(path);
     std::optional<RangeNoise> noise;  // known at the log's first scan
     long n = 0;

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <set>
+#include <sstream>
 #include <vector>
 
 namespace rackdet::cli {
@@ -25,6 +26,12 @@ bool ParseNumber(const std::string& text, double* value) {
   char* end = nullptr;
   *value = std::strtod(text.c_str(), &end);
   return !text.empty() && *end == '\0';
+}
+
+CLI::Option* AddOdomTopicOption(CLI::App& app, std::string* odom_topic) {
+  const std::string help = "a ROS bag's nav_msgs/Odometry topic, read with the scans (default " +
+                           *odom_topic + "; \"\": none)";
+  return app.add_option("--odom-topic", *odom_topic, help)->type_name("TOPIC");
 }
 
 std::string FormatNumber(double value) {
@@ -137,18 +144,30 @@ std::string HelpFormatter::make_group(std::string group, bool is_positional,
   return out;
 }
 
-Pose2 ParseMounting(const std::string& text, const std::string& flag) {
-  double v[3] = {0.0, 0.0, 0.0};
-  std::size_t start = 0;
-  for (int k = 0; k < 3; ++k) {
-    const std::size_t end = k < 2 ? text.find(',', start) : text.size();
-    if (end == std::string::npos || !ParseNumber(text.substr(start, end - start), &v[k]) ||
-        !std::isfinite(v[k])) {
-      throw UsageError(flag + ": expects X,Y,YAW (metres, metres, radians), got '" + text + "'");
+std::string ParseMounting(const std::string& text, Pose2* pose) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string field;
+  while (std::getline(ss, field, ',')) {
+    double d = 0.0;
+    if (!ParseNumber(field, &d) || !std::isfinite(d)) {
+      return "expects X,Y,YAW (m, m, rad), got '" + text + "'";
     }
-    start = end + 1;
+    v.push_back(d);
   }
-  return {v[0], v[1], WrapAngle(v[2])};
+  if (v.size() != 3 || text.back() == ',') return "expects X,Y,YAW (m, m, rad), got '" + text + "'";
+  if (std::abs(v[2]) > 2.0 * kPi) {
+    return "YAW must be within [-2 pi, 2 pi] rad (radians, not degrees?), got " + text;
+  }
+  *pose = Pose2(v[0], v[1], WrapAngle(v[2]));
+  return {};
+}
+
+Pose2 ParseMounting(const std::string& text, const std::string& flag) {
+  Pose2 pose;
+  const std::string error = ParseMounting(text, &pose);
+  if (!error.empty()) throw UsageError(flag + ": " + error);
+  return pose;
 }
 
 }  // namespace rackdet::cli

@@ -27,14 +27,20 @@ struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// --odom-topic TOPIC, beside --topic: the nav_msgs/Odometry topic read from ROS bags into
+/// *odom_topic (which holds the default, /odom; an empty value reads none).
+CLI::Option* AddOdomTopicOption(CLI::App& app, std::string* odom_topic);
+
 /// Parses `text` as the tool does; false if it is not a number of that type. Integers:
 /// strtol / strtoull base 10, the whole text, no sign for the unsigned one.
 bool ParseNumber(const std::string& text, long* value);
 bool ParseNumber(const std::string& text, std::uint64_t* value);
 bool ParseNumber(const std::string& text, double* value);
 
-/// "X,Y,YAW" [m, m, rad] as a pose (a mounting T_base_sensor); throws UsageError naming
-/// `flag` otherwise.
+/// "X,Y,YAW" [m, m, rad] as a pose (a mounting T_base_sensor, |YAW| <= 2 pi) into *pose; an
+/// error message for the user, or empty.
+std::string ParseMounting(const std::string& text, Pose2* pose);
+/// The same, throwing UsageError naming `flag`.
 Pose2 ParseMounting(const std::string& text, const std::string& flag);
 
 /// The help's rendering of a default value: integers without exponent, decimals as %g.

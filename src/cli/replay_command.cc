@@ -6,6 +6,7 @@
 
 #include "cli/commands.h"
 #include "cli/detector_options.h"
+#include "cli/options.h"
 #include "cli/replay_jsonl.h"
 
 namespace rackdet::cli {
@@ -15,6 +16,7 @@ namespace {
 struct ReplayOptions {
   std::vector<std::string> logs;
   std::string topic;  ///< empty: every sensor
+  std::string odom_topic = "/odom";  ///< a bag's nav_msgs/Odometry topic; empty: none
   DetectorFlags detector;
   ReplayTracking tracking;
   std::string mounting;  ///< "X,Y,YAW"; empty: the log's
@@ -28,6 +30,7 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
   app.add_option("--topic", o->topic,
                  "a ROS bag's LaserScan topic / CARMEN laser type (default: all)")
       ->type_name("T");
+  AddOdomTopicOption(app, &o->odom_topic);
   app.add_flag("--track", o->tracking.enabled,
                "track the racks through the log (with its odometry) and print a \"tracks\" "
                "array on each scan");
@@ -41,7 +44,7 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
 int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
   ReplayTracking tracking = o.tracking;
   if (!o.mounting.empty()) tracking.mounting = ParseMounting(o.mounting, "--mounting");
-  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.detector, tracking, out);
+  const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.odom_topic, o.detector, tracking, out);
   if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
   return 0;
 }

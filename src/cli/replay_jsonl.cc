@@ -84,12 +84,14 @@ ReplayScan ParseScan(const std::string& line) {
 }  // namespace
 
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
-                          const DetectorFlags& flags, std::ostream& out) {
-  return WriteReplay(logs, topic, flags, ReplayTracking{}, out);
+                          const std::string& odom_topic, const DetectorFlags& flags,
+                          std::ostream& out) {
+  return WriteReplay(logs, topic, odom_topic, flags, ReplayTracking{}, out);
 }
 
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
-                          const DetectorFlags& flags, const ReplayTracking& tracking,
+                          const std::string& odom_topic, const DetectorFlags& flags,
+                          const ReplayTracking& tracking,
                           std::ostream& out) {
   const DetectorSetup setup = MakeDetectorSetup(flags);
   const auto detector = MakeDetector(setup);
@@ -97,7 +99,7 @@ std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::strin
   std::uint64_t skipped = 0;
   DetectionResult result;  // reused: Detect allocates nothing once it has grown
   for (const std::string& path : logs) {
-    const auto source = OpenAnyScanSource(path, topic, tracking.odom_topic);
+    const auto source = OpenAnyScanSource(path, topic, odom_topic);
     std::optional<Tracker> tracker;
     if (tracking.enabled) {
       tracker.emplace(*detector, tracking.config,

@@ -25,11 +25,12 @@
 namespace rackdet::cli {
 
 /// Runs the detector `flags` set up over each scan of each log (any recording
-/// OpenAnyScanSource reads, `topic` as there) and writes one line per scan to `out`. Returns
-/// the number of malformed records the readers skipped. Throws as MakeDetectorSetup,
+/// OpenAnyScanSource reads, `topic` and `odom_topic` as there) and writes one line per scan to
+/// `out`. Returns the number of malformed records the readers skipped. Throws as MakeDetectorSetup,
 /// LoadDetector and OpenAnyScanSource do.
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
-                          const DetectorFlags& flags, std::ostream& out);
+                          const std::string& odom_topic, const DetectorFlags& flags,
+                          std::ostream& out);
 
 /// Tracking in a replay: the tracker (rackdet/track/tracker.h) fed with each log's odometry,
 /// a new tracker for each log.
@@ -38,15 +39,14 @@ struct ReplayTracking {
   TrackingConfig config;
   /// T_base_sensor; nullopt: the log's `mounting` line, else 0 0 0.
   std::optional<Pose2> mounting;
-  std::string odom_topic = "/odom";  ///< a ROS bag's nav_msgs/Odometry topic
 };
 
 /// WriteReplay with tracking: with `tracking.enabled` each line has a "tracks" array and
 /// "detections" are those of the tracker's searches (the full detector's while nothing is
 /// tracked, the windows' around the tracks otherwise).
 std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::string& topic,
-                          const DetectorFlags& flags, const ReplayTracking& tracking,
-                          std::ostream& out);
+                          const std::string& odom_topic, const DetectorFlags& flags,
+                          const ReplayTracking& tracking, std::ostream& out);
 
 /// One detection as `rackdet regress` compares it; the other fields are the detector's
 /// diagnostics and are not read.

@@ -34,32 +34,6 @@ CLI::Validator SensorValidator() {
       "");
 }
 
-// Odometry and mounting in the log: ScanLogWriter's mounting constructor and WriteOdometry
-// (formats/scan_log.h) are declared but not yet defined. Set this to 1 once they are: the
-// log then gets a `mounting` line (when the mounting is not 0 0 0) and docking-run's `odom`
-// lines. Until then the mounting is in a comment and the odometry is not written.
-#define RACKDET_SIMULATE_WRITES_ODOMETRY 0
-
-/// X,Y,YAW [m, m, rad] into *pose; an error message for the user, or empty.
-std::string ParseMounting(const std::string& text, Pose2* pose) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  std::string field;
-  while (std::getline(ss, field, ',')) {
-    double d = 0.0;
-    if (!ParseNumber(field, &d) || !std::isfinite(d)) {
-      return "expects X,Y,YAW (m, m, rad), got '" + text + "'";
-    }
-    v.push_back(d);
-  }
-  if (v.size() != 3 || text.back() == ',') return "expects X,Y,YAW (m, m, rad), got '" + text + "'";
-  if (std::abs(v[2]) > 2.0 * kPi) {
-    return "YAW must be within [-2 pi, 2 pi] rad (radians, not degrees?), got " + text;
-  }
-  *pose = Pose2(v[0], v[1], WrapAngle(v[2]));
-  return {};
-}
-
 struct SimulateOptions {
   std::string scenario;
   std::string out_path;
@@ -170,7 +144,7 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
   const Pose2& mounting = config.T_base_sensor;
   const bool mounted = mounting.x != 0.0 || mounting.y != 0.0 || mounting.yaw != 0.0;
 
-#if RACKDET_SIMULATE_WRITES_ODOMETRY
+  // A `mounting` line only when there is one: the other scenarios' logs stay as they were.
   std::optional<ScanLogWriter> writer_storage;
   if (mounted) {
     writer_storage.emplace(o.out_path, config.sensor, mounting);
@@ -178,9 +152,6 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
     writer_storage.emplace(o.out_path, config.sensor);
   }
   ScanLogWriter& writer = *writer_storage;
-#else
-  ScanLogWriter writer(o.out_path, config.sensor);
-#endif
   // The command line without the output name, so that the same settings give the same
   // bytes wherever the file is written.
   std::string command = "rackdet simulate";
@@ -214,9 +185,7 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
   }
   std::size_t scans_written = 0, truth_lines = 0, with_truth = 0, odom_samples = 0;
   SimulateScenario(config, [&](SimFrame&& f) {
-#if RACKDET_SIMULATE_WRITES_ODOMETRY
     for (const OdomSample& sample : f.odom) writer.WriteOdometry(sample);  // before its scan
-#endif
     odom_samples += f.odom.size();
     writer.Write(f.scan, f.truth);
     ++scans_written;
@@ -228,8 +197,7 @@ int Simulate(const SimulateOptions& o, const Args& argv, std::ostream& out, std:
       << config.sensor.name << ", seed " << config.seed << ") to " << o.out_path << ", "
       << truth_lines << " truth lines in " << with_truth << " scans";
   if (odom_samples > 0) {
-    out << ", " << odom_samples << " odometry samples"
-        << (RACKDET_SIMULATE_WRITES_ODOMETRY ? "" : " (not written: not yet in the log format)");
+    out << ", " << odom_samples << " odometry samples";
   }
   out << "\n";
   return 0;

@@ -16,6 +16,7 @@ const char* DockPhaseName(DockPhase phase) {
     case DockPhase::kFinal: return "final";
     case DockPhase::kUnder: return "under";
     case DockPhase::kStill: return "still";
+    case DockPhase::kNoRack: return "no-rack";
   }
   return "?";
 }
@@ -68,7 +69,17 @@ void TrackEvaluation::Count(PhaseFigures& f, Gap& gap, bool available, double dt
 void TrackEvaluation::Add(const LogRecord& record, const Pose2& T_base_sensor,
                           const std::vector<Track>& tracks, const std::vector<Detection>& raw,
                           const Points2& points_sensor) {
-  if (record.truth.empty()) return;
+  if (record.truth.empty()) {
+    // No rack here: every track and detection is a false one.
+    DockRunFigures& figures = scenes_[scene_];
+    const auto i = static_cast<std::size_t>(DockPhase::kNoRack);
+    ++figures.tracks[i].scans;
+    ++figures.raw[i].scans;
+    for (const Track& t : tracks) figures.tracks[i].false_count += t.state != TrackState::kLost;
+    figures.raw[i].false_count += static_cast<long>(raw.size());
+    have_previous_ = false;
+    return;
+  }
   const TruthRack& target = record.truth.front();
   const RackModel* model = FindRack(models_, target.rack);
   if (!model) return;
@@ -174,8 +185,14 @@ void PrintRows(std::ostream& out, const std::string& scene, const DockRunFigures
     const PhaseFigures& r = f.raw[i];
     const PoseErrorStats& o = f.oracle[i];
     if (t.scans == 0) continue;
+    const bool no_rack = p == static_cast<int>(DockPhase::kNoRack);
     const auto cells = [&](const PhaseFigures& x) {
       char b[200];
+      if (no_rack) {
+        std::snprintf(b, sizeof b, "%8s %6s %6s %6s %6s %6s", "-", "-", "-", "-", "-",
+                      Fmt("%.1f", x.FalsePer1000()).c_str());
+        return std::string(b);
+      }
       std::snprintf(b, sizeof b, "%8s %6s %6s %6s %6s %6s", Fmt("%.2f%%", 100 * x.Availability()).c_str(),
                     Fmt("%.2f", 1000 * x.errors.RmseX()).c_str(), Fmt("%.2f", 1000 * x.errors.RmseY()).c_str(),
                     Fmt("%.3f", RadToDeg(x.errors.RmseYaw())).c_str(), Fmt("%.2f", x.longest_gap_s).c_str(),

@@ -7,7 +7,8 @@
 //   final:    within 1.5 m, the base's origin still outside the rack's footprint;
 //   under:    the base's origin inside the footprint;
 //   still:    the scans of `under` where the rack did not move in the sensor frame since the
-//             scan before (the robot standing at the lift pose).
+//             scan before (the robot standing at the lift pose);
+//   no-rack:  scans without truth (recordings of places without racks): only false tracks.
 // Per phase, for the tracks and for the raw detections alike:
 //   availability: the share of scans with a tracking or coasting track (a detection) of the
 //                 target's type within `match_radius` of the truth;
@@ -27,8 +28,8 @@
 
 namespace rackdet::cli {
 
-enum class DockPhase { kApproach, kFinal, kUnder, kStill };
-constexpr int kDockPhaseCount = 4;
+enum class DockPhase { kApproach, kFinal, kUnder, kStill, kNoRack };
+constexpr int kDockPhaseCount = 5;
 const char* DockPhaseName(DockPhase phase);
 
 /// One phase's figures for one estimator (the tracks, or the raw detections).

@@ -27,6 +27,9 @@ namespace {
 
 constexpr std::size_t kOdomBuffer = 512;  // samples kept: 10 s at 50 Hz
 constexpr int kJumpsToReanchor = 5;       // consecutive jumps that mean the odometry was reset
+// Variances of the model error a fit's own covariance does not see (the leg fit's residual
+// bias, about 0.5 mm and 0.5 mrad): added to every measurement's.
+const Eigen::Vector3d kModelError(5e-4 * 5e-4, 5e-4 * 5e-4, 5e-4 * 5e-4);
 
 bool Finite(const OdomSample& o) {
   return std::isfinite(o.stamp) && std::isfinite(o.T_odom_base.x) &&
@@ -57,22 +60,13 @@ struct TrackFilter {
   double travel = 0.0;               ///< [m] robot travel since the last measurement
   double first_gate = 0.0;           ///< [m] absolute gate until the first measurement (0: none)
   double first_yaw_gate = 0.0;
-};
-
-struct Tentative {
-  int rack_index = 0;
-  Pose2 T_sensor_rack;
-  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
-  int legs = 0;
-  int hits = 0;
-  double stamp = 0.0;
+  int measurements = 1;              ///< the detection that started it counts
 };
 
 struct Tracker::Impl {
   std::deque<OdomSample> odom;
   int consecutive_jumps = 0;
   std::vector<TrackFilter> filters;  // parallel to tracks_
-  std::vector<Tentative> tentatives;
   SearchHint target;
   bool target_set = false;
   std::optional<Pose2> pending_prior;  // set_target's prior, for the next scan
@@ -143,7 +137,6 @@ void Tracker::SetTarget(const SearchHint& target) {
   Impl& m = *impl_;
   m.target = target;
   m.target_set = !target.rack.empty() || target.T_sensor_rack.has_value();
-  m.tentatives.clear();
   m.pending_prior = target.T_sensor_rack;
   if (m.pending_prior) {
     tracks_.clear();
@@ -162,7 +155,6 @@ void Tracker::SetTarget(const SearchHint& target) {
 void Tracker::Reset() {
   tracks_.clear();
   impl_->filters.clear();
-  impl_->tentatives.clear();
   impl_->target = {};
   impl_->target_set = false;
   impl_->pending_prior.reset();
@@ -275,7 +267,7 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
   const Eigen::Vector3d nu = Minus(z->T_sensor_rack, predicted, period);
   Eigen::Matrix3d R = z->covariance;
   // Model error the fit's own covariance does not see (the leg fit's residual bias).
-  R += Eigen::Vector3d(5e-4 * 5e-4, 5e-4 * 5e-4, 5e-4 * 5e-4).asDiagonal();
+  R += kModelError.asDiagonal();
   const Eigen::Matrix3d S = P + R;
   const double d2 = nu.dot(S.ldlt().solve(nu));
   if (!(d2 <= config_.gate_chi2 || f.first_gate > 0.0) || std::hypot(nu(0), nu(1)) > gate_xy ||
@@ -317,6 +309,7 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
       StartTrack(rack_index, *prior, Eigen::Vector3d(r * r, r * r, y * y).asDiagonal(), 0, t,
                  odom_now);
       m.filters.back().first_gate = m.target.radius;
+      m.filters.back().measurements = config_.confirm;  // the caller knows the rack
       m.filters.back().first_yaw_gate = m.target.yaw_window;
       prior.reset();
     }
@@ -331,11 +324,15 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
       track.state = TrackState::kTracking;
       f.last_measured = t;
       f.travel = 0.0;
+      ++f.measurements;
     } else {
       ++stats_.coasted;
       track.state = TrackState::kCoasting;
       track.legs = 0;
-      if (t - f.last_measured > config_.coast_time || f.travel > config_.coast_distance) {
+      // A track not yet confirmed by `confirm` measurements does not coast: a phantom of
+      // one scan stays a phantom of one scan.
+      if (f.measurements < config_.confirm || t - f.last_measured > config_.coast_time ||
+          f.travel > config_.coast_distance) {
         track.state = TrackState::kLost;
         ++stats_.lost;
       }
@@ -343,12 +340,11 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
     track.age_s = t - f.last_measured;
   }
 
-  // The full detector: while nothing is tracked, while a new rack waits for its
-  // confirmation, and now and then to find new racks.
+  // The full detector: while nothing is tracked, and now and then to find new racks.
   bool held = false;
   for (const Track& tr : tracks_) held = held || tr.state != TrackState::kLost;
   const bool may_start = config_.auto_start || m.target_set;
-  const bool full = !held || !m.tentatives.empty() || prior.has_value() ||
+  const bool full = !held || prior.has_value() ||
                     (may_start && config_.reacquire_interval > 0.0 &&
                      t - m.last_full >= config_.reacquire_interval);
   out->detections.clear();
@@ -361,8 +357,7 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
     detector_->Detect(scan, pool, hint, out);
     ++stats_.full_searches;
     m.last_full = t;
-    if (may_start) StartFrom(out->detections, t, odom_now, prior.has_value());
-    else m.tentatives.clear();
+    if (may_start) StartFrom(out->detections, t, odom_now);
   }
   // The windows' detections beside the full search's, each rack once.
   const double radius = detector_->config().duplicate_radius;
@@ -396,9 +391,8 @@ void Tracker::StartTrack(int rack_index, const Pose2& T_sensor_rack,
 }
 
 void Tracker::StartFrom(const std::vector<Detection>& detections, double stamp,
-                        const std::optional<Pose2>& odom_now, bool from_prior) {
+                        const std::optional<Pose2>& odom_now) {
   Impl& m = *impl_;
-  std::vector<Tentative> next;
   for (const Detection& d : detections) {
     if (!m.target.rack.empty() && d.rack != m.target.rack) continue;
     const int rack_index = RackIndexOf(*detector_, d.rack);
@@ -406,37 +400,18 @@ void Tracker::StartFrom(const std::vector<Detection>& detections, double stamp,
     const RackModel& model = detector_->models()[static_cast<std::size_t>(rack_index)];
     bool tracked = false;
     for (const Track& tr : tracks_) {
-      tracked = tracked || (tr.rack == d.rack &&
+      tracked = tracked || (tr.rack == d.rack && tr.state != TrackState::kLost &&
                             std::hypot(tr.T_sensor_rack.x - d.T_sensor_rack.x,
                                        tr.T_sensor_rack.y - d.T_sensor_rack.y) <
                                 detector_->config().duplicate_radius);
     }
     if (tracked || static_cast<int>(tracks_.size()) >= config_.max_tracks) continue;
-    Tentative c;
-    c.rack_index = rack_index;
-    c.T_sensor_rack = d.T_sensor_rack;
-    c.stamp = stamp;
-    c.hits = 1;
-    const auto fit = FitRackToLegs(model, m.beams.points, d.T_sensor_rack, 2, 0.03, 0.03,
-                                   config_.measurement_sigma);
-    c.covariance = fit ? fit->covariance : Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal().toDenseMatrix();
-    c.covariance += Eigen::Vector3d(5e-4 * 5e-4, 5e-4 * 5e-4, 5e-4 * 5e-4).asDiagonal();
-    c.legs = fit ? fit->legs : 0;
-    for (const Tentative& p : m.tentatives) {
-      if (p.rack_index == rack_index &&
-          std::hypot(p.T_sensor_rack.x - c.T_sensor_rack.x, p.T_sensor_rack.y - c.T_sensor_rack.y) <= config_.gate_xy &&
-          std::abs(AngleDiff(p.T_sensor_rack.yaw, c.T_sensor_rack.yaw, model.YawPeriod())) <= config_.gate_yaw) {
-        c.hits = std::max(c.hits, p.hits + 1);
-      }
-    }
-    // A detection at set_target's prior needs no confirmation: the caller knows the rack.
-    if (c.hits >= config_.confirm || from_prior) {
-      StartTrack(rack_index, c.T_sensor_rack, c.covariance, c.legs, stamp, odom_now);
-    } else {
-      next.push_back(c);
-    }
+    const auto fit = LegPoseCovariance(model, m.beams.points, d.T_sensor_rack, 2,
+                                       config_.measurement_sigma);
+    Eigen::Matrix3d covariance = fit ? fit->covariance : Eigen::Matrix3d(Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+    covariance += kModelError.asDiagonal();
+    StartTrack(rack_index, d.T_sensor_rack, covariance, fit ? fit->legs : 0, stamp, odom_now);
   }
-  m.tentatives = std::move(next);
 }
 
 }  // namespace rackdet

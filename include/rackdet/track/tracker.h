@@ -38,8 +38,9 @@ class ThreadPool;
 struct TrackingConfig {
   /// Start tracks for the racks the full detector finds; false: only from set_target.
   bool auto_start = true;
-  /// Detections of one rack, within the gate of each other in consecutive scans, that start
-  /// a track (a set_target prior starts one at once).
+  /// A detection starts a track at once; until it has been measured this many times (the
+  /// detection included) it does not coast: one scan without a measurement and it is lost.
+  /// A phantom of one scan so stays a phantom of one scan.
   int confirm = 2;
   /// [s] while tracks exist, the full detector still runs this often to find new racks
   /// (auto_start only); <= 0: never while a track is held.
@@ -154,7 +155,7 @@ class Tracker {
   void StartTrack(int rack_index, const Pose2& T_sensor_rack, const Eigen::Matrix3d& covariance,
                   int legs, double stamp, const std::optional<Pose2>& odom_now);
   void StartFrom(const std::vector<Detection>& detections, double stamp,
-                 const std::optional<Pose2>& odom_now, bool from_prior);
+                 const std::optional<Pose2>& odom_now);
   const Detector* detector_;
   TrackingConfig config_;
   Pose2 T_base_sensor_;
