@@ -7,12 +7,14 @@
 # file is deterministic (fixed seeds): rerunning gives the same bytes. SEED_OFFSET (default
 # 0) is added to every seed: a fresh set of the same scenes for a held-out check of choices
 # made on data/scans (100 gives the set README.md reports as "held out"). It prints each
-# command it runs, then the files and their total size, and fails above 10 MB.
+# command it runs, then the files and their total size, and fails above 14 MB.
 #
 # The set: dock-approach and under-rack for rack-a and rack-b, aisle and clutter-negative,
 # each with a SICK TiM571 (15 Hz) and a Hokuyo UST-10LX (40 Hz); a few hundred scans each
 # (a whole docking approach takes ~12 s: 180 TiM571 scans, 480 UST-10LX scans). Default
-# noise; ranges in 1 mm steps, written with 4 decimals.
+# noise; ranges in 1 mm steps, written with 4 decimals. In docking/: one continuous
+# docking-run per rack and sensor (the staging pose to the lift pose, then 3 s standing
+# still; 50 Hz wheel odometry, the sensor 0.25 m ahead of the base), for the tracker.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -42,6 +44,13 @@ sim() {
     --models models --out "$out/$6"
 }
 
+# rack sensor seed: a docking run, as long as it takes (until 3 s after the arrival)
+docking() {
+  mkdir -p "$out/docking"
+  run "$rackdet" simulate --scenario docking-run --rack "$1" --sensor "$2" --seed "$(($3 + offset))" \
+    --models models --out "$out/docking/docking-run-$1-$2.log.gz"
+}
+
 for rack in rack-a rack-b; do
   sim dock-approach "$rack" tim571  300 11 "dock-approach-$rack-tim571.log.gz"
   sim dock-approach "$rack" ust10lx 480 12 "dock-approach-$rack-ust10lx.log.gz"
@@ -53,10 +62,15 @@ sim aisle            rack-a ust10lx 300 32 "aisle-ust10lx.log.gz"
 sim clutter-negative rack-a tim571  300 41 "clutter-negative-tim571.log.gz"
 sim clutter-negative rack-a ust10lx 240 42 "clutter-negative-ust10lx.log.gz"
 
-ls -l "$out"/*.log.gz
-total=$(cat "$out"/*.log.gz | wc -c)
+docking rack-a tim571  51
+docking rack-a ust10lx 52
+docking rack-b tim571  53
+docking rack-b ust10lx 54
+
+ls -l "$out"/*.log.gz "$out"/docking/*.log.gz
+total=$(cat "$out"/*.log.gz "$out"/docking/*.log.gz | wc -c)
 echo "total: $total bytes in $out"
-if (( total > 10 * 1024 * 1024 )); then
-  echo "make-regression-data: the data set is over 10 MB" >&2
+if (( total > 14 * 1024 * 1024 )); then
+  echo "make-regression-data: the data set is over 14 MB" >&2
   exit 1
 fi
