@@ -101,7 +101,7 @@ rackdet_add_layer(protocol
   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 rackdet_add_layer(config
   SOURCES src/config/config.cc src/config/detector_params.cc
-  PUBLIC rackdet_sensors rackdet_detect
+  PUBLIC rackdet_sensors rackdet_detect rackdet_track  # [tracking]: TrackingConfig
   PRIVATE tomlplusplus::tomlplusplus)
 
 # --- rackdetd: the loop, the clients, requests, counters, reload, systemd notify; headers
@@ -111,7 +111,7 @@ rackdet_add_layer(daemon NOT_INSTALLED
     src/daemon/stats.cc src/daemon/poller.cc src/daemon/listen_socket.cc
     src/daemon/client_hub.cc src/daemon/scan_pipeline.cc src/daemon/requests.cc
     src/daemon/reload.cc src/daemon/event_loop.cc src/daemon/daemon.cc src/daemon/cli.cc
-    src/daemon/detector_processor.cc src/daemon/startup_check.cc
+    src/daemon/detector_processor.cc src/daemon/startup_check.cc src/daemon/odometry_gate.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors
   PRIVATE CLI11::CLI11)
 if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)

@@ -194,6 +194,64 @@ void ReadMounting(TableReader& r, MountingConfig* c) {
   r.RejectUnknown();
 }
 
+/// The limits of a [tracking] number.
+enum class Limit { kFinite, kPositive, kNonNegative, kAngle };
+
+struct TrackingNumber {
+  const char* key;  ///< the field's own name
+  double TrackingConfig::*field;
+  Limit limit;
+};
+
+/// Every double of TrackingConfig (the integers and the switch are read on their own).
+constexpr TrackingNumber kTrackingNumbers[] = {
+    {"reacquire_interval", &TrackingConfig::reacquire_interval, Limit::kFinite},  // <= 0: never
+    {"search_radius", &TrackingConfig::search_radius, Limit::kPositive},
+    {"search_yaw", &TrackingConfig::search_yaw, Limit::kAngle},
+    {"gate_chi2", &TrackingConfig::gate_chi2, Limit::kPositive},
+    {"gate_xy", &TrackingConfig::gate_xy, Limit::kPositive},
+    {"gate_yaw", &TrackingConfig::gate_yaw, Limit::kAngle},
+    {"coast_time", &TrackingConfig::coast_time, Limit::kNonNegative},
+    {"coast_distance", &TrackingConfig::coast_distance, Limit::kNonNegative},
+    {"odom_max_age", &TrackingConfig::odom_max_age, Limit::kPositive},
+    {"odom_max_speed", &TrackingConfig::odom_max_speed, Limit::kPositive},
+    {"odom_max_yaw_rate", &TrackingConfig::odom_max_yaw_rate, Limit::kPositive},
+    {"odom_sigma_rel", &TrackingConfig::odom_sigma_rel, Limit::kNonNegative},
+    {"odom_sigma_yaw_per_m", &TrackingConfig::odom_sigma_yaw_per_m, Limit::kNonNegative},
+    // A filter without process noise grows certain of a stale pose and gates everything out.
+    {"process_sigma_xy", &TrackingConfig::process_sigma_xy, Limit::kPositive},
+    {"process_sigma_yaw", &TrackingConfig::process_sigma_yaw, Limit::kPositive},
+    // The floor of the measurement's covariance: 0 would make it singular.
+    {"measurement_sigma", &TrackingConfig::measurement_sigma, Limit::kPositive},
+};
+
+std::string CheckLimit(Limit limit, double v) {
+  switch (limit) {
+    case Limit::kFinite:
+      return "";
+    case Limit::kPositive:
+      return Positive(v);
+    case Limit::kNonNegative:
+      return v >= 0.0 ? "" : "must be >= 0, got " + std::to_string(v);
+    case Limit::kAngle:
+      return v > 0.0 && v <= kPi ? "" : "must be within (0, pi] rad, got " + std::to_string(v);
+  }
+  return "";
+}
+
+void ReadTracking(TableReader& r, TrackingSection* c) {
+  r.Bool("enabled", &c->enabled);
+  TrackingConfig& t = c->config;
+  r.Bool("auto_start", &t.auto_start);
+  r.Int("confirm", &t.confirm, 1, 100);
+  r.Int("max_tracks", &t.max_tracks, 1, 64);
+  for (const TrackingNumber& n : kTrackingNumbers) {
+    const Limit limit = n.limit;
+    r.Double(n.key, &(t.*n.field), [limit](double v) { return CheckLimit(limit, v); });
+  }
+  r.RejectUnknown();
+}
+
 void ReadSensorNoise(TableReader& r, const toml::table& t, SensorNoiseConfig* c) {
   const auto non_negative = [](double v) {
     return v >= 0.0 ? std::string() : "must be >= 0, got " + std::to_string(v);
@@ -249,6 +307,10 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
     TableReader r = top.Sub(*t, "mounting");
     ReadMounting(r, &config.mounting);
   }
+  if (const toml::table* t = top.Table("tracking")) {
+    TableReader r = top.Sub(*t, "tracking");
+    ReadTracking(r, &config.tracking);
+  }
   if (const toml::table* t = top.Table("sensor")) {
     TableReader r = top.Sub(*t, "sensor");
     ReadSensorNoise(r, *t, &config.sensor);
@@ -289,6 +351,18 @@ ConfigError ConfigOrigin::ErrorAt(const std::string& key, const std::string& rea
 bool operator==(const DetectorSection& a, const DetectorSection& b) {
   return a.models_dir == b.models_dir && a.racks == b.racks && a.threads == b.threads &&
          DifferingDetectorParams(a.config, b.config).empty();
+}
+
+bool operator==(const TrackingSection& a, const TrackingSection& b) {
+  const TrackingConfig &s = a.config, &t = b.config;
+  if (a.enabled != b.enabled || s.auto_start != t.auto_start || s.confirm != t.confirm ||
+      s.max_tracks != t.max_tracks) {
+    return false;
+  }
+  for (const TrackingNumber& n : kTrackingNumbers) {
+    if (s.*n.field != t.*n.field) return false;
+  }
+  return true;
 }
 
 std::string CheckDetectorThreads(std::int64_t threads) {

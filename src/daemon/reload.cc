@@ -22,12 +22,21 @@ bool SameMounting(const MountingConfig& a, const MountingConfig& b) {
          a.T_base_sensor.yaw == b.T_base_sensor.yaw;
 }
 
+/// The tracker is part of the processor: a new [tracking] table, or a new mounting while
+/// tracking (the tracker turns the base's odometry into the sensor's motion with it), needs
+/// a new processor as a new [detector] does.
+bool NeedsNewProcessor(const DaemonConfig& next, const DaemonConfig& now) {
+  return next.detector != now.detector || next.tracking != now.tracking ||
+         (next.tracking.enabled && !SameMounting(next.mounting, now.mounting));
+}
+
 }  // namespace
 
 struct Reloader::Candidate {
   DaemonConfig config;                       ///< overrides applied
   std::unique_ptr<SensorInput> input;        ///< made when [input] changed, not started
-  std::shared_ptr<ScanProcessor> processor;  ///< loaded when [detector] changed
+  /// Loaded when [detector] or [tracking] changed (or the mounting, while tracking).
+  std::shared_ptr<ScanProcessor> processor;
 };
 
 void Reloader::Reload() {
@@ -65,7 +74,7 @@ bool Reloader::Prepare(Candidate* next, std::string* why) const {
     CheckConfigFacts(next->config, p_.setup.overrides);
     // The new input is made (its URI checked, a replay file opened) before anything changes.
     if (!SameInput(next->config.input, p_.config.input)) next->input = p_.make_input(next->config);
-    if (next->config.detector != p_.config.detector) {
+    if (NeedsNewProcessor(next->config, p_.config)) {
       next->processor = MakeCheckedProcessor(next->config, p_.setup.make_processor);
     }
   } catch (const std::exception& e) {
@@ -81,7 +90,8 @@ std::vector<std::string> Reloader::Apply(Candidate&& candidate) {
   std::vector<std::string> changes;
   if (candidate.processor) {
     p_.pipeline.SetProcessor(std::move(candidate.processor));
-    changes.push_back("detector");
+    if (next.detector != now.detector) changes.push_back("detector");
+    if (next.tracking != now.tracking) changes.push_back("tracking");
   }
   if (candidate.input) {
     p_.replace_input(std::move(candidate.input));  // started after this event

@@ -106,6 +106,8 @@ std::string RequestHandler::Answer(ClientConnection& client, const Request& r) {
       });
     case RequestType::kStats:
       return Stats(client, r);
+    case RequestType::kOdometry:
+      return Odometry(r);
   }
   return "";
 }
@@ -163,6 +165,23 @@ std::string RequestHandler::Stats(const ClientConnection& client, const Request&
     w.EndObject();
     w.Key("per_client");
     hub_.WritePerClient(w);
+    if (pipeline_.tracking()) {
+      w.Key("tracking");
+      pipeline_.WriteTracking(w);
+    }
+  });
+}
+
+std::string RequestHandler::Odometry(const Request& r) {
+  if (!pipeline_.tracking()) {
+    ++stats_.request_errors;
+    return EncodeErrorReply(
+        r.name, r.id, "tracking is disabled ([tracking] enabled = false): no odometry is used");
+  }
+  const std::string why = pipeline_.AddOdometry(r.odometry);
+  return EncodeReply(r.name, r.id, [&](JsonWriter& w) {
+    w.Key("accepted").Bool(why.empty());
+    if (!why.empty()) w.Key("reason").String(why);
   });
 }
 

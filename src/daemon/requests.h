@@ -1,5 +1,5 @@
 // Answers the clients' requests (docs/protocol.md, "Requests"): subscribe, set_target,
-// enable, disable and stats. Every request line gets exactly one reply, after whatever it
+// enable, disable, stats and odometry. Every request line gets exactly one reply, after whatever it
 // caused was broadcast; a line that is not a valid request gets an error reply and changes
 // nothing. Blank lines are ignored.
 //
@@ -34,6 +34,7 @@ class RequestHandler {
   std::string Answer(ClientConnection& client, const Request& r);
   std::string SetTarget(const ClientConnection& client, const Request& r);
   std::string Stats(const ClientConnection& client, const Request& r) const;
+  std::string Odometry(const Request& r);
 
   const DaemonConfig& config_;
   DaemonStats& stats_;

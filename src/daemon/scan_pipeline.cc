@@ -12,6 +12,9 @@ namespace {
 // Scans whose stamp goes back are not published, but a run this long is a new time base
 // (the sensor's or the host's clock stepped back): then it is taken.
 constexpr int kOutOfOrderRebase = 10;
+// Odometry waits for the next scan handed to the worker; without scans (detection disabled,
+// the sensor lost) only the newest are kept: 10 s at 100 Hz, more than any prediction uses.
+constexpr std::size_t kMaxQueuedOdometry = 1024;
 
 /// Why a scan cannot be published at all (nothing in it can be trusted), or empty.
 std::string MalformedScan(const Scan& s) {
@@ -42,7 +45,9 @@ bool AnyValidBeam(const Scan& s) {
 
 void ScanPipeline::Start(std::shared_ptr<ScanProcessor> processor) {
   racks_ = processor->rack_names();
+  tracking_ = processor->tracking();
   worker_ = std::make_unique<DetectionWorker>(std::move(processor));
+  processor_epoch_ = worker_->processor_epoch();
 }
 
 void ScanPipeline::TakeScan(Scan&& scan) {
@@ -62,6 +67,8 @@ void ScanPipeline::TakeScan(Scan&& scan) {
   job.seq = stats_.scans_received;
   job.scan = std::move(scan);
   job.hint = target_;
+  job.target_generation = target_generation_;
+  job.odometry.swap(odometry_);  // odometry_ is left empty: the job's was
   job.received = now;
   job.no_valid_beam = !AnyValidBeam(job.scan);
   if (job.no_valid_beam) ++stats_.scans_no_valid_beam;
@@ -109,6 +116,11 @@ void ScanPipeline::PublishResults() {
     m.processing_ms = done.processing_ms;
     m.T_base_sensor = config_.mounting.T_base_sensor;
     m.result = &done.result;
+    if (done.tracking) {
+      m.tracks = &done.tracks;
+      // The counters of a tracker replaced by a reload are not this one's.
+      if (done.processor_epoch == processor_epoch_) tracker_stats_ = done.tracker_stats;
+    }
     // Latency: scan received -> message handed to the sockets (sent right below).
     m.latency_ms = (MonotonicNow() - done.received) * 1e3;
     stats_.latency.Add(m.latency_ms, m.processing_ms);
@@ -146,7 +158,9 @@ void ScanPipeline::ChangeTarget(const SearchHint& hint, std::uint64_t client,
   target_set_ = !hint.rack.empty() || hint.T_sensor_rack.has_value();
   if (!target_set_) target_ = SearchHint{};
   target_client_ = target_set_ ? client : 0;
-  worker_->SetPendingHint(target_);  // the waiting scan too is searched with the new target
+  ++target_generation_;
+  // The waiting scan too is searched with the new target.
+  worker_->SetPendingHint(target_, target_generation_);
   // Results already finished with the old hint go out before the reply, so that after it
   // at most one detection (the scan in hand) still has the old hint.
   PublishResults();
@@ -186,13 +200,57 @@ void ScanPipeline::WriteTarget(JsonWriter& w) const {
 
 void ScanPipeline::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
   racks_ = processor->rack_names();
+  tracking_ = processor->tracking();
   worker_->SetProcessor(std::move(processor));
+  processor_epoch_ = worker_->processor_epoch();
+  // A new tracker starts afresh: the odometry not handed over is dropped by the worker and
+  // here, and the gate forgets the last sample, so that it judges as the new tracker does.
+  tracker_stats_ = TrackerStats{};
+  odometry_.clear();
+  odometry_gate_.Reset();
   if (!target_.rack.empty() &&
       std::find(racks_.begin(), racks_.end(), target_.rack) == racks_.end()) {
     target_ = SearchHint{};
     target_set_ = false;
     target_client_ = 0;
+    ++target_generation_;
   }
+}
+
+std::string ScanPipeline::AddOdometry(const OdomSample& odom) {
+  ++odometry_received_;
+  std::string why = odometry_gate_.Check(odom, config_.tracking.config);
+  if (!why.empty()) ++odometry_rejected_;
+  // Every sample goes to the tracker, which counts what it ignores (stats "tracking").
+  if (odometry_.size() >= kMaxQueuedOdometry) {
+    odometry_.erase(odometry_.begin());
+    ++odometry_overflow_;
+  }
+  odometry_.push_back(odom);
+  return why;
+}
+
+void ScanPipeline::WriteTracking(JsonWriter& w) const {
+  const TrackerStats& t = tracker_stats_;
+  w.BeginObject();
+  w.Key("scans").Uint(t.scans);
+  w.Key("full_searches").Uint(t.full_searches);
+  w.Key("window_searches").Uint(t.window_searches);
+  w.Key("detections_used").Uint(t.detections_used);
+  w.Key("leg_fits_used").Uint(t.leg_fits_used);
+  w.Key("gated").Uint(t.gated);
+  w.Key("coasted").Uint(t.coasted);
+  w.Key("started").Uint(t.started);
+  w.Key("lost").Uint(t.lost);
+  w.Key("odom_used").Uint(t.odom_used);
+  w.Key("odom_invalid").Uint(t.odom_invalid);
+  w.Key("odom_backwards").Uint(t.odom_backwards);
+  w.Key("odom_jumps").Uint(t.odom_jumps);
+  w.Key("odom_stale").Uint(t.odom_stale);
+  w.Key("odometry_requests").Uint(odometry_received_);
+  w.Key("odometry_not_accepted").Uint(odometry_rejected_);
+  w.Key("odometry_overflow").Uint(odometry_overflow_);
+  w.EndObject();
 }
 
 }  // namespace rackdet::daemon

@@ -2,7 +2,8 @@
 // hint, and where the results go. A scan is handed over only if it can be trusted (well
 // formed, its stamp not going back) and detection is enabled; the newest scan wins (one
 // waits at most, see worker.h). Finished scans go to the clients as detection messages, in
-// order.
+// order. With a tracking processor the odometry from the clients goes to the worker with
+// the scans (in the order received), and the messages carry the tracks.
 //
 // Contract: owned by the event loop and used on its thread only; the worker's thread runs
 // nothing but the processor. It owns the worker (Start creates it, the destructor joins
@@ -17,11 +18,13 @@
 
 #include "daemon/client_hub.h"
 #include "daemon/log.h"
+#include "daemon/odometry_gate.h"
 #include "daemon/stats.h"
 #include "daemon/worker.h"
 #include "rackdet/config/config.h"
 #include "rackdet/core/types.h"
 #include "rackdet/protocol/json.h"
+#include "rackdet/track/tracker.h"
 
 namespace rackdet::daemon {
 
@@ -72,6 +75,16 @@ class ScanPipeline {
   /// The rack types the processor detects.
   const std::vector<std::string>& racks() const { return racks_; }
 
+  /// The processor runs a tracker ([tracking] enabled).
+  bool tracking() const { return tracking_; }
+  /// From a client (tracking only): queued for the tracker, which takes it with the next
+  /// scan handed to the worker. Empty when the tracker will use it, else why it will ignore
+  /// it (OdometryGate; the tracker counts it too).
+  std::string AddOdometry(const OdomSample& odom);
+  /// The `stats` reply's "tracking" object: the tracker's counters as of the last published
+  /// scan, and the odometry requests'.
+  void WriteTracking(JsonWriter& w) const;
+
  private:
   /// SetTarget, the broadcast with `reason` (empty: none) in the target status.
   void ChangeTarget(const SearchHint& hint, std::uint64_t client, const std::string& reason);
@@ -90,6 +103,14 @@ class ScanPipeline {
   SearchHint target_;
   bool target_set_ = false;
   std::uint64_t target_client_ = 0;  ///< who set the current target (its lease)
+  std::uint64_t target_generation_ = 0;  ///< +1 per change (ScanJob::target_generation)
+
+  bool tracking_ = false;
+  std::uint64_t processor_epoch_ = 0;  ///< the worker's, of the current processor
+  TrackerStats tracker_stats_;         ///< of the current processor's last published scan
+  std::vector<OdomSample> odometry_;   ///< received, not yet handed to the worker
+  OdometryGate odometry_gate_;
+  std::uint64_t odometry_received_ = 0, odometry_rejected_ = 0, odometry_overflow_ = 0;
 
   std::optional<double> sensor_range_max_;  ///< [m]
   bool have_last_stamp_ = false;

@@ -19,7 +19,19 @@ void ClearResult(DetectionResult* r) {
   r->raster_ms = r->match_ms = r->merge_ms = r->cascade_ms = r->icp_ms = 0;
 }
 
+/// *before's samples, then *after's, into *after; *before is left empty.
+void PrependOdometry(std::vector<OdomSample>* before, std::vector<OdomSample>* after) {
+  if (before->empty()) return;
+  before->insert(before->end(), after->begin(), after->end());
+  after->swap(*before);
+  before->clear();
+}
+
 }  // namespace
+
+void ScanProcessor::ProcessJob(const ScanJob& job, ScanDone* done) {
+  ProcessInto(job.scan, job.hint, &done->result);
+}
 
 double MonotonicNow() {
   timespec ts{};
@@ -49,6 +61,7 @@ bool DetectionWorker::Submit(ScanJob job) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     replaced = pending_.has_value();
+    PrependOdometry(replaced ? &pending_->odometry : &orphan_odometry_, &job.odometry);
     pending_ = std::move(job);
   }
   cv_.notify_one();
@@ -58,13 +71,20 @@ bool DetectionWorker::Submit(ScanJob job) {
 bool DetectionWorker::CancelPending() {
   std::lock_guard<std::mutex> lock(mutex_);
   const bool had = pending_.has_value();
+  if (had) {
+    PrependOdometry(&orphan_odometry_, &pending_->odometry);
+    orphan_odometry_.swap(pending_->odometry);
+  }
   pending_.reset();
   return had;
 }
 
-void DetectionWorker::SetPendingHint(const SearchHint& hint) {
+void DetectionWorker::SetPendingHint(const SearchHint& hint, std::uint64_t target_generation) {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (pending_) pending_->hint = hint;
+  if (pending_) {
+    pending_->hint = hint;
+    pending_->target_generation = target_generation;
+  }
 }
 
 bool DetectionWorker::has_pending() const {
@@ -75,6 +95,14 @@ bool DetectionWorker::has_pending() const {
 void DetectionWorker::SetProcessor(std::shared_ptr<ScanProcessor> processor) {
   std::lock_guard<std::mutex> lock(mutex_);
   processor_ = std::move(processor);
+  ++processor_epoch_;
+  orphan_odometry_.clear();
+  if (pending_) pending_->odometry.clear();
+}
+
+std::uint64_t DetectionWorker::processor_epoch() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return processor_epoch_;
 }
 
 std::vector<ScanDone> DetectionWorker::TakeResults() {
@@ -117,6 +145,7 @@ void DetectionWorker::Run() {
     ScanJob job;
     std::shared_ptr<ScanProcessor> processor;
     ScanDone done;
+    std::uint64_t epoch = 0;
     {
       std::unique_lock<std::mutex> lock(mutex_);
       cv_.wait(lock, [this] { return stop_ || pending_.has_value(); });
@@ -125,6 +154,7 @@ void DetectionWorker::Run() {
       pending_.reset();
       in_hand_ = true;
       processor = processor_;
+      epoch = processor_epoch_;
       if (!spare_.empty()) {  // a published result: its buffers are reused
         done = std::move(spare_.back());
         spare_.pop_back();
@@ -134,14 +164,18 @@ void DetectionWorker::Run() {
     done.seq = job.seq;
     done.stamp = job.scan.stamp;
     done.received = job.received;
+    done.processor_epoch = epoch;
+    done.tracking = processor->tracking();
+    done.tracks.clear();
     const double t0 = MonotonicNow();
     try {
-      if (job.no_valid_beam)
-        ClearResult(&done.result);
-      else
-        processor->ProcessInto(job.scan, job.hint, &done.result);
+      // A tracker sees every scan, so that its tracks coast through the empty ones; the
+      // detections of a scan without a valid beam are empty whatever runs.
+      if (!job.no_valid_beam || done.tracking) processor->ProcessJob(job, &done);
+      if (job.no_valid_beam) ClearResult(&done.result);
     } catch (const std::exception& e) {
       done.error = e.what();  // reported by the loop; the daemon keeps running
+      done.tracks.clear();
     }
     done.processing_ms = (MonotonicNow() - t0) * 1e3;
     {

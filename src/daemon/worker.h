@@ -17,10 +17,15 @@
 
 #include "rackdet/core/types.h"
 #include "rackdet/detect/detector.h"
+#include "rackdet/track/tracker.h"
 
 namespace rackdet::daemon {
 
-/// What the daemon runs on each scan: the real Detector behind an adapter, or a fake in tests.
+struct ScanJob;
+struct ScanDone;
+
+/// What the daemon runs on each scan: the real Detector behind an adapter (with the Tracker
+/// when [tracking] is enabled), or a fake in tests.
 class ScanProcessor {
  public:
   virtual ~ScanProcessor() = default;
@@ -33,6 +38,14 @@ class ScanProcessor {
   }
   /// The rack types it detects (the hello's "racks").
   virtual std::vector<std::string> rack_names() const = 0;
+  /// It runs a tracker: ProcessJob then takes the jobs' odometry and target, and the worker
+  /// gives it the scans without a valid beam too (the tracks coast through them).
+  virtual bool tracking() const { return false; }
+  /// What the worker calls for a job, on its thread, in scan order. By default ProcessInto
+  /// on the job's scan and hint. A tracking processor hands the job's odometry (in order) and
+  /// a changed target to its tracker, then tracks the scan: done->result gets the detections
+  /// of the tracker's searches, done->tracks and done->tracker_stats the rest.
+  virtual void ProcessJob(const ScanJob& job, ScanDone* done);
 };
 
 struct ScanJob {
@@ -43,6 +56,13 @@ struct ScanJob {
   /// No beam of the scan is valid: the result is empty without running the processor, so
   /// that nothing is ever detected in a scan that has no measurement.
   bool no_valid_beam = false;
+  /// The odometry received since the previous job was handed over, in the order received
+  /// (tracking only). A job that replaces a waiting one takes that one's samples first, so
+  /// that the tracker sees every sample once, in order, whichever scans are dropped.
+  std::vector<OdomSample> odometry;
+  /// +1 at each change of the target: a tracking processor applies `hint` to its tracker
+  /// when this differs from the last it applied (before the scan).
+  std::uint64_t target_generation = 0;
 };
 
 struct ScanDone {
@@ -52,6 +72,10 @@ struct ScanDone {
   double processing_ms = 0.0;  ///< [ms] wall time of Process()
   DetectionResult result;
   std::string error;           ///< set if Process() threw (a bug): the loop logs it
+  bool tracking = false;       ///< the processor tracks: `tracks` is this scan's
+  std::vector<Track> tracks;   ///< the tracker's tracks after this scan
+  TrackerStats tracker_stats;  ///< the tracker's counters after this scan
+  std::uint64_t processor_epoch = 0;  ///< the processor that ran it (+1 per SetProcessor)
 };
 
 class DetectionWorker {
@@ -67,12 +91,16 @@ class DetectionWorker {
   bool Submit(ScanJob job);
   /// Drops the waiting scan, if any (never the one in hand). True if there was one.
   bool CancelPending();
-  /// The waiting scan, if any, is processed with `hint` instead of the one it came with.
-  void SetPendingHint(const SearchHint& hint);
+  /// The waiting scan, if any, is processed with `hint` (of `target_generation`) instead of
+  /// the one it came with.
+  void SetPendingHint(const SearchHint& hint, std::uint64_t target_generation);
   /// A scan is waiting: the next Submit would replace it.
   bool has_pending() const;
-  /// The processor for the next scans; the scan in hand finishes with the old one.
+  /// The processor for the next scans; the scan in hand finishes with the old one. The
+  /// odometry not yet handed to the old processor is dropped: a new tracker starts afresh.
   void SetProcessor(std::shared_ptr<ScanProcessor> processor);
+  /// The processor's epoch: +1 per SetProcessor (ScanDone::processor_epoch).
+  std::uint64_t processor_epoch() const;
   /// Finished scans in order; resets the eventfd.
   std::vector<ScanDone> TakeResults();
   /// The same into *done (cleared first; its capacity kept).
@@ -93,7 +121,10 @@ class DetectionWorker {
   mutable std::mutex mutex_;
   std::condition_variable cv_;
   std::shared_ptr<ScanProcessor> processor_;
+  std::uint64_t processor_epoch_ = 0;
   std::optional<ScanJob> pending_;
+  /// The odometry of a cancelled waiting job: the next job takes it first.
+  std::vector<OdomSample> orphan_odometry_;
   bool in_hand_ = false;
   std::vector<ScanDone> done_;   // finished, in order
   std::vector<ScanDone> spare_;  // recycled, their buffers kept

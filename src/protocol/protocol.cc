@@ -269,12 +269,29 @@ RequestParse ParseRequest(std::string_view line) {
     }
     if (!ReadPositive(v, "radius", &r.target.radius, &error)) return out;
     if (!ReadPositive(v, "yaw_window", &r.target.yaw_window, &error)) return out;
+  } else if (out.name == "odometry") {
+    r.type = RequestType::kOdometry;
+    if (!CheckFields(v, {"request", "id", "stamp", "x", "y", "yaw"}, &error)) return out;
+    double values[4] = {};
+    const char* keys[4] = {"stamp", "x", "y", "yaw"};
+    for (int i = 0; i < 4; ++i) {
+      const JsonValue* n = v.Find(keys[i]);
+      if (!n || !n->is_number()) {
+        error = std::string("odometry needs numbers stamp [s], x, y [m] and yaw [rad]: \"") +
+                keys[i] + (n ? "\" is not a number" : "\" is missing");
+        return out;
+      }
+      values[i] = n->as_number();
+    }
+    r.odometry.stamp = values[0];
+    r.odometry.T_odom_base = Pose2(values[1], values[2], values[3]);
   } else if (out.name == "enable" || out.name == "disable" || out.name == "stats") {
     r.type = out.name == "enable" ? RequestType::kEnable
              : out.name == "disable" ? RequestType::kDisable : RequestType::kStats;
     if (!CheckFields(v, {"request", "id"}, &error)) return out;
   } else {
-    error = "unknown request \"" + out.name + "\" (known: subscribe, set_target, enable, disable, stats)";
+    error = "unknown request \"" + out.name +
+            "\" (known: subscribe, set_target, enable, disable, stats, odometry)";
     return out;
   }
   out.request = std::move(r);

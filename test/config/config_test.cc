@@ -217,6 +217,94 @@ TEST(ConfigTest, SensorNoiseIsReadAndChecked) {
             std::string::npos);
 }
 
+TEST(ConfigTest, TrackingIsOffByDefaultAndReadsEveryKey) {
+  EXPECT_FALSE(ParseDaemonConfig("", "empty.toml").tracking.enabled);
+  EXPECT_TRUE(ParseDaemonConfig("", "empty.toml").tracking == TrackingSection{});
+  const DaemonConfig c = ParseDaemonConfig(R"([tracking]
+enabled = true
+auto_start = false
+confirm = 3
+reacquire_interval = -1
+max_tracks = 2
+search_radius = 0.3
+search_yaw = 0.2
+gate_chi2 = 11.3
+gate_xy = 0.12
+gate_yaw = 0.1
+coast_time = 1.5
+coast_distance = 0.8
+odom_max_age = 0.1
+odom_max_speed = 2
+odom_max_yaw_rate = 4.5
+odom_sigma_rel = 0.05
+odom_sigma_yaw_per_m = 0.03
+process_sigma_xy = 0.2
+process_sigma_yaw = 0.15
+measurement_sigma = 0.02
+)",
+                                           "t.toml");
+  const TrackingConfig& t = c.tracking.config;
+  EXPECT_TRUE(c.tracking.enabled);
+  EXPECT_FALSE(t.auto_start);
+  EXPECT_EQ(t.confirm, 3);
+  EXPECT_EQ(t.reacquire_interval, -1.0);
+  EXPECT_EQ(t.max_tracks, 2);
+  EXPECT_EQ(t.search_radius, 0.3);
+  EXPECT_EQ(t.search_yaw, 0.2);
+  EXPECT_EQ(t.gate_chi2, 11.3);
+  EXPECT_EQ(t.gate_xy, 0.12);
+  EXPECT_EQ(t.gate_yaw, 0.1);
+  EXPECT_EQ(t.coast_time, 1.5);
+  EXPECT_EQ(t.coast_distance, 0.8);
+  EXPECT_EQ(t.odom_max_age, 0.1);
+  EXPECT_EQ(t.odom_max_speed, 2.0);
+  EXPECT_EQ(t.odom_max_yaw_rate, 4.5);
+  EXPECT_EQ(t.odom_sigma_rel, 0.05);
+  EXPECT_EQ(t.odom_sigma_yaw_per_m, 0.03);
+  EXPECT_EQ(t.process_sigma_xy, 0.2);
+  EXPECT_EQ(t.process_sigma_yaw, 0.15);
+  EXPECT_EQ(t.measurement_sigma, 0.02);
+  // Each key alone changes the section (what a reload compares).
+  EXPECT_FALSE(c.tracking == TrackingSection{});
+  TrackingSection one;
+  one.config.odom_max_age = 0.5;
+  EXPECT_FALSE(one == TrackingSection{});
+  EXPECT_TRUE(ParseDaemonConfig("[tracking]\nodom_max_age = 0.5\n", "t.toml").tracking == one);
+}
+
+TEST(ConfigTest, TrackingErrorsNameTheKeyAndItsPlace) {
+  struct Case {
+    const char* text;
+    int line;
+    int column;
+    const char* reason;
+  };
+  for (const Case& c :
+       {Case{"[tracking]\nenabled = 1\n", 2, 11, "tracking.enabled: expected true or false"},
+        Case{"[tracking]\nenabled = true\nconfirm = 0\n", 3, 11,
+             "tracking.confirm: must be in [1, 100]"},
+        Case{"[tracking]\nmax_tracks = 2.5\n", 2, 14, "tracking.max_tracks: expected an integer"},
+        Case{"[tracking]\nodom_max_age = 0\n", 2, 16, "tracking.odom_max_age: must be > 0"},
+        Case{"[tracking]\nodom_max_age = \"0.25 s\"\n", 2, 16,
+             "tracking.odom_max_age: expected a number"},
+        Case{"[tracking]\nsearch_yaw = 4\n", 2, 14, "tracking.search_yaw: must be within (0, pi]"},
+        Case{"[tracking]\ngate_yaw = -0.1\n", 2, 12, "tracking.gate_yaw: must be within (0, pi]"},
+        Case{"[tracking]\ncoast_time = -1\n", 2, 14, "tracking.coast_time: must be >= 0"},
+        Case{"[tracking]\nodom_sigma_rel = -0.1\n", 2, 18, "tracking.odom_sigma_rel: must be >= 0"},
+        Case{"[tracking]\nprocess_sigma_xy = 0\n", 2, 20, "tracking.process_sigma_xy: must be > 0"},
+        Case{"[tracking]\nmeasurement_sigma = inf\n", 2, 21,
+             "tracking.measurement_sigma: must be finite"},
+        Case{"[tracking]\nreacquire_interval = nan\n", 2, 22, "must be finite"},
+        Case{"[tracking]\nenabled = true\n  odom_timeout = 0.2\n", 3, 3,
+             "unknown key 'tracking.odom_timeout'"},
+        Case{"tracking = true\n", 1, 12, "expected a table [tracking]"}}) {
+    const ConfigError e = ExpectError(c.text);
+    EXPECT_EQ(e.line(), c.line) << c.text << " -> " << e.what();
+    EXPECT_EQ(e.column(), c.column) << c.text << " -> " << e.what();
+    EXPECT_NE(e.reason().find(c.reason), std::string::npos) << c.text << " -> " << e.what();
+  }
+}
+
 TEST(ConfigTest, MissingFileIsAConfigError) {
   EXPECT_THROW(LoadDaemonConfig("/nonexistent/rackdetd.toml"), ConfigError);
 }
@@ -533,6 +621,26 @@ TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {
                           "mounting.x",
                           "mounting.y",
                           "mounting.yaw",
+                          "tracking.enabled",
+                          "tracking.auto_start",
+                          "tracking.confirm",
+                          "tracking.reacquire_interval",
+                          "tracking.max_tracks",
+                          "tracking.search_radius",
+                          "tracking.search_yaw",
+                          "tracking.gate_chi2",
+                          "tracking.gate_xy",
+                          "tracking.gate_yaw",
+                          "tracking.coast_time",
+                          "tracking.coast_distance",
+                          "tracking.odom_max_age",
+                          "tracking.odom_max_speed",
+                          "tracking.odom_max_yaw_rate",
+                          "tracking.odom_sigma_rel",
+                          "tracking.odom_sigma_yaw_per_m",
+                          "tracking.process_sigma_xy",
+                          "tracking.process_sigma_yaw",
+                          "tracking.measurement_sigma",
                           "sensor.sigma",
                           "sensor.sigma_rel",
                           "log.level",
@@ -569,6 +677,7 @@ TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {
   EXPECT_EQ(example.mounting.T_base_sensor.x, empty.mounting.T_base_sensor.x);
   EXPECT_EQ(example.mounting.T_base_sensor.y, empty.mounting.T_base_sensor.y);
   EXPECT_EQ(example.mounting.T_base_sensor.yaw, empty.mounting.T_base_sensor.yaw);
+  EXPECT_TRUE(example.tracking == empty.tracking);
   EXPECT_EQ(example.sensor.sigma, empty.sensor.sigma);
   EXPECT_EQ(example.sensor.sigma_rel, empty.sensor.sigma_rel);
   EXPECT_EQ(example.log.level, empty.log.level);

@@ -291,6 +291,53 @@ TEST(ProtocolTest, RejectsBadRequestsWithReason) {
   EXPECT_EQ(p.id->as_string(), "abc");  // the error reply can still carry the id
 }
 
+TEST(ProtocolTest, ParsesOdometryAsReceived) {
+  RequestParse p = ParseRequest(
+      R"({"request":"odometry","stamp":1718000000.125,"x":1.5,"y":-0.25,"yaw":7,"id":"o1"})");
+  ASSERT_TRUE(p.request) << p.error;
+  EXPECT_EQ(p.request->type, RequestType::kOdometry);
+  EXPECT_EQ(p.request->name, "odometry");
+  EXPECT_EQ(p.request->id->as_string(), "o1");
+  EXPECT_EQ(p.request->odometry.stamp, 1718000000.125);
+  EXPECT_EQ(p.request->odometry.T_odom_base.x, 1.5);
+  EXPECT_EQ(p.request->odometry.T_odom_base.y, -0.25);
+  EXPECT_EQ(p.request->odometry.T_odom_base.yaw, 7.0);  // not wrapped: the tracker judges it
+  // Integers are numbers too; the id is optional.
+  p = ParseRequest(R"({"request":"odometry","stamp":12,"x":0,"y":0,"yaw":0})");
+  ASSERT_TRUE(p.request) << p.error;
+  EXPECT_FALSE(p.request->id);
+  EXPECT_EQ(p.request->odometry.stamp, 12.0);
+}
+
+TEST(ProtocolTest, RejectsOdometryWithAMissingWrongOrUnknownField) {
+  struct Case {
+    const char* line;
+    const char* reason;
+  };
+  for (const Case& c :
+       {Case{R"({"request":"odometry","x":1,"y":2,"yaw":0})", "\"stamp\" is missing"},
+        Case{R"({"request":"odometry","stamp":1,"y":2,"yaw":0})", "\"x\" is missing"},
+        Case{R"({"request":"odometry","stamp":1,"x":1,"y":2})", "\"yaw\" is missing"},
+        Case{R"({"request":"odometry","stamp":1,"x":"1","y":2,"yaw":0})", "\"x\" is not a number"},
+        Case{R"({"request":"odometry","stamp":null,"x":1,"y":2,"yaw":0})",
+             "\"stamp\" is not a number"},
+        Case{R"({"request":"odometry","stamp":1,"x":1,"y":[2],"yaw":0})", "\"y\" is not a number"},
+        Case{R"({"request":"odometry","stamp":1,"x":1,"y":2,"yaw":true})",
+             "\"yaw\" is not a number"},
+        Case{R"({"request":"odometry","stamp":1,"x":1,"y":2,"yaw":0,"vx":0.5})",
+             "unknown field \"vx\""},
+        Case{R"({"request":"odometry","stamp":1,"x":1,"y":2,"yaw":0,"frame":"odom"})",
+             "unknown field"}}) {
+    const RequestParse p = ParseRequest(c.line);
+    EXPECT_FALSE(p.request) << c.line;
+    EXPECT_EQ(p.name, "odometry") << c.line;
+    EXPECT_NE(p.error.find(c.reason), std::string::npos) << c.line << " -> " << p.error;
+  }
+  const RequestParse p = ParseRequest(R"({"request":"odometry","id":7,"stamp":1})");
+  ASSERT_TRUE(p.id);
+  EXPECT_EQ(p.id->as_number(), 7.0);  // the error reply carries the id
+}
+
 TEST(JsonTest, IsUtf8FollowsUnicodeTable3_7) {
   EXPECT_TRUE(IsUtf8(""));
   EXPECT_TRUE(IsUtf8("rack-a"));

@@ -19,6 +19,7 @@
 #include "rackdet/core/types.h"
 #include "rackdet/detect/detector.h"
 #include "rackdet/sensors/sensor_input.h"
+#include "rackdet/track/tracker.h"
 
 namespace rackdet {
 
@@ -70,6 +71,18 @@ std::string CheckRackNames(const std::vector<std::string>& racks, std::size_t* b
 struct MountingConfig {
   Pose2 T_base_sensor;  ///< x, y [m], yaw [rad]
 };
+
+/// [tracking]: the tracker (rackdet/track/tracker.h) between the detector and the clients.
+/// Off by default: the detection messages are then the detector's alone, as before.
+struct TrackingSection {
+  bool enabled = false;
+  /// Every other key of the table, under the field's own name; odom_max_age is the age
+  /// after which odometry is stale.
+  TrackingConfig config;
+};
+/// Same switch and parameters: a reload with an equal section keeps the tracker.
+bool operator==(const TrackingSection& a, const TrackingSection& b);
+inline bool operator!=(const TrackingSection& a, const TrackingSection& b) { return !(a == b); }
 
 /// [sensor]: the sensor's range noise, sigma(r) = sqrt(sigma^2 + (sigma_rel * r)^2), as the
 /// simulator draws it (two independent Gaussians). rackdetd does not use it; `rackdet eval
@@ -132,6 +145,7 @@ struct DaemonConfig {
   OutputConfig output;
   DetectorSection detector;
   MountingConfig mounting;
+  TrackingSection tracking;
   SensorNoiseConfig sensor;
   LogConfig log;
   ConfigOrigin origin;  ///< set by ParseDaemonConfig; not a setting

@@ -72,7 +72,7 @@ std::string EncodeReply(std::string_view request, const std::optional<JsonValue>
 /// {"type":"reply","request":NAME,"id":ID,"ok":false,"error":REASON}; NAME null if unknown.
 std::string EncodeErrorReply(std::string_view request, const std::optional<JsonValue>& id, std::string_view error);
 
-enum class RequestType { kSubscribe, kSetTarget, kEnable, kDisable, kStats };
+enum class RequestType { kSubscribe, kSetTarget, kEnable, kDisable, kStats, kOdometry };
 
 struct TargetRequest {
   std::string rack;            ///< empty: every rack type
@@ -88,6 +88,9 @@ struct Request {
   std::optional<JsonValue> id;  ///< echoed in the reply
   unsigned subscribe = kMessageAll;  ///< for kSubscribe
   TargetRequest target;              ///< for kSetTarget
+  /// For kOdometry: T_odom_base at `stamp`, as received (not wrapped, not judged: the
+  /// tracker counts and ignores non-finite values, stamps that go back and jumps).
+  OdomSample odometry;
 };
 
 struct RequestParse {
