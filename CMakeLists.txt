@@ -198,6 +198,16 @@ if(RACKDET_BUILD_TESTS)
     RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}"
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(daemon_test rackdetd rackdetd_fake rackdet)
+  # The tracker in rackdetd: [tracking], odometry, tracks, against the real detector.
+  rackdet_add_gtest(daemon_track_test SOURCES test/daemon/daemon_track_test.cc
+    LIBS rackdet_daemon rackdet_sim)
+  target_compile_definitions(daemon_track_test PRIVATE
+    RACKDET_DAEMON_BINARY="$<TARGET_FILE:rackdetd>"
+    RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
+    RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+  add_dependencies(daemon_track_test rackdetd rackdetd_fake)
+  rackdet_add_gtest(odometry_gate_test SOURCES test/daemon/odometry_gate_test.cc
+    LIBS rackdet_daemon rackdet_formats)
   # Sensors, clients and the host misbehaving, against rackdetd_fake.
   rackdet_add_gtest(daemon_fault_test SOURCES test/daemon/daemon_fault_test.cc LIBS rackdet_daemon rackdet_sim)
   target_compile_definitions(daemon_fault_test PRIVATE

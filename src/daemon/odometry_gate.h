@@ -18,15 +18,24 @@ namespace rackdet::daemon {
 
 class OdometryGate {
  public:
+  /// Tracker.cc's kJumpsToReanchor: this many jumps in a row are an odometry reset, and the
+  /// last of them becomes the sample the next ones are judged against.
+  static constexpr int kJumpsToReanchor = 5;
+
   /// Empty when the tracker will use `odom` (it is then the last accepted), else the reason
   /// it will ignore it: a value not finite, a stamp before the last accepted sample's, or a
-  /// motion from it faster than `limits`' odom_max_speed or odom_max_yaw_rate.
+  /// motion from it faster than `limits`' odom_max_speed or odom_max_yaw_rate (over at least
+  /// 1 ms, as the tracker has it).
   std::string Check(const OdomSample& odom, const TrackingConfig& limits);
   /// Forgets the last accepted sample: a new tracker starts afresh.
-  void Reset() { last_.reset(); }
+  void Reset() {
+    last_.reset();
+    consecutive_jumps_ = 0;
+  }
 
  private:
   std::optional<OdomSample> last_;
+  int consecutive_jumps_ = 0;
 };
 
 }  // namespace rackdet::daemon
