@@ -103,7 +103,7 @@ rackdet_add_layer(protocol
   PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 rackdet_add_layer(config
   SOURCES src/config/config.cc src/config/detector_params.cc
-  PUBLIC rackdet_sensors rackdet_detect
+  PUBLIC rackdet_sensors rackdet_detect rackdet_track  # [tracking]: TrackingConfig
   PRIVATE tomlplusplus::tomlplusplus)
 
 # --- rackdetd: the loop, the clients, requests, counters, reload, systemd notify; headers
@@ -113,7 +113,7 @@ rackdet_add_layer(daemon NOT_INSTALLED
     src/daemon/stats.cc src/daemon/poller.cc src/daemon/listen_socket.cc
     src/daemon/client_hub.cc src/daemon/scan_pipeline.cc src/daemon/requests.cc
     src/daemon/reload.cc src/daemon/event_loop.cc src/daemon/daemon.cc src/daemon/cli.cc
-    src/daemon/detector_processor.cc src/daemon/startup_check.cc
+    src/daemon/detector_processor.cc src/daemon/startup_check.cc src/daemon/odometry_gate.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors
   PRIVATE CLI11::CLI11)
 if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
@@ -200,6 +200,16 @@ if(RACKDET_BUILD_TESTS)
     RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}"
     RACKDET_CLI_BINARY="$<TARGET_FILE:rackdet>")
   add_dependencies(daemon_test rackdetd rackdetd_fake rackdet)
+  # The tracker in rackdetd: [tracking], odometry, tracks, against the real detector.
+  rackdet_add_gtest(daemon_track_test SOURCES test/daemon/daemon_track_test.cc
+    LIBS rackdet_daemon rackdet_sim)
+  target_compile_definitions(daemon_track_test PRIVATE
+    RACKDET_DAEMON_BINARY="$<TARGET_FILE:rackdetd>"
+    RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
+    RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
+  add_dependencies(daemon_track_test rackdetd rackdetd_fake)
+  rackdet_add_gtest(odometry_gate_test SOURCES test/daemon/odometry_gate_test.cc
+    LIBS rackdet_daemon rackdet_formats)
   # Sensors, clients and the host misbehaving, against rackdetd_fake.
   rackdet_add_gtest(daemon_fault_test SOURCES test/daemon/daemon_fault_test.cc LIBS rackdet_daemon rackdet_sim)
   target_compile_definitions(daemon_fault_test PRIVATE
