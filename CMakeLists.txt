@@ -93,7 +93,7 @@ rackdet_add_layer(eval
   PUBLIC rackdet_detect
   PRIVATE rackdet_sim)  # the CRB's beams: the simulator's exact ray cast
 rackdet_add_layer(track
-  SOURCES src/track/tracker.cc src/track/leg_pose_fit.cc
+  SOURCES src/track/tracker.cc src/track/leg_pose_fit.cc src/track/odometry_gate.cc
   PUBLIC rackdet_detect)
 rackdet_add_layer(protocol
   SOURCES src/protocol/json.cc src/protocol/json_reader.cc src/protocol/protocol.cc
@@ -113,7 +113,7 @@ rackdet_add_layer(daemon NOT_INSTALLED
     src/daemon/stats.cc src/daemon/poller.cc src/daemon/listen_socket.cc
     src/daemon/client_hub.cc src/daemon/scan_pipeline.cc src/daemon/requests.cc
     src/daemon/reload.cc src/daemon/event_loop.cc src/daemon/daemon.cc src/daemon/cli.cc
-    src/daemon/detector_processor.cc src/daemon/startup_check.cc src/daemon/odometry_gate.cc
+    src/daemon/detector_processor.cc src/daemon/startup_check.cc
   PUBLIC rackdet_config rackdet_protocol rackdet_formats rackdet_sensors
   PRIVATE CLI11::CLI11)
 if(RACKDET_SYSTEMD_LIBRARY AND RACKDET_SYSTEMD_INCLUDE_DIR)
@@ -173,7 +173,7 @@ if(RACKDET_BUILD_TESTS)
   foreach(stage IN ITEMS cascade_trainer reference_views)
     rackdet_add_gtest(${stage}_test SOURCES test/train/${stage}_test.cc LIBS rackdet_train ${_offline})
   endforeach()
-  foreach(stage IN ITEMS tracker)
+  foreach(stage IN ITEMS tracker odometry_gate)
     rackdet_add_gtest(${stage}_test SOURCES test/track/${stage}_test.cc LIBS rackdet_track ${_offline})
   endforeach()
   foreach(stage IN ITEMS metrics crb svg)
@@ -208,8 +208,6 @@ if(RACKDET_BUILD_TESTS)
     RACKDET_FAKE_DAEMON_BINARY="$<TARGET_FILE:rackdetd_fake>"
     RACKDET_TEST_EMULATOR="${CMAKE_CROSSCOMPILING_EMULATOR}")
   add_dependencies(daemon_track_test rackdetd rackdetd_fake)
-  rackdet_add_gtest(odometry_gate_test SOURCES test/daemon/odometry_gate_test.cc
-    LIBS rackdet_daemon rackdet_formats)
   # Sensors, clients and the host misbehaving, against rackdetd_fake.
   rackdet_add_gtest(daemon_fault_test SOURCES test/daemon/daemon_fault_test.cc LIBS rackdet_daemon rackdet_sim)
   target_compile_definitions(daemon_fault_test PRIVATE

@@ -18,7 +18,7 @@
 
 #include "daemon/client_hub.h"
 #include "daemon/log.h"
-#include "daemon/odometry_gate.h"
+#include "rackdet/track/odometry_gate.h"
 #include "daemon/stats.h"
 #include "daemon/worker.h"
 #include "rackdet/config/config.h"

@@ -11,6 +11,7 @@
 #include <Eigen/Dense>
 
 #include "rackdet/core/thread_pool.h"
+#include "rackdet/track/odometry_gate.h"
 
 namespace rackdet {
 
@@ -26,15 +27,9 @@ const char* TrackStateName(TrackState state) {
 namespace {
 
 constexpr std::size_t kOdomBuffer = 512;  // samples kept: 10 s at 50 Hz
-constexpr int kJumpsToReanchor = 5;       // consecutive jumps that mean the odometry was reset
 // Variances of the model error a fit's own covariance does not see (the leg fit's residual
 // bias, about 0.5 mm and 0.5 mrad): added to every measurement's.
 const Eigen::Vector3d kModelError(5e-4 * 5e-4, 5e-4 * 5e-4, 5e-4 * 5e-4);
-
-bool Finite(const OdomSample& o) {
-  return std::isfinite(o.stamp) && std::isfinite(o.T_odom_base.x) &&
-         std::isfinite(o.T_odom_base.y) && std::isfinite(o.T_odom_base.yaw);
-}
 
 Pose2 Interpolate(const OdomSample& a, const OdomSample& b, double t) {
   const double dt = b.stamp - a.stamp;
@@ -65,7 +60,7 @@ struct TrackFilter {
 
 struct Tracker::Impl {
   std::deque<OdomSample> odom;
-  int consecutive_jumps = 0;
+  OdometryGate gate;
   std::vector<TrackFilter> filters;  // parallel to tracks_
   SearchHint target;
   bool target_set = false;
@@ -99,34 +94,27 @@ Tracker& Tracker::operator=(Tracker&&) noexcept = default;
 
 bool Tracker::AddOdometry(const OdomSample& o) {
   Impl& m = *impl_;
-  if (!Finite(o)) {
-    ++stats_.odom_invalid;
-    return false;
-  }
-  if (!m.odom.empty()) {
-    const OdomSample& last = m.odom.back();
-    if (o.stamp < last.stamp) {
+  bool reanchored = false;
+  switch (m.gate.Judge(o, config_, &reanchored)) {
+    case OdometryGate::Verdict::kAccepted:
+      break;
+    case OdometryGate::Verdict::kInvalid:
+      ++stats_.odom_invalid;
+      return false;
+    case OdometryGate::Verdict::kBackwards:
       ++stats_.odom_backwards;
       return false;
-    }
-    const double dt = std::max(o.stamp - last.stamp, 1e-3);
-    const double dist = std::hypot(o.T_odom_base.x - last.T_odom_base.x,
-                                   o.T_odom_base.y - last.T_odom_base.y);
-    const double dyaw = std::abs(AngleDiff(o.T_odom_base.yaw, last.T_odom_base.yaw));
-    if (dist > config_.odom_max_speed * dt || dyaw > config_.odom_max_yaw_rate * dt) {
+    case OdometryGate::Verdict::kJump:
       ++stats_.odom_jumps;
-      // A run of jumps is an odometry reset, not noise: start the buffer again from here.
-      // The tracks lose their odometry anchor and predict without it once.
-      if (++m.consecutive_jumps >= kJumpsToReanchor) {
+      if (reanchored) {
+        // A run of jumps is an odometry reset, not noise: the buffer starts again from
+        // here, and the tracks lose their odometry anchor and predict without it once.
         m.odom.clear();
         m.odom.push_back(o);
         for (TrackFilter& f : m.filters) f.T_odom_base.reset();
-        m.consecutive_jumps = 0;
       }
       return false;
-    }
   }
-  m.consecutive_jumps = 0;
   m.odom.push_back(o);
   if (m.odom.size() > kOdomBuffer) m.odom.pop_front();
   ++stats_.odom_used;

@@ -1,6 +1,6 @@
-// The loop's OdometryGate says at once what the tracker (on the worker, later) will do with
-// each odometry sample: the same verdict, sample by sample, as Tracker::AddOdometry.
-#include "daemon/odometry_gate.h"
+// OdometryGate: its reasons, and (the daemon's loop keeps one to reply at once) the same
+// verdict, sample by sample, as Tracker::AddOdometry.
+#include "rackdet/track/odometry_gate.h"
 
 #include <gtest/gtest.h>
 
@@ -13,7 +13,7 @@
 #include "rackdet/formats/detector_io.h"
 #include "rackdet/track/tracker.h"
 
-namespace rackdet::daemon {
+namespace rackdet {
 namespace {
 
 OdomSample Odom(double stamp, double x, double y, double yaw) {
@@ -80,4 +80,4 @@ TEST(OdometryGateTest, AgreesWithTheTrackerSampleBySample) {
 }
 
 }  // namespace
-}  // namespace rackdet::daemon
+}  // namespace rackdet
