@@ -135,10 +135,11 @@ Target TargetOf(const RackLeg& leg, const Point2& sensor_rack, const Point2& q) 
 std::vector<Target> TargetsAt(const RackModel& rack, const Points2& points_sensor,
                               const Pose2& T_rack_sensor) {
   const Point2 sensor_rack = T_rack_sensor * Point2(0.0, 0.0);
+  const PointTransform to_rack(T_rack_sensor);
   std::vector<Target> targets;
   targets.reserve(points_sensor.size());
   for (const Point2& p : points_sensor) {
-    const Point2 q = T_rack_sensor * p;
+    const Point2 q = to_rack(p);
     targets.push_back(TargetOf(rack.legs[static_cast<std::size_t>(NearestLeg(rack, q).first)], sensor_rack, q));
   }
   return targets;
@@ -191,8 +192,9 @@ Pose2 SolveTargets(const Points2& points_sensor, const std::vector<Target>& targ
       *JtJ += w * J * J.transpose();
       *Jtr += w * J * r;
     };
+    const PointTransform transform(T);
     for (std::size_t i = 0; i < points_sensor.size(); ++i) {
-      const Point2 q = T * points_sensor[i];
+      const Point2 q = transform(points_sensor[i]);
       const Point2 Rp = q - Point2(T.x, T.y);
       const double w = weights.empty() ? 1.0 : weights[i];
       Point2 grad;
@@ -320,8 +322,9 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
   scratch->Reserve(points_sensor.size(), rack.legs.size());
   Points2& near_rack = b.near_rack;
   near_rack.clear();
+  const PointTransform init_to_rack(T_rack_sensor_init);
   for (const Point2& p : points_sensor) {
-    if ((T_rack_sensor_init * p).squaredNorm() <= extent * extent) near_rack.push_back(p);
+    if (init_to_rack(p).squaredNorm() <= extent * extent) near_rack.push_back(p);
   }
 
   Pose2 T_rack_sensor = T_rack_sensor_init;
@@ -338,8 +341,9 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
     std::vector<int>& on_leg = b.on_leg;
     on_leg.assign(rack.legs.size(), 0);
     const Point2 sensor = T_rack_sensor * Point2(0.0, 0.0);
+    const PointTransform to_rack(T_rack_sensor);
     for (const Point2& p : near_rack) {
-      const Point2 q = T_rack_sensor * p;
+      const Point2 q = to_rack(p);
       const auto [leg, d] = NearestLeg(rack, q);
       if (d > config.max_distance) continue;
       const RackLeg& nearest = rack.legs[static_cast<std::size_t>(leg)];
@@ -360,7 +364,7 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
     priors.assign(config.round_leg_prior > 0.0 ? points.size() : 0, LinearTerm{});
     for (std::size_t i = 0; i < priors.size(); ++i) {
       if (targets[i].circle) {
-        priors[i] = AlongCirclePrior(targets[i], T_rack_sensor_init * points[i], config.round_leg_prior);
+        priors[i] = AlongCirclePrior(targets[i], init_to_rack(points[i]), config.round_leg_prior);
       }
     }
     HuberWeights(residuals, config.huber, &b.abs_residuals, &b.sorted, &b.weights);
@@ -372,8 +376,9 @@ LegFitResult FitLegs(const RackModel& rack, const Points2& points_sensor,
   }
   if (points.empty()) return result;  // no round ran
   double sum = 0.0;
+  const PointTransform to_rack(T_rack_sensor);
   for (std::size_t i = 0; i < points.size(); ++i) {
-    const double r = Residual(targets[i], T_rack_sensor * points[i], nullptr);
+    const double r = Residual(targets[i], to_rack(points[i]), nullptr);
     sum += r * r;
   }
   result.rms = std::sqrt(sum / static_cast<double>(points.size()));

@@ -68,6 +68,17 @@ struct Pose2 {
   }
 };
 
+/// A pose's transform of many points with its sine and cosine taken once: (*this)(p) is
+/// T * p, bit for bit (the same arithmetic), without a sincos per point.
+struct PointTransform {
+  double x, y, c, s;
+  explicit PointTransform(const Pose2& T)
+      : x(T.x), y(T.y), c(std::cos(T.yaw)), s(std::sin(T.yaw)) {}
+  Point2 operator()(const Point2& p) const {
+    return {x + c * p.x() - s * p.y(), y + s * p.x() + c * p.y()};
+  }
+};
+
 /// One 2-D LiDAR revolution, as the sensor reports it (sensor frame, REP-103).
 /// Beam i points at angle_min + i * angle_increment.
 struct Scan {
