@@ -164,6 +164,8 @@ std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& po
   config.round_leg_prior = 0.0;
   config.max_shift = 0.05;
   config.max_rotation = 0.08;
+  config.rounds = 2;                 // the coarse pose is close: two associations settle it
+  config.solver.max_iterations = 10;
   const LegFitResult fit = FitLegs(rack, points_sensor, coarse, config);
   const Pose2 pose = fit.applied ? fit.T_sensor_rack : coarse;
   if (std::hypot(pose.x - T_sensor_rack_prior.x, pose.y - T_sensor_rack_prior.y) > max_shift ||
