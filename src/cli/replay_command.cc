@@ -34,6 +34,9 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
   app.add_flag("--track", o->tracking.enabled,
                "track the racks through the log (with its odometry) and print a \"tracks\" "
                "array on each scan");
+  app.add_option("--target", o->tracking.target,
+                 "with --track: track this rack type alone, as the daemon's set_target does")
+      ->type_name("RACK");
   app.add_option("--mounting", o->mounting,
                  "T_base_sensor as X,Y,YAW [m, m, rad] for --track (default: the log's "
                  "mounting line, else 0,0,0)")

@@ -104,6 +104,11 @@ std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::strin
     if (tracking.enabled) {
       tracker.emplace(*detector, tracking.config,
                       tracking.mounting.value_or(source->mounting().value_or(Pose2())));
+      if (!tracking.target.empty()) {
+        SearchHint target;
+        target.rack = tracking.target;
+        tracker->SetTarget(target);
+      }
     }
     std::size_t index = 0;
     while (auto rec = source->Next()) {

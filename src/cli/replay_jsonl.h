@@ -39,6 +39,7 @@ struct ReplayTracking {
   TrackingConfig config;
   /// T_base_sensor; nullopt: the log's `mounting` line, else 0 0 0.
   std::optional<Pose2> mounting;
+  std::string target;  ///< a rack type to track alone, as set_target does; empty: every rack
 };
 
 /// WriteReplay with tracking: with `tracking.enabled` each line has a "tracks" array and

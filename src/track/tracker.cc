@@ -332,8 +332,11 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
   bool held = false;
   for (const Track& tr : tracks_) held = held || tr.state != TrackState::kLost;
   const bool may_start = config_.auto_start || m.target_set;
+  // A set_target with a prior names one rack: once it is held there is nothing new to look
+  // for, the windows follow it. (A rack type alone may stand many times in view.)
+  const bool target_held = held && m.target.T_sensor_rack.has_value();
   const bool full = !held || prior.has_value() ||
-                    (may_start && config_.reacquire_interval > 0.0 &&
+                    (may_start && !target_held && config_.reacquire_interval > 0.0 &&
                      t - m.last_full >= config_.reacquire_interval);
   out->detections.clear();
   out->rois.clear();

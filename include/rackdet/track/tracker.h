@@ -43,7 +43,8 @@ struct TrackingConfig {
   /// A phantom of one scan so stays a phantom of one scan.
   int confirm = 2;
   /// [s] while tracks exist, the full detector still runs this often to find new racks
-  /// (auto_start only); <= 0: never while a track is held.
+  /// (not while the rack of a set_target with a prior is tracked); <= 0: never while a
+  /// track is held.
   double reacquire_interval = 1.0;
   int max_tracks = 8;
 
