@@ -279,6 +279,17 @@ TEST_F(TrackerTest, ASetTargetPriorStartsATrackAtOnce) {
   ASSERT_EQ(tracker.tracks().size(), 1u);
   EXPECT_EQ(tracker.tracks()[0].state, TrackState::kTracking);
   EXPECT_LT(PositionError(tracker.tracks()[0].T_sensor_rack, truth), 0.02);
+  // That one rack held, the full detector no longer runs: the windows follow it.
+  const std::uint64_t full = tracker.stats().full_searches;
+  for (int k = 0; k < 30; ++k) {
+    const double t = 0.2 + 0.1 * k;
+    tracker.AddOdometry({t, T_world_base});
+    tracker.Process(ScanAt(rack, T_world_rack, T_world_base * kMounting, t, true, rng), pool,
+                    &detections);
+  }
+  ASSERT_EQ(tracker.tracks().size(), 1u);
+  EXPECT_EQ(tracker.tracks()[0].state, TrackState::kTracking);
+  EXPECT_EQ(tracker.stats().full_searches, full);
 }
 
 }  // namespace
