@@ -68,9 +68,14 @@ struct TrackingConfig {
   /// Odometry implying a faster motion between two samples is a jump: counted, ignored.
   double odom_max_speed = 3.0;     ///< [m/s]
   double odom_max_yaw_rate = 6.0;  ///< [rad/s]
-  /// Odometry's noise, per metre travelled: translation (fraction) and heading [rad/m].
-  double odom_sigma_rel = 0.03;
-  double odom_sigma_yaw_per_m = 0.02;
+  /// Odometry's noise, per metre travelled: translation (fraction) and heading [rad/m]. The
+  /// filter takes it as white; a wheel base's errors are biases (a wrong wheel radius, a yaw
+  /// drift), so these are wider than the biases themselves (a few percent, a few tenths of a
+  /// degree per second): measured on data/scans/docking, 0.03 / 0.02 left the filter lagging
+  /// behind its measurements while driving (x at 1.31x the oracle floor on one run), 0.15 /
+  /// 0.08 follows them (0.94x), held out alike (seed offset 100: 0.84x).
+  double odom_sigma_rel = 0.15;
+  double odom_sigma_yaw_per_m = 0.08;
   /// Random walk of the constant-position model (no odometry): [m/sqrt(s)], [rad/sqrt(s)].
   double process_sigma_xy = 0.10;
   double process_sigma_yaw = 0.10;
