@@ -73,13 +73,6 @@ void AddOptions(CLI::App& app, EvalOptions* o) {
   AddDetectorOptions(app, &o->detector);
 }
 
-std::string Fmt(const char* fmt, double v) {
-  if (!std::isfinite(v)) return "-";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, fmt, v);
-  return buf;
-}
-
 std::string NoiseText(const RangeNoise& n) {
   char buf[128];
   std::snprintf(buf, sizeof buf, "sigma(r) = sqrt((%g mm)^2 + (%g %% of r)^2)", 1000 * n.sigma,

@@ -229,4 +229,11 @@ std::string SceneName(const std::string& path) {
   return name;
 }
 
+std::string Fmt(const char* fmt, double v) {
+  if (!std::isfinite(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, fmt, v);
+  return buf;
+}
+
 }  // namespace rackdet::cli

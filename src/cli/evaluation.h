@@ -106,6 +106,10 @@ class Evaluation {
 /// 0.002 * range, ..."; simulate_command.cc), or nullopt for any other comment.
 std::optional<RangeNoise> SimulatorNoise(const std::string& comment);
 
+/// `v` printed with the printf format `fmt` (one double), "-" when it is not finite: the
+/// cells of eval's tables.
+std::string Fmt(const char* fmt, double v);
+
 /// Scene name of a log: its file name without directories and recording extensions.
 std::string SceneName(const std::string& path);
 

@@ -6,6 +6,7 @@
 #include <limits>
 #include <ostream>
 
+#include "cli/evaluation.h"
 #include "rackdet/eval/oracle_fit.h"
 
 namespace rackdet::cli {
@@ -24,16 +25,6 @@ const char* DockPhaseName(DockPhase phase) {
 namespace {
 
 constexpr double kApproachRange = 1.5;  // [m] the boundary of the final phase
-
-// The footprint's half sizes: the legs' outer faces.
-Point2 HalfFootprint(const RackModel& rack) {
-  Point2 h = Point2::Zero();
-  for (const RackLeg& leg : rack.legs) {
-    h.x() = std::max(h.x(), std::abs(leg.center.x()) + 0.5 * leg.size);
-    h.y() = std::max(h.y(), std::abs(leg.center.y()) + 0.5 * leg.size);
-  }
-  return h;
-}
 
 bool Near(const Pose2& a, const Pose2& b, double radius) {
   return std::hypot(a.x - b.x, a.y - b.y) <= radius;
@@ -89,11 +80,10 @@ void TrackEvaluation::Add(const LogRecord& record, const Pose2& T_base_sensor,
 
   // The phase, from where the base's origin is in the rack's frame.
   const Pose2 T_rack_base = truth.Inverse() * T_base_sensor.Inverse();
-  const Point2 half = HalfFootprint(*model);
   std::vector<DockPhase> phases;
   if (std::hypot(truth.x, truth.y) > kApproachRange) {
     phases.push_back(DockPhase::kApproach);
-  } else if (std::abs(T_rack_base.x) <= half.x() && std::abs(T_rack_base.y) <= half.y()) {
+  } else if (FootprintContains(*model, Point2(T_rack_base.x, T_rack_base.y))) {
     phases.push_back(DockPhase::kUnder);
     const bool still = have_previous_ && Near(truth, previous_truth_, 5e-4) &&
                        std::abs(AngleDiff(truth.yaw, previous_truth_.yaw)) < 1e-3;
@@ -168,13 +158,6 @@ void Merge(PhaseFigures& into, const PhaseFigures& f) {
 
 void Merge(PoseErrorStats& into, const PoseErrorStats& e) {
   for (std::size_t k = 0; k < e.count(); ++k) into.Add(e.dx[k], e.dy[k], e.dyaw[k]);
-}
-
-std::string Fmt(const char* fmt, double v) {
-  if (!std::isfinite(v)) return "-";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, fmt, v);
-  return buf;
 }
 
 void PrintRows(std::ostream& out, const std::string& scene, const DockRunFigures& f) {

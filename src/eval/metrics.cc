@@ -18,26 +18,17 @@ const char* BandName(Band b) {
   return "?";
 }
 
-namespace {
-
-// Half extents of the rack's footprint: the bounding box of its legs.
-void Footprint(const RackModel& rack, double* half_x, double* half_y) {
-  double hx = 0.0, hy = 0.0;
+bool FootprintContains(const RackModel& rack, const Point2& p_rack) {
+  double hx = 0.0, hy = 0.0;  // half extents: the bounding box of the legs
   for (const RackLeg& leg : rack.legs) {
     hx = std::max(hx, std::abs(leg.center.x()) + leg.size / 2);
     hy = std::max(hy, std::abs(leg.center.y()) + leg.size / 2);
   }
-  *half_x = hx;
-  *half_y = hy;
+  return std::abs(p_rack.x()) < hx && std::abs(p_rack.y()) < hy;
 }
 
-}  // namespace
-
 Band BandOf(const RackModel& rack, const Pose2& T_sensor_rack) {
-  double hx, hy;
-  Footprint(rack, &hx, &hy);
-  const Point2 sensor_in_rack = T_sensor_rack.Inverse() * Point2(0, 0);
-  if (std::abs(sensor_in_rack.x()) < hx && std::abs(sensor_in_rack.y()) < hy) return Band::kUnder;
+  if (FootprintContains(rack, T_sensor_rack.Inverse() * Point2(0, 0))) return Band::kUnder;
   const double d = std::hypot(T_sensor_rack.x, T_sensor_rack.y);
   if (d < 1.0) return Band::k0to1;
   if (d < 2.0) return Band::k1to2;

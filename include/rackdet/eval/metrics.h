@@ -27,6 +27,9 @@ struct MatchConfig {
 /// Distance bands of the targets. A rack whose footprint contains the sensor is
 /// "under"; others are banded by the distance of the rack origin.
 enum class Band { k0to1, k1to2, k2to3, kUnder, kFar };
+/// Whether a rack-frame point lies inside the rack's footprint (the bounding box of its
+/// legs, open): where "under the rack" begins, for bands and docking phases alike.
+bool FootprintContains(const RackModel& rack, const Point2& p_rack);
 constexpr int kBandCount = 5;
 const char* BandName(Band b);
 Band BandOf(const RackModel& rack, const Pose2& T_sensor_rack);
