@@ -77,8 +77,7 @@ struct Detector::Scratch {
   RoiMergeScratch merge;
   std::vector<Roi> rois;
   std::vector<Hypothesis> hypotheses;
-  std::vector<LegFitScratch> leg_fit;  // one per ROI slot
-  std::vector<LegCheckScratch> leg_check;
+  std::vector<SlotScratch> slots;  // one per ROI slot
   ArbitrationScratch arbitration;
   Points2 points_by_x;  // the cascade's windows are cut from these (SortByX)
 };
@@ -202,14 +201,16 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
   const std::size_t candidates = CandidateBound();
   if (scratch.rois.size() < slots) scratch.rois.resize(slots);
   if (scratch.hypotheses.size() < slots) scratch.hypotheses.resize(slots);
-  if (scratch.leg_fit.size() < slots) scratch.leg_fit.resize(slots);
-  if (scratch.leg_check.size() < slots) scratch.leg_check.resize(slots);
+  if (scratch.slots.size() < slots) scratch.slots.resize(slots);
   scratch.merge.sorted.reserve(candidates);
   scratch.merge.kept.reserve(candidates);
   for (Roi& roi : scratch.rois) roi.members.reserve(candidates);
   for (Hypothesis& h : scratch.hypotheses) h.legs.reserve(max_legs_);
-  for (LegFitScratch& s : scratch.leg_fit) s.Reserve(points, max_legs_);
-  for (LegCheckScratch& s : scratch.leg_check) s.Reserve(max_legs_);
+  for (SlotScratch& s : scratch.slots) {
+    s.leg_fit.Reserve(points, max_legs_);
+    s.leg_check.Reserve(max_legs_);
+    s.range_fit.Reserve(points);
+  }
   scratch.arbitration.Reserve(slots);
   // The ICP's buffers, one set per task that may run at once.
   for (const Rack& rack : racks_) {
@@ -218,7 +219,7 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
 }
 
 void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints* beams,
-                      Hypothesis& h, LegFitScratch& leg_fit, LegCheckScratch& leg_check) const {
+                      Hypothesis& h, SlotScratch& slot) const {
   RoiOutcome& o = h.outcome;
   o.T_refined = o.T_sensor_rack;
   if (!o.accepted) return;
@@ -226,11 +227,29 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
   const RackModel& model = rack.pipeline.model;
   RoiVerdict verdict = RoiVerdict::kDetected;
   RefinePose(model, IcpOf(rack), o, points, config_, &verdict, &h.refined,
-             &leg_fit);  // Eqs. (7)-(9), leg fit
+             &slot.leg_fit);  // Eqs. (7)-(9), leg fit
+  if (verdict == RoiVerdict::kDetected && scan && config_.method == DetectionMethod::kProposed &&
+      config_.range_fit.enabled) {
+    // Square legs: the leg fit's pose stands (see RangeFitConfig::square_legs), with the
+    // range model's covariance there.
+    const bool moves = config_.range_fit.square_legs ||
+                       std::any_of(model.legs.begin(), model.legs.end(), [](const RackLeg& l) {
+                         return l.shape == RackLeg::Shape::kRound;
+                       });
+    const RangeFitResult fit =
+        moves ? FitRanges(model, *scan, h.refined.T_sensor_rack, config_.range_fit, &slot.range_fit)
+              : RangeCovarianceAt(model, *scan, h.refined.T_sensor_rack, config_.range_fit,
+                                  &slot.range_fit);
+    h.refined.range_fit = moves && fit.applied;
+    h.refined.range_beams = fit.beams;
+    h.refined.covariance = fit.covariance;
+    h.refined.T_sensor_rack = fit.T_sensor_rack;
+  }
   o.T_refined = h.refined.T_sensor_rack;
   o.fit_error = h.refined.fit_error;
   if (verdict == RoiVerdict::kDetected && scan && beams && config_.check_legs) {
-    h.evidence = CheckLegs(*scan, *beams, model, h.refined.T_sensor_rack, config_.legs, &leg_check);
+    h.evidence =
+        CheckLegs(*scan, *beams, model, h.refined.T_sensor_rack, config_.legs, &slot.leg_check);
     verdict = LegVerdict(h.evidence, config_.legs);
   }
   o.verdict = verdict;
@@ -273,8 +292,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
   result->rois.reserve(std::max(slots, scratch.hypotheses.size()));
   result->detections.reserve(std::max(slots, scratch.hypotheses.size()));
   if (scratch.hypotheses.size() < slots) scratch.hypotheses.resize(slots);
-  if (scratch.leg_fit.size() < slots) scratch.leg_fit.resize(slots);
-  if (scratch.leg_check.size() < slots) scratch.leg_check.resize(slots);
+  if (scratch.slots.size() < slots) scratch.slots.resize(slots);
   for (std::size_t i = 0; i < slots; ++i) {
     Hypothesis& h = scratch.hypotheses[i];
     h.outcome = RoiOutcome{};
@@ -308,7 +326,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
   pool.ParallelFor(n, [this, &stage](int i) {
     const std::size_t k = static_cast<std::size_t>(i);
     Verify(stage.points, stage.scan, stage.beams, stage.scratch.hypotheses[k],
-           stage.scratch.leg_fit[k], stage.scratch.leg_check[k]);
+           stage.scratch.slots[k]);
   });
   result->icp_ms = MsSince(t0);
 

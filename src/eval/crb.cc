@@ -61,8 +61,6 @@ bool WithinItsModel(const RackModel& rack, const Eigen::Matrix3d& covariance,
 
 }  // namespace
 
-double RangeNoise::Sigma(double range) const { return std::hypot(sigma, sigma_rel * range); }
-
 RackCrb CrbFromInformation(const Eigen::Matrix3d& information, int beams, double min_eigen_ratio) {
   RackCrb out;
   out.beams = beams;

@@ -206,7 +206,12 @@ struct Detection {
   int icp_iterations = 0;
   int inliers = 0;
   bool converged = false;
-  bool leg_fit = false;      ///< the pose is the leg fit's (leg_fit.h); false: the ICP's
+  bool leg_fit = false;      ///< the leg fit moved the pose (leg_fit.h); false: the ICP's
+  bool range_fit = false;    ///< the pose is the range fit's (range_fit.h)
+  int range_beams = 0;       ///< beams the range fit used
+  /// [m^2, m rad, rad^2] covariance of (x, y, yaw) of T_sensor_rack: the range fit's (its
+  /// inverse Fisher information); zero when the range fit did not apply.
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
 
   Pose2 T_rack_sensor() const { return T_sensor_rack.Inverse(); }
 };

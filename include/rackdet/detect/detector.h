@@ -20,6 +20,7 @@
 #include "rackdet/detect/icp.h"
 #include "rackdet/detect/leg_checks.h"
 #include "rackdet/detect/leg_fit.h"
+#include "rackdet/detect/range_fit.h"
 #include "rackdet/detect/reference_view.h"
 #include "rackdet/detect/template_matcher.h"
 
@@ -113,9 +114,15 @@ class Detector {
   // Grows the per-ROI buffers (and the ICP's, for pool_size tasks at once) to their bounds
   // for scans of `points` points.
   void PrepareSlots(std::size_t points, int pool_size, Scratch& scratch) const;
-  // Refinement and leg checks of one hypothesis the cascade judged.
+  // The working memory of one ROI slot's refinement and checks.
+  struct SlotScratch {
+    LegFitScratch leg_fit;
+    RangeFitScratch range_fit;
+    LegCheckScratch leg_check;
+  };
+  // Refinement (ICP, leg fit, range fit) and leg checks of one hypothesis the cascade judged.
   void Verify(const Points2& points_sensor, const Scan* scan, const ScanPoints* beams,
-              Hypothesis& h, LegFitScratch& leg_fit, LegCheckScratch& leg_check) const;
+              Hypothesis& h, SlotScratch& slot) const;
 
   DetectorConfig config_;
   std::vector<Rack> racks_;

@@ -7,6 +7,7 @@
 #include "rackdet/detect/icp.h"
 #include "rackdet/detect/leg_checks.h"
 #include "rackdet/detect/leg_fit.h"
+#include "rackdet/detect/range_fit.h"
 #include "rackdet/detect/raster.h"
 #include "rackdet/detect/roi_merge.h"
 #include "rackdet/detect/template_matcher.h"
@@ -66,6 +67,9 @@ struct DetectorConfig {
   /// The last stage of the proposed method: the ICP pose fitted to the rack model's leg
   /// surfaces (leg_fit.h). The baselines (single ICP) do not have it.
   LegFitConfig leg_fit;
+  /// After the leg fit (the proposed method, Detect() only: needs the ranges): the pose of
+  /// maximum likelihood of the ranges the beams measured (range_fit.h), and its covariance.
+  RangeFitConfig range_fit;
   bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
   LegCheckConfig legs;
 };

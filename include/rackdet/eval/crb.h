@@ -33,17 +33,9 @@
 #include <vector>
 
 #include "rackdet/core/types.h"
+#include "rackdet/detect/beam_model.h"  // RangeNoise
 
 namespace rackdet {
-
-/// A sensor's range noise as the simulator draws it (simulator.h, NoiseModel: range_sigma and
-/// range_sigma_proportional are two independent Gaussians):
-/// sigma(r) = sqrt(sigma^2 + (sigma_rel * r)^2).
-struct RangeNoise {
-  double sigma = 0.010;              ///< [m] constant part
-  double sigma_rel = 0.002;          ///< [-] per metre of range
-  double Sigma(double range) const;  ///< [m] at `range` [m]
-};
 
 /// Which beams count (see the file comment).
 struct CrbConfig {

@@ -1,0 +1,122 @@
+// The rack's pose from the ranges its beams measured: the detector's last stage, after the
+// leg fit (leg_fit.h).
+//
+// Each beam whose ray meets a leg of the rack model at the pose predicts its range h_i(pose)
+// (beam_model.h); it measured r_i = h_i(true pose) + n_i, n_i ~ N(0, sigma(h_i)^2) with the
+// sensor's noise model. The fit is the maximum-likelihood pose over those beams: Gauss-Newton
+// on (r_i - h_i(pose)) / sigma_i, every beam cast again at each new pose (so which leg and
+// face a beam meets follows the pose), with
+//   - robust weights: Huber's within `gate` sigmas (a mixed pixel at a leg's silhouette, a
+//     stray return near the leg), nothing beyond (a return in front of the leg is occlusion,
+//     one behind it a beam that missed the leg at the true pose);
+//   - no beams whose range is not a smooth function of the pose at the noise's scale: those
+//     near a square leg's corner (`edge_margin`) or at a grazing angle (`max_incidence`);
+//   - beams that passed a round leg: a return from beyond a leg that the ray would cross at
+//     the pose says the ray missed it. The leg's circle must clear that ray: a penalty on how
+//     far it reaches into it, in units of half the beam's footprint (one angle increment at
+//     that range), which is how well the return's direction is known. This is what holds a
+//     round leg along its tangent, where its own few ranges do not;
+//   - no beams whose footprint straddles a leg's silhouette or corner (`footprint`): their
+//     return may be a mixed pixel of the leg and what is behind it.
+// Why ranges, not points: a point's distance to a round leg's circle is not its range error.
+// Noise along the beam moves a point off the circle across it as well as along the beam, and
+// a least-squares fit of points to a 4 cm circle settles the leg a few millimetres towards the
+// sensor at 10 mm noise; the ranges themselves are unbiased.
+//
+// The fit starts from the leg fit's pose (a few millimetres off at most) and covers every
+// beam that crosses a leg. Its covariance is the inverse Fisher information
+// J = sum_i grad h_i grad h_i^T / sigma_i^2 at the solution (eval's Cramér-Rao bound, on the
+// fitted beams), inflated by the residuals' chi^2 per degree of freedom when that exceeds 1
+// (a sensor noisier than its model). Pure; allocation-free once the scratch has grown.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "rackdet/core/types.h"
+#include "rackdet/detect/beam_model.h"
+
+namespace rackdet {
+
+struct RangeFitConfig {
+  bool enabled = true;
+  /// Move the pose of racks whose legs are all square too (else only their covariance is
+  /// taken, at the leg fit's pose). On a flat face a point's distance to the face's line is
+  /// the range error times the cosine of the incidence, so the leg fit is a range fit there
+  /// already, and it holds what ranges alone do not: where the leg's silhouette is. Measured
+  /// on data/scans: on square legs the range fit raised x at 1-3 m from 0.90-1.20x the bound
+  /// to 1.03-1.36x and lost 16 racks to the leg check; on round legs it lowers x at 0-1 m from
+  /// 2.4-2.8x to 1.0x.
+  bool square_legs = false;
+  RangeNoise noise;  ///< the sensor's (the defaults: the simulator's, about a TiM571's)
+  /// [rad] beams meeting the surface more obliquely than this are not fitted: near a round
+  /// leg's silhouette the range is not smooth in the pose at the noise's scale.
+  double max_incidence = DegToRad(75.0);
+  double edge_margin = 0.002;  ///< [m] a hit this close to a square leg's corner: not fitted
+  /// [angle increments] a beam's footprint: a beam whose footprint's edges do not meet the
+  /// same face of the same leg is not fitted. 0 (not checked): measured on data/scans, 1 (the
+  /// simulator's footprint) left 2 of a 5 cm leg's 4 beams at 2 m and raised x at 1-3 m from
+  /// 1.30x to 1.73x the bound.
+  double footprint = 0.0;
+  double gate = 4.0;           ///< [sigmas] a range further than this from the prediction: not the leg's
+  /// [m] a beam passing a round leg this close (at the current pose) and returning from
+  /// beyond it holds the leg clear of its ray.
+  double pass_margin = 0.005;
+  double huber = 2.0;          ///< [sigmas] Huber threshold within the gate (0: plain least squares)
+  int max_rounds = 3;      ///< beams tied to the surfaces they meet at the new pose, at most
+  int max_iterations = 30;  ///< Levenberg-Marquardt steps per round
+  double step_tolerance = 1e-6;  ///< [m or rad] converged when the step is below
+  int min_beams = 6;             ///< fewer beams on the legs: the leg fit's pose stands
+  int min_legs = 2;              ///< legs with a fitted beam, at least
+  /// [m], [rad] a fit moving further than this from its start is not a polish (the start is
+  /// within millimetres of it): the start stands.
+  double max_shift = 0.02;
+  double max_rotation = 0.03;
+};
+
+struct RangeFitResult {
+  enum class Status { kApplied, kDisabled, kTooFewBeams, kSingular, kMovedTooFar };
+  Status status = Status::kDisabled;
+  Pose2 T_sensor_rack;   ///< the fitted pose, or the start when !applied
+  bool applied = false;  ///< status kApplied; else the start stands
+  /// The last round's steps fell below the tolerance; false: its iterations ran out, and the
+  /// pose is the lowest cost they reached (downhill from the start).
+  bool converged = false;
+  int beams = 0;         ///< beams fitted at the solution
+  int legs = 0;          ///< legs with at least one of them
+  int iterations = 0;
+  double rms = 0.0;  ///< [sigmas] RMS of the fitted beams' normalized residuals
+  /// [m^2, m rad, rad^2] of (x, y, yaw) when applied, else zero (see the file comment).
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+};
+
+/// FitRanges' working memory, one per thread calling it.
+struct RangeFitScratch {
+  PlacedRackModel placed;
+  std::vector<int> beams;       ///< candidate beams (near a leg at the start)
+  std::vector<Point2> dirs;     ///< their unit directions, sensor frame
+  struct Tie {
+    int beam = 0;  ///< index into `beams`
+    int leg = 0;
+    int face = -1;  ///< RayOnRack::face; kPassed: the beam passed the leg
+  };
+  static constexpr int kPassed = -2;
+  std::vector<Tie> ties, previous;  ///< this round's beams on legs, and the last round's
+  void Reserve(std::size_t beams_per_scan);
+};
+
+/// The maximum-likelihood pose of `rack` from `scan`'s ranges, started at T_sensor_rack_start.
+RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack_start,
+                         const RangeFitConfig& config, RangeFitScratch* scratch);
+RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack_start,
+                         const RangeFitConfig& config = {});
+
+/// The covariance the range fit would report at T_sensor_rack, without moving it: the beams
+/// selected there (as a round of the fit selects them), their inverse Fisher information
+/// inflated by chi^2 per degree of freedom. applied: there were enough beams and legs and
+/// the information is regular; T_sensor_rack is returned as given.
+RangeFitResult RangeCovarianceAt(const RackModel& rack, const Scan& scan,
+                                 const Pose2& T_sensor_rack, const RangeFitConfig& config,
+                                 RangeFitScratch* scratch);
+
+}  // namespace rackdet

@@ -1,0 +1,305 @@
+// The rack's pose from its beams' ranges (see range_fit.h).
+#include "rackdet/detect/range_fit.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+namespace rackdet {
+namespace {
+
+constexpr double kHuge = 1e300;
+
+// One Gauss-Newton system over the tied beams at one pose.
+struct Normal {
+  Eigen::Matrix3d weighted = Eigen::Matrix3d::Zero();  // sum w J J^T
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();       // sum w J u
+  Eigen::Matrix3d fisher = Eigen::Matrix3d::Zero();    // sum J J^T
+  double chi2 = 0.0;                                   // sum u^2
+  double cost = 0.0;                                   // sum rho(u), misses included
+  int beams = 0;
+  unsigned legs = 0;  // bit per leg (the first 32)
+};
+
+// The beams that meet a leg at the current pose (s.placed) smoothly and within the gate, each
+// tied to the surface it meets, into s.ties. A beam is a cone one angle increment wide
+// (config.footprint): one whose cone does not lie on a single face of one leg straddles a
+// silhouette or a corner, and its range may be a mixed pixel of two depths; it is left out.
+void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) {
+  s.ties.clear();
+  const double cos_max = std::cos(config.max_incidence);
+  const double half = 0.5 * config.footprint * scan.angle_increment;
+  const double ch = std::cos(half), sh = std::sin(half);
+  const auto same = [](const RayOnRack& a, const RayOnRack& b) {
+    return b.on_leg() && b.leg == a.leg && b.face == a.face;
+  };
+  for (std::size_t k = 0; k < s.beams.size(); ++k) {
+    const auto beam = static_cast<std::size_t>(s.beams[k]);
+    if (!scan.IsValid(beam)) continue;  // no echo or invalid: no range to fit
+    const Point2& d = s.dirs[k];
+    const RayOnRack hit = s.placed.Cast(d);
+    if (!hit.on_leg() || hit.cos_incidence < cos_max || hit.edge_distance < config.edge_margin)
+      continue;
+    if (half > 0.0 && (!same(hit, s.placed.Cast(Point2(ch * d.x() - sh * d.y(),
+                                                        sh * d.x() + ch * d.y()))) ||
+                       !same(hit, s.placed.Cast(Point2(ch * d.x() + sh * d.y(),
+                                                        -sh * d.x() + ch * d.y())))))
+      continue;
+    const double u =
+        (static_cast<double>(scan.ranges[beam]) - hit.range) / config.noise.Sigma(hit.range);
+    if (std::abs(u) > config.gate) continue;
+    s.ties.push_back({static_cast<int>(k), hit.leg, hit.face});
+  }
+  // Beams that passed a round leg: a return beyond where the ray meets (or nearly meets) it.
+  const RackModel& rack = *s.placed.rack();
+  for (std::size_t leg = 0; leg < rack.legs.size(); ++leg) {
+    if (rack.legs[leg].shape != RackLeg::Shape::kRound) continue;
+    const double radius = 0.5 * rack.legs[leg].size;
+    const Point2& c = s.placed.leg_center(leg);
+    for (std::size_t k = 0; k < s.beams.size(); ++k) {
+      const auto beam = static_cast<std::size_t>(s.beams[k]);
+      if (!scan.IsValid(beam)) continue;
+      const Point2& d = s.dirs[k];
+      const double along = c.dot(d);
+      const double q = std::abs(c.x() * d.y() - c.y() * d.x());
+      if (!(along > radius) || q > radius + config.pass_margin) continue;
+      const double near = along - std::sqrt(std::max(0.0, radius * radius - q * q));
+      const double r = static_cast<double>(scan.ranges[beam]);
+      if (r - near <= config.gate * config.noise.Sigma(near)) continue;  // the leg's own return
+      s.ties.push_back({static_cast<int>(k), static_cast<int>(leg), RangeFitScratch::kPassed});
+    }
+  }
+}
+
+// The robust cost of one normalized residual: Huber's within the gate, constant beyond it
+// (a beam that has left its surface's range costs what a miss does), and its IRLS weight.
+double Rho(double u, const RangeFitConfig& config, double* weight) {
+  const double a = std::abs(u), k = config.huber > 0.0 ? config.huber : kHuge;
+  if (a > config.gate) {
+    *weight = 0.0;
+    return a > k ? k * config.gate - 0.5 * k * k : 0.5 * config.gate * config.gate;
+  }
+  if (a <= k) {
+    *weight = 1.0;
+    return 0.5 * u * u;
+  }
+  *weight = k / a;
+  return k * a - 0.5 * k * k;
+}
+
+// A beam that passed round leg tie.leg: the circle's reach into the ray, q the distance of
+// its centre c from the ray, u = max(0, radius - q) / sigma_t, sigma_t half the beam's
+// footprint at the centre's range. Its cost u^2 / 2 is zero where the ray clears the leg.
+void AddPassed(const Scan& scan, const RangeFitScratch& s, const RangeFitScratch::Tie& tie,
+               Normal* out) {
+  const RackLeg& leg = s.placed.rack()->legs[static_cast<std::size_t>(tie.leg)];
+  const Point2& c = s.placed.leg_center(static_cast<std::size_t>(tie.leg));
+  const Point2& d = s.dirs[static_cast<std::size_t>(tie.beam)];
+  const double cross = c.x() * d.y() - c.y() * d.x();  // signed distance of c from the ray
+  const double reach = 0.5 * leg.size - std::abs(cross);
+  if (!(reach > 0.0) || !(c.dot(d) > 0.0)) return;
+  const double sigma_t = std::max(1e-4, 0.5 * scan.angle_increment * c.dot(d));
+  const double u = reach / sigma_t;
+  // d|cross|/dc = sign(cross) (d_y, -d_x); c moves by (dx, dy) + dyaw perp(c - t).
+  const Point2 g = (cross < 0.0 ? -1.0 : 1.0) * Point2(d.y(), -d.x());
+  const Point2 arm = c - Point2(s.placed.pose().x, s.placed.pose().y);
+  // u falls as |cross| grows: J = -d|cross|/dpose / sigma_t; the residual to drive to 0 is u.
+  const Eigen::Vector3d J =
+      Eigen::Vector3d(g.x(), g.y(), g.y() * arm.x() - g.x() * arm.y()) / sigma_t;
+  const Eigen::Matrix3d JJ = J * J.transpose();
+  out->weighted += JJ;
+  out->rhs += u * J;
+  out->cost += 0.5 * u * u;
+}
+
+// The ties' normal equations and robust cost at the current pose (s.placed).
+Normal Accumulate(const Scan& scan, const RangeFitScratch& s, const RangeFitConfig& config) {
+  Normal out;
+  double miss_weight = 0.0;
+  const double miss = Rho(2.0 * config.gate + 1.0, config, &miss_weight);
+  for (const RangeFitScratch::Tie& tie : s.ties) {
+    const auto k = static_cast<std::size_t>(tie.beam);
+    if (tie.face == RangeFitScratch::kPassed) {
+      AddPassed(scan, s, tie, &out);
+      continue;
+    }
+    const RayOnRack hit = s.placed.CastAt(s.dirs[k], tie.leg, tie.face);
+    if (!hit.on_leg()) {  // turned away from its face
+      out.cost += miss;
+      continue;
+    }
+    const double sigma = config.noise.Sigma(hit.range);
+    const double u =
+        (static_cast<double>(scan.ranges[static_cast<std::size_t>(s.beams[k])]) - hit.range) /
+        sigma;
+    double w = 0.0;
+    out.cost += Rho(u, config, &w);
+    const Eigen::Vector3d J = hit.gradient / sigma;
+    const Eigen::Matrix3d JJ = J * J.transpose();
+    out.weighted += w * JJ;
+    out.rhs += (w * u) * J;
+    out.fisher += JJ;
+    out.chi2 += u * u;
+    ++out.beams;
+    if (tie.leg < 32) out.legs |= 1u << tie.leg;
+  }
+  return out;
+}
+
+bool SameTies(const std::vector<RangeFitScratch::Tie>& a, const std::vector<RangeFitScratch::Tie>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (a[i].beam != b[i].beam || a[i].leg != b[i].leg || a[i].face != b[i].face) return false;
+  }
+  return true;
+}
+
+int CountBits(unsigned v) {
+  int n = 0;
+  for (; v; v &= v - 1) ++n;
+  return n;
+}
+
+// The beams that may meet a leg anywhere the fit may go from `start`, and their directions,
+// into s (once per fit); s.placed is left at `start`.
+void PrepareBeams(const RackModel& rack, const Scan& scan, const Pose2& start,
+                  const RangeFitConfig& config, RangeFitScratch& s) {
+  s.placed.Place(rack, start);
+  s.beams.clear();
+  s.placed.BeamsNearLegs(scan, config.max_shift, &s.beams);
+  s.dirs.resize(s.beams.size());
+  for (std::size_t k = 0; k < s.beams.size(); ++k) {
+    const double a = scan.Angle(static_cast<std::size_t>(s.beams[k]));
+    s.dirs[k] = Point2(std::cos(a), std::sin(a));
+  }
+}
+
+// The result's covariance, beams and residual from the normal equations at the solution:
+// status kApplied, or kSingular when the information is not regular.
+void Finish(const Normal& normal, RangeFitResult* result) {
+  const Eigen::LDLT<Eigen::Matrix3d> fisher(normal.fisher);
+  if (fisher.info() != Eigen::Success || !(fisher.vectorD().minCoeff() > 0.0)) {
+    result->status = RangeFitResult::Status::kSingular;
+    return;
+  }
+  const int dof = std::max(1, normal.beams - 3);
+  const double inflation = std::max(1.0, normal.chi2 / dof);
+  result->status = RangeFitResult::Status::kApplied;
+  result->applied = true;
+  result->beams = normal.beams;
+  result->legs = CountBits(normal.legs);
+  result->rms = std::sqrt(normal.chi2 / normal.beams);
+  result->covariance = inflation * fisher.solve(Eigen::Matrix3d::Identity());
+}
+
+}  // namespace
+
+void RangeFitScratch::Reserve(std::size_t beams_per_scan) {
+  beams.reserve(beams_per_scan);
+  dirs.reserve(beams_per_scan);
+  ties.reserve(beams_per_scan);
+  previous.reserve(beams_per_scan);
+}
+
+RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack_start,
+                         const RangeFitConfig& config) {
+  RangeFitScratch scratch;
+  return FitRanges(rack, scan, T_sensor_rack_start, config, &scratch);
+}
+
+RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack_start,
+                         const RangeFitConfig& config, RangeFitScratch* scratch) {
+  RangeFitResult result;
+  result.T_sensor_rack = T_sensor_rack_start;
+  if (!config.enabled || rack.legs.empty()) return result;
+  RangeFitScratch& s = *scratch;
+
+  PrepareBeams(rack, scan, T_sensor_rack_start, config, s);
+
+  // Rounds: the beams are tied to the surfaces they meet at the current pose, and the pose
+  // fitted to those ties (Gauss-Newton, Huber weights re-taken each step); again at the new
+  // pose until the ties stay the same.
+  Pose2 pose = T_sensor_rack_start;
+  Normal normal;
+  bool converged = false;
+  s.previous.clear();
+  for (int round = 0; round < config.max_rounds; ++round) {
+    s.placed.Place(rack, pose);
+    Select(scan, s, config);
+    if (round > 0 && SameTies(s.ties, s.previous)) break;
+    // Levenberg-Marquardt on the robust cost (a step that raises it is refused and the
+    // damping raised): the cost of a round leg's few beams is not quadratic at 10 mm noise.
+    converged = false;
+    normal = Accumulate(scan, s, config);
+    if (normal.beams < std::max(3, config.min_beams) || CountBits(normal.legs) < config.min_legs) {
+      result.status = RangeFitResult::Status::kTooFewBeams;
+      return result;
+    }
+    double lambda = 1e-4;
+    for (int it = 0; it < config.max_iterations && !converged; ++it) {
+      ++result.iterations;
+      Eigen::Matrix3d damped = normal.weighted;
+      damped.diagonal() *= 1.0 + lambda;
+      const Eigen::LDLT<Eigen::Matrix3d> ldlt(damped);
+      const Eigen::Vector3d step = ldlt.solve(normal.rhs);
+      if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0) ||
+          !step.allFinite()) {
+        result.status = RangeFitResult::Status::kSingular;
+        return result;
+      }
+      const Pose2 next(pose.x + step(0), pose.y + step(1), WrapAngle(pose.yaw + step(2)));
+      s.placed.Place(rack, next);
+      const Normal at_next = Accumulate(scan, s, config);
+      const bool small = step.head<2>().norm() < config.step_tolerance &&
+                         std::abs(step(2)) < config.step_tolerance;
+      if (at_next.cost <= normal.cost && at_next.beams >= std::max(3, config.min_beams) &&
+          CountBits(at_next.legs) >= config.min_legs) {
+        pose = next;
+        normal = at_next;
+        lambda = std::max(1e-9, 0.1 * lambda);
+        converged = small;
+      } else {
+        lambda *= 10.0;
+        converged = small || lambda > 1e8;  // no step downhill is left: a minimum
+      }
+    }
+    s.placed.Place(rack, pose);
+    // The iterations ran out (a round leg's cost has a kink at each silhouette, where LM
+    // crawls): the pose is still the lowest cost found, from the start downhill.
+    if (!converged) break;
+    std::swap(s.ties, s.previous);
+  }
+  result.converged = converged;
+  if (std::hypot(pose.x - T_sensor_rack_start.x, pose.y - T_sensor_rack_start.y) >
+          config.max_shift ||
+      std::abs(WrapAngle(pose.yaw - T_sensor_rack_start.yaw)) > config.max_rotation) {
+    result.status = RangeFitResult::Status::kMovedTooFar;
+    return result;
+  }
+
+  Finish(normal, &result);
+  if (result.applied) result.T_sensor_rack = pose;
+  return result;
+}
+
+RangeFitResult RangeCovarianceAt(const RackModel& rack, const Scan& scan,
+                                 const Pose2& T_sensor_rack, const RangeFitConfig& config,
+                                 RangeFitScratch* scratch) {
+  RangeFitResult result;
+  result.T_sensor_rack = T_sensor_rack;
+  if (!config.enabled || rack.legs.empty()) return result;
+  RangeFitScratch& s = *scratch;
+  PrepareBeams(rack, scan, T_sensor_rack, config, s);
+  Select(scan, s, config);
+  const Normal normal = Accumulate(scan, s, config);
+  if (normal.beams < std::max(3, config.min_beams) || CountBits(normal.legs) < config.min_legs) {
+    result.status = RangeFitResult::Status::kTooFewBeams;
+    return result;
+  }
+  result.converged = true;
+  Finish(normal, &result);
+  return result;
+}
+
+}  // namespace rackdet
