@@ -230,17 +230,11 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
              &slot.leg_fit);  // Eqs. (7)-(9), leg fit
   if (verdict == RoiVerdict::kDetected && scan && config_.method == DetectionMethod::kProposed &&
       config_.range_fit.enabled) {
-    // Square legs: the leg fit's pose stands (see RangeFitConfig::square_legs), with the
-    // range model's covariance there.
-    const bool moves = config_.range_fit.square_legs ||
-                       std::any_of(model.legs.begin(), model.legs.end(), [](const RackLeg& l) {
-                         return l.shape == RackLeg::Shape::kRound;
-                       });
+    // Square legs: the leg fit's pose stands (RangeFitConfig::square_legs), with the range
+    // model's covariance there.
     const RangeFitResult fit =
-        moves ? FitRanges(model, *scan, h.refined.T_sensor_rack, config_.range_fit, &slot.range_fit)
-              : RangeCovarianceAt(model, *scan, h.refined.T_sensor_rack, config_.range_fit,
-                                  &slot.range_fit);
-    h.refined.range_fit = moves && fit.applied;
+        RefineWithRanges(model, *scan, h.refined.T_sensor_rack, config_.range_fit, &slot.range_fit);
+    h.refined.range_fit = fit.fitted;
     h.refined.range_beams = fit.beams;
     h.refined.covariance = fit.covariance;
     h.refined.T_sensor_rack = fit.T_sensor_rack;

@@ -23,28 +23,15 @@ struct Normal {
 };
 
 // The beams that meet a leg at the current pose (s.placed) smoothly and within the gate, each
-// tied to the surface it meets, into s.ties. A beam is a cone one angle increment wide
-// (config.footprint): one whose cone does not lie on a single face of one leg straddles a
-// silhouette or a corner, and its range may be a mixed pixel of two depths; it is left out.
+// tied to the surface it meets, and the beams that passed a round leg, into s.ties.
 void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) {
   s.ties.clear();
   const double cos_max = std::cos(config.max_incidence);
-  const double half = 0.5 * config.footprint * scan.angle_increment;
-  const double ch = std::cos(half), sh = std::sin(half);
-  const auto same = [](const RayOnRack& a, const RayOnRack& b) {
-    return b.on_leg() && b.leg == a.leg && b.face == a.face;
-  };
   for (std::size_t k = 0; k < s.beams.size(); ++k) {
     const auto beam = static_cast<std::size_t>(s.beams[k]);
     if (!scan.IsValid(beam)) continue;  // no echo or invalid: no range to fit
-    const Point2& d = s.dirs[k];
-    const RayOnRack hit = s.placed.Cast(d);
+    const RayOnRack hit = s.placed.Cast(s.dirs[k]);
     if (!hit.on_leg() || hit.cos_incidence < cos_max || hit.edge_distance < config.edge_margin)
-      continue;
-    if (half > 0.0 && (!same(hit, s.placed.Cast(Point2(ch * d.x() - sh * d.y(),
-                                                        sh * d.x() + ch * d.y()))) ||
-                       !same(hit, s.placed.Cast(Point2(ch * d.x() + sh * d.y(),
-                                                        -sh * d.x() + ch * d.y())))))
       continue;
     const double u =
         (static_cast<double>(scan.ranges[beam]) - hit.range) / config.noise.Sigma(hit.range);
@@ -279,8 +266,19 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
   }
 
   Finish(normal, &result);
-  if (result.applied) result.T_sensor_rack = pose;
+  if (result.applied) result.T_sensor_rack = pose, result.fitted = true;
   return result;
+}
+
+RangeFitResult RefineWithRanges(const RackModel& rack, const Scan& scan,
+                                const Pose2& T_sensor_rack_start, const RangeFitConfig& config,
+                                RangeFitScratch* scratch) {
+  const bool round = std::any_of(rack.legs.begin(), rack.legs.end(), [](const RackLeg& leg) {
+    return leg.shape == RackLeg::Shape::kRound;
+  });
+  return round || config.square_legs
+             ? FitRanges(rack, scan, T_sensor_rack_start, config, scratch)
+             : RangeCovarianceAt(rack, scan, T_sensor_rack_start, config, scratch);
 }
 
 RangeFitResult RangeCovarianceAt(const RackModel& rack, const Scan& scan,

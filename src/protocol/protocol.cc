@@ -17,6 +17,13 @@ std::string Finish(JsonWriter& w) {
   return s;
 }
 
+// A pose covariance as [xx, xy, xyaw, yy, yyaw, yawyaw] (its upper triangle, row by row).
+void WriteCovariance(JsonWriter& w, const Eigen::Matrix3d& c) {
+  w.BeginArray();
+  for (const double v : {c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)}) w.Number(v);
+  w.EndArray();
+}
+
 }  // namespace
 
 std::string EncodeHello(const HelloInfo& hello) {
@@ -51,6 +58,14 @@ void WriteSensorFrameFields(JsonWriter& w, const Detection& d) {
   w.Key("icp_iterations").Int(d.icp_iterations);
   w.Key("inliers").Int(d.inliers);
   w.Key("leg_fit").Bool(d.leg_fit);
+  w.Key("range_fit").Bool(d.range_fit);
+  // The per-scan covariance (range_fit.h); null when the range model had too few beams.
+  w.Key("cov");
+  if (d.covariance.isZero(0.0)) {
+    w.Null();
+  } else {
+    WriteCovariance(w, d.covariance);
+  }
 }
 
 void WriteDetectionEntry(JsonWriter& w, const Detection& d, const Pose2& T_base_sensor) {
@@ -75,10 +90,8 @@ void WriteTrackEntry(JsonWriter& w, const Track& t, const Pose2* T_base_sensor) 
   w.Key("yaw").Number(t.T_sensor_rack.yaw);
   w.Key("state").String(TrackStateName(t.state));
   w.Key("legs").Int(t.legs);
-  const Eigen::Matrix3d& c = t.covariance;
-  w.Key("cov").BeginArray();
-  for (const double v : {c(0, 0), c(0, 1), c(0, 2), c(1, 1), c(1, 2), c(2, 2)}) w.Number(v);
-  w.EndArray();
+  w.Key("cov");
+  WriteCovariance(w, t.covariance);
   w.Key("age_s").Number(t.age_s);
   if (T_base_sensor) {
     const Pose2 T_base_rack = *T_base_sensor * t.T_sensor_rack;

@@ -27,6 +27,22 @@ const char* TrackStateName(TrackState state) {
 namespace {
 
 constexpr std::size_t kOdomBuffer = 512;  // samples kept: 10 s at 50 Hz
+// The detector's last stage on the tracker's own measurement (range_fit.h): on round legs
+// the pose of maximum likelihood of the ranges and its covariance, which then are the
+// measurement's. On square legs, and where the ranges do not measure the rack (too few
+// beams, a singular information), the leg fit's pose stands with its own covariance: the
+// ranges' information at its pose leaves out the silhouettes it was fitted to, which is
+// not its spread (measured on data/scans/docking: taken as the measurement's covariance on
+// rack-a UST-10LX, it let the track follow a wrong fit, 82 % available on the approach).
+void RefineByRanges(const RackModel& model, const Scan& scan, const RangeFitConfig& config,
+                    RangeFitScratch* scratch, LegPoseFit* z) {
+  if (!config.enabled) return;
+  const RangeFitResult fit = RefineWithRanges(model, scan, z->T_sensor_rack, config, scratch);
+  if (!fit.fitted) return;
+  z->T_sensor_rack = fit.T_sensor_rack;
+  z->covariance = fit.covariance;
+}
+
 // Variances of the model error a fit's own covariance does not see (the leg fit's residual
 // bias, about 0.5 mm and 0.5 mrad): added to every measurement's.
 const Eigen::Vector3d kModelError(5e-4 * 5e-4, 5e-4 * 5e-4, 5e-4 * 5e-4);
@@ -69,6 +85,7 @@ struct Tracker::Impl {
   int next_id = 1;
   DetectionResult window;  // one window search's result (reused)
   ScanPoints beams;        // this scan's points and beams (reused)
+  RangeFitScratch range_fit;
 
   // Odometry at stamp t: interpolated between the samples around it, held from the newest
   // for up to max_age after it; nullopt when there is none or it is stale.
@@ -231,6 +248,7 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
     const LegEvidence e = CheckLegs(scan, m.beams, model, z->T_sensor_rack, detector_->config().legs);
     if (e.present < 2 || e.absent > 0) z.reset();
   }
+  if (z) RefineByRanges(model, scan, detector_->config().range_fit, &m.range_fit, &*z);
   bool from_detection = false;
   if (!z) {
     // Else the detector, in a window that grows with the prediction's uncertainty.
@@ -246,6 +264,8 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
     if (const Detection* d = Nearest(m.window.detections, model.name, predicted)) {
       z = LegPoseCovariance(model, m.beams.points, d->T_sensor_rack, 2, config_.measurement_sigma);
       if (z) z->T_sensor_rack = d->T_sensor_rack, from_detection = true;
+      // The detector's own per-scan covariance (its range fit's), where it has one.
+      if (z && d->range_fit) z->covariance = d->covariance;
     }
   }
   if (!z) return false;
@@ -399,7 +419,10 @@ void Tracker::StartFrom(const std::vector<Detection>& detections, double stamp,
     if (tracked || static_cast<int>(tracks_.size()) >= config_.max_tracks) continue;
     const auto fit = LegPoseCovariance(model, m.beams.points, d.T_sensor_rack, 2,
                                        config_.measurement_sigma);
-    Eigen::Matrix3d covariance = fit ? fit->covariance : Eigen::Matrix3d(Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+    Eigen::Matrix3d covariance =
+        d.range_fit ? d.covariance
+        : fit                     ? fit->covariance
+                                  : Eigen::Matrix3d(Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
     covariance += kModelError.asDiagonal();
     StartTrack(rack_index, d.T_sensor_rack, covariance, fit ? fit->legs : 0, stamp, odom_now);
   }

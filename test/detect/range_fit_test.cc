@@ -71,11 +71,14 @@ TEST(BeamModelTest, RoundLegsAgreeWithTheSimulatorsRayCast) {
 
 TEST(BeamModelTest, PanelsHideTheLegsBehindThem) {
   RackModel rack = SquareRack();
-  rack.panels.push_back({{0.6, -0.5}, {0.6, 0.5}});  // across the front, x = +0.6
-  const PlacedRackModel placed(rack, Pose2(-2.0, 0.0, kPi));  // its front faces the sensor
-  const RayOnRack hit = placed.Cast(Direction(kPi + std::atan2(0.45, 1.45)));
+  rack.panels.push_back({{-0.6, -0.5}, {-0.6, 0.5}});  // across the side facing the sensor
+  const PlacedRackModel placed(rack, Pose2(2.0, 0.0, 0.0));
+  const RayOnRack hit = placed.Cast(Direction(std::atan2(0.45, 1.45)));  // towards a front leg
   EXPECT_EQ(hit.what, RayOnRack::What::kPanel);
   EXPECT_NEAR(hit.range, std::hypot(1.4, 1.4 * 0.45 / 1.45), 1e-9);
+  rack.panels.clear();
+  const PlacedRackModel bare(rack, Pose2(2.0, 0.0, 0.0));
+  EXPECT_TRUE(bare.Cast(Direction(std::atan2(0.45, 1.45))).on_leg());
 }
 
 // The beams BeamsNearLegs returns include every beam that hits a leg, also for a rack that
@@ -87,8 +90,9 @@ TEST(BeamModelTest, BeamsNearLegsCoverEveryHitAcrossTheScansEnds) {
     scan.angle_min = sensor.angle_min;
     scan.angle_increment = sensor.angle_increment;
     scan.ranges.assign(static_cast<std::size_t>(sensor.beam_count), 1.0f);
+    const RackModel rack = SquareRack();  // PlacedRackModel keeps a pointer to it
     for (const Pose2& T : {Pose2(-1.5, 0.0, 0.3), Pose2(1.5, 0.2, -0.2), Pose2(0.0, -1.4, 1.0)}) {
-      const PlacedRackModel placed(SquareRack(), T);
+      const PlacedRackModel placed(rack, T);
       std::vector<int> beams;
       placed.BeamsNearLegs(scan, 0.0, &beams);
       for (std::size_t i = 1; i < beams.size(); ++i) ASSERT_LT(beams[i - 1], beams[i]);
@@ -107,67 +111,150 @@ TEST(BeamModelTest, BeamsNearLegsCoverEveryHitAcrossTheScansEnds) {
 }
 
 // Monte Carlo over seeded scans of the simulator (its whole noise model: Gaussian ranges,
-// angle jitter, dropouts, spurious returns, mixed pixels, 1 mm steps), the fit started a few
-// millimetres off the truth.
+// angle jitter, dropouts, spurious returns, mixed pixels, 1 mm steps), the rack `distance`
+// ahead (+-0.3 m lateral, +-20 deg), the fit started 3 mm / 3 mrad off the truth; beside it
+// the point fit to the leg surfaces (FitLegs, no ICP prior) from the same start.
 struct Figures {
   Eigen::Vector3d rmse = Eigen::Vector3d::Zero();
-  Eigen::Vector3d crb = Eigen::Vector3d::Zero();  // sqrt of the mean bound variance
-  double bias_los = 0.0;  // [m] mean error along the line of sight to the rack's origin
+  Eigen::Vector3d crb = Eigen::Vector3d::Zero();       // sqrt of the mean bound variance
+  Eigen::Vector3d reported = Eigen::Vector3d::Zero();  // sqrt of the mean reported variance
+  double bias_los = 0.0;      // [m] mean error along the line of sight to the rack's origin
+  double leg_fit_bias = 0.0;  // [m] the same of the point fit
   int fitted = 0, trials = 0;
-  int status[6] = {};
-  int unconverged = 0;
+  Eigen::Vector3d Ratio() const { return rmse.cwiseQuotient(crb); }
 };
 
 Figures MonteCarlo(const RackModel& rack, const std::string& sensor_name, double distance,
-                   double sigma, int trials, std::uint64_t seed = 5) {
+                   double sigma, int trials) {
   const SensorSpec sensor = *SensorPreset(sensor_name);
   NoiseModel noise;
   noise.range_sigma = sigma;
   RangeFitConfig config;
   config.noise = RangeNoise{sigma, noise.range_sigma_proportional};
-  std::mt19937_64 rng(seed);
+  LegFitConfig point_fit;
+  point_fit.round_leg_prior = 0.0;
+  std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Figures f;
-  Eigen::Vector3d sum_sq = Eigen::Vector3d::Zero(), crb_var = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sum_sq = Eigen::Vector3d::Zero(), crb_var = Eigen::Vector3d::Zero(),
+                  reported = Eigen::Vector3d::Zero();
   for (int k = 0; k < trials; ++k) {
     const Pose2 truth(distance, 0.3 * u(rng), DegToRad(20.0) * u(rng));
     RaycastScene scene;
     scene.AddRackParts(rack, truth, 0);
     const Scan scan = SimulateScan(sensor, scene, Pose2(), noise, rng, 0.0);
     const RackCrb crb = ScanCrb({{&rack, truth}}, scan, config.noise)[0];
-    if (!crb.bounded) continue;
-    ++f.trials;
     const Pose2 start(truth.x + 0.003 * u(rng), truth.y + 0.003 * u(rng),
                       truth.yaw + 0.003 * u(rng));
+    if (!crb.bounded) continue;
+    ++f.trials;
     const RangeFitResult fit = FitRanges(rack, scan, start, config);
-    ++f.status[static_cast<int>(fit.status)];
     if (!fit.applied) continue;
     ++f.fitted;
-    f.unconverged += fit.converged ? 0 : 1;
+    const Point2 los = Point2(truth.x, truth.y).normalized();
     const Eigen::Vector3d e(fit.T_sensor_rack.x - truth.x, fit.T_sensor_rack.y - truth.y,
                             WrapAngle(fit.T_sensor_rack.yaw - truth.yaw));
     sum_sq += e.cwiseProduct(e);
     crb_var += crb.covariance.diagonal();
-    f.bias_los += e.head<2>().dot(Point2(truth.x, truth.y).normalized());
+    reported += fit.covariance.diagonal();
+    f.bias_los += e.head<2>().dot(los);
+    const Pose2 legs = FitLegs(rack, ScanToPoints(scan), start, point_fit).T_sensor_rack;
+    f.leg_fit_bias += Point2(legs.x - truth.x, legs.y - truth.y).dot(los);
   }
   if (f.fitted > 0) {
     f.rmse = (sum_sq / f.fitted).cwiseSqrt();
     f.crb = (crb_var / f.fitted).cwiseSqrt();
+    f.reported = (reported / f.fitted).cwiseSqrt();
     f.bias_los /= f.fitted;
+    f.leg_fit_bias /= f.fitted;
   }
-  std::printf("%s %s %.1f m sigma %.0f mm: fitted %d/%d ratio %.2f %.2f %.2f bias %.2f mm  [%d %d %d %d] unconverged %d\n",
+  const Eigen::Vector3d r = f.Ratio();
+  std::printf("%s %s %.1f m, sigma %.0f mm: fitted %d of %d, RMSE / CRB %.2f %.2f %.2f, "
+              "bias along the line of sight %.2f mm (point fit %.2f mm)\n",
               rack.name.c_str(), sensor_name.c_str(), distance, sigma * 1e3, f.fitted, f.trials,
-              f.rmse(0) / f.crb(0), f.rmse(1) / f.crb(1), f.rmse(2) / f.crb(2), f.bias_los * 1e3, f.status[1], f.status[2], f.status[3], f.status[4], f.unconverged);
+              r(0), r(1), r(2), f.bias_los * 1e3, f.leg_fit_bias * 1e3);
   return f;
 }
 
-TEST(RangeFitTest, Survey) {
+// Without noise the fit lands on the truth, from a start 5 mm / 5 mrad off.
+TEST(RangeFitTest, NoiseFreeScansGiveTheTruth) {
+  const SensorSpec sensor = *SensorPreset("tim571");
   for (const RackModel& rack : {SquareRack(), RoundRack()}) {
-    for (const char* sensor : {"tim571", "ust10lx", "r2000"}) {
-      for (const double d : {1.0, 2.0, 3.0}) {
-        for (const double sigma : {0.010, 0.005}) MonteCarlo(rack, sensor, d, sigma, 200);
-      }
+    for (const Pose2& truth : {Pose2(1.5, 0.2, DegToRad(12.0)), Pose2(2.4, -0.3, DegToRad(-18.0))}) {
+      RaycastScene scene;
+      scene.AddRackParts(rack, truth, 0);
+      const Scan scan = SimulateScanExact(sensor, scene, Pose2());
+      const Pose2 start(truth.x + 0.005, truth.y - 0.004, truth.yaw + 0.005);
+      const RangeFitResult fit = FitRanges(rack, scan, start);
+      ASSERT_TRUE(fit.applied) << rack.name;
+      EXPECT_NEAR(fit.T_sensor_rack.x, truth.x, 1e-4) << rack.name;
+      EXPECT_NEAR(fit.T_sensor_rack.y, truth.y, 1e-4) << rack.name;
+      EXPECT_NEAR(fit.T_sensor_rack.yaw, truth.yaw, 1e-4) << rack.name;
+      EXPECT_GE(fit.beams, 6);
+      EXPECT_GE(fit.legs, 2);
     }
+  }
+}
+
+// Square legs: at the bound (the target 1.15x), unbiased, and the covariance it
+// reports is the spread it has (within 25 %).
+TEST(RangeFitTest, SquareLegsReachTheBound) {
+  const Figures f = MonteCarlo(SquareRack(), "ust10lx", 2.0, 0.010, 200);
+  EXPECT_GE(f.fitted, 190);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_LE(f.Ratio()(k), 1.15) << "component " << k;
+    EXPECT_NEAR(f.reported(k) / f.rmse(k), 1.0, 0.25) << "component " << k;
+  }
+  EXPECT_LT(std::abs(f.bias_los), 0.0005);
+}
+
+// Round legs: within 1.5x the bound (the target), and the point fit's bias towards the
+// sensor (noise along the beam moves a point off a 4 cm circle across the beam too) is gone:
+// the ranges are unbiased.
+TEST(RangeFitTest, RoundLegsNearTheBoundWithoutThePointFitsBias) {
+  for (const double distance : {1.0, 2.0}) {
+    const Figures f = MonteCarlo(RoundRack(), "tim571", distance, 0.010, 200);
+    EXPECT_GE(f.fitted, 190);
+    for (int k = 0; k < 3; ++k) EXPECT_LE(f.Ratio()(k), 1.5) << "component " << k;
+    EXPECT_LT(std::abs(f.bias_los), 0.5 * std::abs(f.leg_fit_bias));
+    EXPECT_LT(std::abs(f.bias_los), 0.001);
+  }
+}
+
+// Too few beams on the legs (a rack at 9 m: a beam or two per leg) is no fit: the start stands.
+TEST(RangeFitTest, TooFewBeamsLeaveTheStart) {
+  const SensorSpec sensor = *SensorPreset("tim571");
+  const RackModel rack = RoundRack();
+  const Pose2 truth(9.0, 0.0, 0.0);
+  RaycastScene scene;
+  scene.AddRackParts(rack, truth, 0);
+  const Scan scan = SimulateScanExact(sensor, scene, Pose2());
+  const Pose2 start(9.004, 0.003, 0.002);
+  const RangeFitResult fit = FitRanges(rack, scan, start);
+  EXPECT_FALSE(fit.applied);
+  EXPECT_EQ(fit.status, RangeFitResult::Status::kTooFewBeams);
+  EXPECT_EQ(fit.T_sensor_rack.x, start.x);
+  EXPECT_EQ(fit.T_sensor_rack.y, start.y);
+  EXPECT_TRUE(fit.covariance.isZero(0.0));
+}
+
+// The detector's stage: on square legs the pose stands and only the covariance is taken;
+// on round legs the pose is the fit's.
+TEST(RangeFitTest, RefineWithRangesMovesOnlyRoundLegRacks) {
+  const SensorSpec sensor = *SensorPreset("ust10lx");
+  for (const RackModel& rack : {SquareRack(), RoundRack()}) {
+    const Pose2 truth(1.6, 0.1, DegToRad(10.0));
+    RaycastScene scene;
+    scene.AddRackParts(rack, truth, 0);
+    const Scan scan = SimulateScanExact(sensor, scene, Pose2());
+    const Pose2 start(1.603, 0.098, truth.yaw + 0.002);
+    RangeFitScratch scratch;
+    const RangeFitResult r = RefineWithRanges(rack, scan, start, RangeFitConfig{}, &scratch);
+    ASSERT_TRUE(r.applied) << rack.name;
+    EXPECT_GT(r.covariance(0, 0), 0.0);
+    const bool round = rack.legs[0].shape == RackLeg::Shape::kRound;
+    EXPECT_EQ(r.fitted, round);
+    EXPECT_NEAR(r.T_sensor_rack.x, round ? truth.x : start.x, 1e-4) << rack.name;
   }
 }
 

@@ -16,8 +16,10 @@
 //     far it reaches into it, in units of half the beam's footprint (one angle increment at
 //     that range), which is how well the return's direction is known. This is what holds a
 //     round leg along its tangent, where its own few ranges do not;
-//   - no beams whose footprint straddles a leg's silhouette or corner (`footprint`): their
-//     return may be a mixed pixel of the leg and what is behind it.
+//   - beams whose footprint straddles a leg's silhouette are kept (their return may be a
+//     mixed pixel of the leg and what lies behind it, which the gate and Huber weights
+//     handle): measured on data/scans, leaving them out kept 2 of a 5 cm leg's 4 beams at
+//     2 m and raised x at 1-3 m from 1.30x to 1.73x the bound.
 // Why ranges, not points: a point's distance to a round leg's circle is not its range error.
 // Noise along the beam moves a point off the circle across it as well as along the beam, and
 // a least-squares fit of points to a 4 cm circle settles the leg a few millimetres towards the
@@ -53,11 +55,6 @@ struct RangeFitConfig {
   /// leg's silhouette the range is not smooth in the pose at the noise's scale.
   double max_incidence = DegToRad(75.0);
   double edge_margin = 0.002;  ///< [m] a hit this close to a square leg's corner: not fitted
-  /// [angle increments] a beam's footprint: a beam whose footprint's edges do not meet the
-  /// same face of the same leg is not fitted. 0 (not checked): measured on data/scans, 1 (the
-  /// simulator's footprint) left 2 of a 5 cm leg's 4 beams at 2 m and raised x at 1-3 m from
-  /// 1.30x to 1.73x the bound.
-  double footprint = 0.0;
   double gate = 4.0;           ///< [sigmas] a range further than this from the prediction: not the leg's
   /// [m] a beam passing a round leg this close (at the current pose) and returning from
   /// beyond it holds the leg clear of its ray.
@@ -79,6 +76,7 @@ struct RangeFitResult {
   Status status = Status::kDisabled;
   Pose2 T_sensor_rack;   ///< the fitted pose, or the start when !applied
   bool applied = false;  ///< status kApplied; else the start stands
+  bool fitted = false;   ///< applied by FitRanges (the pose is the fit's), not RangeCovarianceAt
   /// The last round's steps fell below the tolerance; false: its iterations ran out, and the
   /// pose is the lowest cost they reached (downhill from the start).
   bool converged = false;
@@ -118,5 +116,11 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
 RangeFitResult RangeCovarianceAt(const RackModel& rack, const Scan& scan,
                                  const Pose2& T_sensor_rack, const RangeFitConfig& config,
                                  RangeFitScratch* scratch);
+
+/// The detector's (and the tracker's) stage: FitRanges on a rack with a round leg, or on every
+/// rack with config.square_legs; RangeCovarianceAt on the others.
+RangeFitResult RefineWithRanges(const RackModel& rack, const Scan& scan,
+                                const Pose2& T_sensor_rack_start, const RangeFitConfig& config,
+                                RangeFitScratch* scratch);
 
 }  // namespace rackdet
