@@ -320,6 +320,8 @@ DaemonConfig ParseDaemonConfig(std::string_view toml_text, const std::string& so
     ReadLog(r, &config.log);
   }
   top.RejectUnknown();
+  // One noise model: the range fit weighs the beams with the one eval's bound assumes.
+  config.detector.config.range_fit.noise = {config.sensor.sigma, config.sensor.sigma_rel};
   config.input.uri = ResolveUri(base_dir, config.input.uri);
   config.detector.models_dir = Resolve(base_dir, config.detector.models_dir);
   return config;
@@ -349,8 +351,10 @@ ConfigError ConfigOrigin::ErrorAt(const std::string& key, const std::string& rea
 }
 
 bool operator==(const DetectorSection& a, const DetectorSection& b) {
+  const RangeNoise &n = a.config.range_fit.noise, &m = b.config.range_fit.noise;
   return a.models_dir == b.models_dir && a.racks == b.racks && a.threads == b.threads &&
-         DifferingDetectorParams(a.config, b.config).empty();
+         DifferingDetectorParams(a.config, b.config).empty() && n.sigma == m.sigma &&
+         n.sigma_rel == m.sigma_rel;
 }
 
 bool operator==(const TrackingSection& a, const TrackingSection& b) {

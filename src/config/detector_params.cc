@@ -150,13 +150,10 @@ std::vector<DetectorParam> MakeParams() {
             RACKDET_FIELD(int, leg_fit.solver.max_iterations), In(1, 1000)),
       Param("leg_fit.solver", "step_tolerance", "m or rad",
             RACKDET_FIELD(double, leg_fit.solver.step_tolerance), Above(0, 1)),
-      // RangeFitConfig (after the leg fit: the ranges' maximum likelihood, the covariance)
+      // RangeFitConfig (after the leg fit: the ranges' maximum likelihood, the covariance);
+      // its noise model is [sensor]'s (config.cc), the one eval's bound uses
       Param("range_fit", "enabled", RACKDET_FIELD(bool, range_fit.enabled)),
       Param("range_fit", "square_legs", RACKDET_FIELD(bool, range_fit.square_legs)),
-      Param("range_fit", "noise_sigma", "m", RACKDET_FIELD(double, range_fit.noise.sigma),
-            Above(0, 1)),
-      Param("range_fit", "noise_sigma_rel", "", RACKDET_FIELD(double, range_fit.noise.sigma_rel),
-            In(0, 0.1)),
       Param("range_fit", "max_incidence", "rad", RACKDET_FIELD(double, range_fit.max_incidence),
             Above(0, 1.5707963267948966)),
       Param("range_fit", "edge_margin", "m", RACKDET_FIELD(double, range_fit.edge_margin),

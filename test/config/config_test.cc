@@ -408,6 +408,21 @@ round_leg_prior = 0.5
 [detector.leg_fit.solver]
 max_iterations = 30
 step_tolerance = 1e-9
+[detector.range_fit]
+enabled = false
+square_legs = true
+max_incidence = 1.2
+edge_margin = 0.003
+gate = 3.5
+huber = 1.5
+pass_margin = 0.004
+max_rounds = 4
+max_iterations = 20
+step_tolerance = 1e-7
+min_beams = 8
+min_legs = 3
+max_shift = 0.03
+max_rotation = 0.04
 [detector.legs]
 check_legs = false
 core_fraction = 0.6
@@ -507,7 +522,7 @@ coincident_leg = 0.6
 TEST(DetectorTablesTest, EachStageTableRoundTripsAndSetsOnlyItsOwnFields) {
   std::map<std::string, std::vector<const DetectorParam*>> tables;
   for (const DetectorParam& p : DetectorParams()) tables[p.table].push_back(&p);
-  EXPECT_EQ(tables.size(), 11u);  // [detector] and its ten stage tables
+  EXPECT_EQ(tables.size(), 12u);  // [detector] and its eleven stage tables
   for (const auto& [table, params] : tables) {
     std::string text = Header(*params.front());
     std::vector<std::string> names;
@@ -594,6 +609,17 @@ TEST(DetectorTablesTest, ConstraintsBetweenParametersFailAtAKeyTheFileSets) {
   EXPECT_NE(cells.reason().find("6000 cells across"), std::string::npos) << cells.what();
   // The default beta allows an alignment bonus just below it.
   EXPECT_NO_THROW(ParseDaemonConfig("[detector.matcher]\nalignment_bonus = 0.99\n", "t.toml"));
+}
+
+// [sensor]'s noise model is the range fit's: one model for the detector's weights and
+// covariance and for eval's bound; a change of it is a change of the detector section.
+TEST(DetectorTablesTest, SensorNoiseIsTheRangeFitsNoise) {
+  const DaemonConfig c = ParseDaemonConfig("[sensor]\nsigma = 0.02\nsigma_rel = 0.001\n", "s.toml");
+  EXPECT_EQ(c.detector.config.range_fit.noise.sigma, 0.02);
+  EXPECT_EQ(c.detector.config.range_fit.noise.sigma_rel, 0.001);
+  const DaemonConfig plain = ParseDaemonConfig("", "empty.toml");
+  EXPECT_EQ(plain.detector.config.range_fit.noise.sigma, SensorNoiseConfig{}.sigma);
+  EXPECT_NE(c.detector, plain.detector);
 }
 
 TEST(DetectorTablesTest, EmptyConfigurationIsTheExample) {

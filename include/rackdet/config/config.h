@@ -85,9 +85,11 @@ bool operator==(const TrackingSection& a, const TrackingSection& b);
 inline bool operator!=(const TrackingSection& a, const TrackingSection& b) { return !(a == b); }
 
 /// [sensor]: the sensor's range noise, sigma(r) = sqrt(sigma^2 + (sigma_rel * r)^2), as the
-/// simulator draws it (two independent Gaussians). rackdetd does not use it; `rackdet eval
-/// --config FILE` takes it for the Cramér-Rao bound of recordings that do not carry the
-/// simulator's noise line (real sensors). README ("Accuracy and speed") says how to measure it.
+/// simulator draws it (two independent Gaussians). The detector's range fit weighs the beams
+/// with it and reports its covariance under it (DetectorConfig::range_fit.noise is set from
+/// here); `rackdet eval --config FILE` takes it for the Cramér-Rao bound of recordings that do
+/// not carry the simulator's noise line (real sensors). README ("Accuracy and speed") says
+/// how to measure it.
 struct SensorNoiseConfig {
   double sigma = 0.010;      ///< [m] constant part, >= 0
   double sigma_rel = 0.002;  ///< [-] per metre of range, >= 0; not both 0
