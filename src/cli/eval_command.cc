@@ -341,6 +341,13 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
   for (const auto& [model, scenes] : noise_sources) {
     out << "  " << model << ": " << scenes.size() << (scenes.size() == 1 ? " log\n" : " logs\n");
   }
+  out << "Mean error along the line of sight (sensor to rack origin, + away; matched racks):";
+  for (const auto& [rack, los] : eval.line_of_sight()) {
+    std::snprintf(line, sizeof line, " %s %+.2f mm (%ld)", rack.c_str(), 1e3 * los.Mean(),
+                  los.racks);
+    out << line;
+  }
+  out << '\n';
 
   // Where the missed racks were lost.
   std::map<std::string, long> by_stage;
@@ -378,6 +385,9 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
     w.EndObject();
     w.Key("total");
     WriteStatsJson(w, total);
+    w.Key("line_of_sight_bias_m").BeginObject();
+    for (const auto& [rack, los] : eval.line_of_sight()) w.Key(rack).Number(los.Mean());
+    w.EndObject();
     w.Key("missed_by_stage").BeginObject();
     for (const auto& [stage, n] : by_stage) w.Key(stage).Int(n);
     w.EndObject();

@@ -124,6 +124,15 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
     BandStats& b = s.bands[static_cast<std::size_t>(bands[static_cast<std::size_t>(p.truth)])];
     if (counts[static_cast<std::size_t>(p.truth)]) ++b.found;
     b.errors.Add(p.ex, p.ey, p.eyaw);
+    {
+      const TruthRack& truth = record.truth[static_cast<std::size_t>(p.truth)];
+      const double range = std::hypot(truth.T_sensor_rack.x, truth.T_sensor_rack.y);
+      if (range > 0.0) {
+        LineOfSight& los = line_of_sight_[truth.rack];
+        los.sum += (p.ex * truth.T_sensor_rack.x + p.ey * truth.T_sensor_rack.y) / range;
+        ++los.racks;
+      }
+    }
     if (noise) b.crb.Add(crb[static_cast<std::size_t>(p.truth)], p.ex, p.ey, p.eyaw);
     if (!oracle_) continue;
     const TruthRack& truth = record.truth[static_cast<std::size_t>(p.truth)];

@@ -92,6 +92,14 @@ class Evaluation {
   const std::vector<ScoredLabel>& roi_labels() const { return roi_labels_; }
   const std::vector<RackModel>& models() const { return models_; }
   const std::vector<Failure>& failures() const { return failures_; }
+  /// Per rack type, the matched racks' mean error along the line of sight (sensor to the
+  /// rack's origin, + away from the sensor) and their number: a bias the RMSE does not show.
+  struct LineOfSight {
+    double sum = 0.0;  ///< [m]
+    long racks = 0;
+    double Mean() const { return racks ? sum / double(racks) : 0.0; }
+  };
+  const std::map<std::string, LineOfSight>& line_of_sight() const { return line_of_sight_; }
 
  private:
   std::vector<RackModel> models_;
@@ -100,6 +108,7 @@ class Evaluation {
   std::map<std::string, SceneStats> scenes_;
   std::vector<ScoredLabel> roi_labels_;
   std::vector<Failure> failures_;
+  std::map<std::string, LineOfSight> line_of_sight_;
 };
 
 /// The range noise the simulator wrote in a log's header comment ("... noise sigma 0.01 m +

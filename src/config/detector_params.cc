@@ -153,7 +153,6 @@ std::vector<DetectorParam> MakeParams() {
       // RangeFitConfig (after the leg fit: the ranges' maximum likelihood, the covariance);
       // its noise model is [sensor]'s (config.cc), the one eval's bound uses
       Param("range_fit", "enabled", RACKDET_FIELD(bool, range_fit.enabled)),
-      Param("range_fit", "square_legs", RACKDET_FIELD(bool, range_fit.square_legs)),
       Param("range_fit", "max_incidence", "rad", RACKDET_FIELD(double, range_fit.max_incidence),
             Above(0, 1.5707963267948966)),
       Param("range_fit", "edge_margin", "m", RACKDET_FIELD(double, range_fit.edge_margin),

@@ -60,6 +60,11 @@ PlacedRackModel::PlacedRackModel(const RackModel& rack, const Pose2& T_sensor_ra
   Place(rack, T_sensor_rack);
 }
 
+void PlacedRackModel::Reserve(std::size_t legs, std::size_t panels) {
+  centers_.reserve(legs);
+  panels_.reserve(panels);
+}
+
 void PlacedRackModel::Place(const RackModel& rack, const Pose2& T_sensor_rack) {
   rack_ = &rack;
   T_ = T_sensor_rack;
@@ -181,6 +186,42 @@ RayOnRack PlacedRackModel::CastAt(const Point2& dir, int leg_index, int face) co
   out.gradient = Eigen::Vector3d(normal.x(), normal.y(),
                                  normal.y() * arm.x() - normal.x() * arm.y()) / nd;
   return out;
+}
+
+double PlacedRackModel::LegReach(std::size_t leg_index, const Point2& dir,
+                                 Eigen::Vector3d* gradient) const {
+  const RackLeg& leg = rack_->legs[leg_index];
+  const Point2& c = centers_[leg_index];
+  const Point2 origin(T_.x, T_.y);
+  // s(v) = cross(v, dir) is a point's signed distance from the ray's line; a point v moving
+  // with the rack has d s / d(x, y, yaw) = (dir_y, -dir_x, -dir.(v - t)).
+  const auto s_grad = [&](const Point2& v) {
+    return Eigen::Vector3d(dir.y(), -dir.x(), -dir.dot(v - origin));
+  };
+  const double half = 0.5 * leg.size;
+  if (leg.shape == RackLeg::Shape::kRound) {
+    const double cross = c.x() * dir.y() - c.y() * dir.x();
+    if (gradient) *gradient = (cross < 0.0 ? 1.0 : -1.0) * s_grad(c);  // of half - |cross|
+    return half - std::abs(cross);
+  }
+  // A square: its corners' distances from the line; it is cleared by moving the nearer
+  // extreme corner across it.
+  Point2 lo_v = c, hi_v = c;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const double a : {-half, half}) {
+    for (const double b : {-half, half}) {
+      const Point2 v(c.x() + c_ * a - s_ * b, c.y() + s_ * a + c_ * b);
+      const double sv = v.x() * dir.y() - v.y() * dir.x();
+      if (sv < lo) lo = sv, lo_v = v;
+      if (sv > hi) hi = sv, hi_v = v;
+    }
+  }
+  if (hi <= -lo) {
+    if (gradient) *gradient = s_grad(hi_v);
+    return hi;
+  }
+  if (gradient) *gradient = -s_grad(lo_v);
+  return -lo;
 }
 
 void PlacedRackModel::BeamsNearLegs(const Scan& scan, double margin,

@@ -52,6 +52,7 @@ Detector::Detector(std::vector<RackPipeline> racks, const DetectorConfig& config
     MultiReferenceIcp single(std::move(outline), outline_config);
     models_.push_back(p.model);
     max_legs_ = std::max(max_legs_, p.model.legs.size());
+    max_panels_ = std::max(max_panels_, p.model.panels.size());
     yaw_periods_.push_back(p.model.YawPeriod());
     racks_.push_back(Rack{std::move(p), std::move(matcher), std::move(multi), std::move(single)});
   }
@@ -209,7 +210,7 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
   for (SlotScratch& s : scratch.slots) {
     s.leg_fit.Reserve(points, max_legs_);
     s.leg_check.Reserve(max_legs_);
-    s.range_fit.Reserve(points);
+    s.range_fit.Reserve(points, max_legs_, max_panels_);
   }
   scratch.arbitration.Reserve(slots);
   // The ICP's buffers, one set per task that may run at once.
@@ -230,11 +231,9 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
              &slot.leg_fit);  // Eqs. (7)-(9), leg fit
   if (verdict == RoiVerdict::kDetected && scan && config_.method == DetectionMethod::kProposed &&
       config_.range_fit.enabled) {
-    // Square legs: the leg fit's pose stands (RangeFitConfig::square_legs), with the range
-    // model's covariance there.
     const RangeFitResult fit =
-        RefineWithRanges(model, *scan, h.refined.T_sensor_rack, config_.range_fit, &slot.range_fit);
-    h.refined.range_fit = fit.fitted;
+        FitRanges(model, *scan, h.refined.T_sensor_rack, config_.range_fit, &slot.range_fit);
+    h.refined.range_fit = fit.applied;
     h.refined.range_beams = fit.beams;
     h.refined.covariance = fit.covariance;
     h.refined.T_sensor_rack = fit.T_sensor_rack;

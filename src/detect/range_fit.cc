@@ -36,25 +36,27 @@ void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) 
     const double u =
         (static_cast<double>(scan.ranges[beam]) - hit.range) / config.noise.Sigma(hit.range);
     if (std::abs(u) > config.gate) continue;
-    s.ties.push_back({static_cast<int>(k), hit.leg, hit.face});
+    s.ties.push_back({static_cast<std::int32_t>(k), static_cast<std::int16_t>(hit.leg),
+                      static_cast<std::int16_t>(hit.face)});
   }
-  // Beams that passed a round leg: a return beyond where the ray meets (or nearly meets) it.
+  // Beams that passed a leg: a return from beyond the leg's centre (no ray enters a leg
+  // further than that) whose line crosses the leg, or nearly does.
   const RackModel& rack = *s.placed.rack();
   for (std::size_t leg = 0; leg < rack.legs.size(); ++leg) {
-    if (rack.legs[leg].shape != RackLeg::Shape::kRound) continue;
-    const double radius = 0.5 * rack.legs[leg].size;
     const Point2& c = s.placed.leg_center(leg);
+    const double reach_bound = 0.5 * rack.legs[leg].size * std::sqrt(2.0) + config.pass_margin;
     for (std::size_t k = 0; k < s.beams.size(); ++k) {
       const auto beam = static_cast<std::size_t>(s.beams[k]);
       if (!scan.IsValid(beam)) continue;
       const Point2& d = s.dirs[k];
       const double along = c.dot(d);
-      const double q = std::abs(c.x() * d.y() - c.y() * d.x());
-      if (!(along > radius) || q > radius + config.pass_margin) continue;
-      const double near = along - std::sqrt(std::max(0.0, radius * radius - q * q));
+      if (!(along > reach_bound) || std::abs(c.x() * d.y() - c.y() * d.x()) > reach_bound)
+        continue;
+      if (s.placed.LegReach(leg, d) < -config.pass_margin) continue;
       const double r = static_cast<double>(scan.ranges[beam]);
-      if (r - near <= config.gate * config.noise.Sigma(near)) continue;  // the leg's own return
-      s.ties.push_back({static_cast<int>(k), static_cast<int>(leg), RangeFitScratch::kPassed});
+      if (r - along <= config.gate * config.noise.Sigma(along)) continue;  // the leg's own
+      s.ties.push_back({static_cast<std::int32_t>(k), static_cast<std::int16_t>(leg),
+                        RangeFitScratch::kPassed});
     }
   }
 }
@@ -75,26 +77,28 @@ double Rho(double u, const RangeFitConfig& config, double* weight) {
   return k * a - 0.5 * k * k;
 }
 
-// A beam that passed round leg tie.leg: the circle's reach into the ray, q the distance of
-// its centre c from the ray, u = max(0, radius - q) / sigma_t, sigma_t half the beam's
-// footprint at the centre's range. Its cost u^2 / 2 is zero where the ray clears the leg.
+// A beam that passed leg tie.leg: how far the leg's outline reaches across the ray
+// (LegReach), u = max(0, reach) / sigma_t, sigma_t half the beam's footprint at the leg's
+// range. Its cost u^2 / 2 is zero where the ray clears the leg. Within sigma_t of touching
+// it, it is the silhouette's measurement of where the leg ends, and its information counts
+// in the covariance (without it a square leg seen face-on would have no lateral information,
+// which the fit does have).
 void AddPassed(const Scan& scan, const RangeFitScratch& s, const RangeFitScratch::Tie& tie,
                Normal* out) {
-  const RackLeg& leg = s.placed.rack()->legs[static_cast<std::size_t>(tie.leg)];
-  const Point2& c = s.placed.leg_center(static_cast<std::size_t>(tie.leg));
+  const auto leg = static_cast<std::size_t>(tie.leg);
   const Point2& d = s.dirs[static_cast<std::size_t>(tie.beam)];
-  const double cross = c.x() * d.y() - c.y() * d.x();  // signed distance of c from the ray
-  const double reach = 0.5 * leg.size - std::abs(cross);
-  if (!(reach > 0.0) || !(c.dot(d) > 0.0)) return;
-  const double sigma_t = std::max(1e-4, 0.5 * scan.angle_increment * c.dot(d));
-  const double u = reach / sigma_t;
-  // d|cross|/dc = sign(cross) (d_y, -d_x); c moves by (dx, dy) + dyaw perp(c - t).
-  const Point2 g = (cross < 0.0 ? -1.0 : 1.0) * Point2(d.y(), -d.x());
-  const Point2 arm = c - Point2(s.placed.pose().x, s.placed.pose().y);
-  // u falls as |cross| grows: J = -d|cross|/dpose / sigma_t; the residual to drive to 0 is u.
-  const Eigen::Vector3d J =
-      Eigen::Vector3d(g.x(), g.y(), g.y() * arm.x() - g.x() * arm.y()) / sigma_t;
+  Eigen::Vector3d grad;
+  const double reach = s.placed.LegReach(leg, d, &grad);
+  const double along = s.placed.leg_center(leg).dot(d);
+  if (!(along > 0.0)) return;
+  const double sigma_t = std::max(1e-4, 0.5 * scan.angle_increment * along);
+  if (!(reach > -sigma_t)) return;
+  // Linearized: reach + grad.step; the residual u is driven to 0 by J = -grad / sigma_t.
+  const Eigen::Vector3d J = -grad / sigma_t;
   const Eigen::Matrix3d JJ = J * J.transpose();
+  out->fisher += JJ;
+  if (!(reach > 0.0)) return;
+  const double u = reach / sigma_t;
   out->weighted += JJ;
   out->rhs += u * J;
   out->cost += 0.5 * u * u;
@@ -182,7 +186,8 @@ void Finish(const Normal& normal, RangeFitResult* result) {
 
 }  // namespace
 
-void RangeFitScratch::Reserve(std::size_t beams_per_scan) {
+void RangeFitScratch::Reserve(std::size_t beams_per_scan, std::size_t legs, std::size_t panels) {
+  placed.Reserve(legs, panels);
   beams.reserve(beams_per_scan);
   dirs.reserve(beams_per_scan);
   ties.reserve(beams_per_scan);
@@ -266,37 +271,7 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
   }
 
   Finish(normal, &result);
-  if (result.applied) result.T_sensor_rack = pose, result.fitted = true;
-  return result;
-}
-
-RangeFitResult RefineWithRanges(const RackModel& rack, const Scan& scan,
-                                const Pose2& T_sensor_rack_start, const RangeFitConfig& config,
-                                RangeFitScratch* scratch) {
-  const bool round = std::any_of(rack.legs.begin(), rack.legs.end(), [](const RackLeg& leg) {
-    return leg.shape == RackLeg::Shape::kRound;
-  });
-  return round || config.square_legs
-             ? FitRanges(rack, scan, T_sensor_rack_start, config, scratch)
-             : RangeCovarianceAt(rack, scan, T_sensor_rack_start, config, scratch);
-}
-
-RangeFitResult RangeCovarianceAt(const RackModel& rack, const Scan& scan,
-                                 const Pose2& T_sensor_rack, const RangeFitConfig& config,
-                                 RangeFitScratch* scratch) {
-  RangeFitResult result;
-  result.T_sensor_rack = T_sensor_rack;
-  if (!config.enabled || rack.legs.empty()) return result;
-  RangeFitScratch& s = *scratch;
-  PrepareBeams(rack, scan, T_sensor_rack, config, s);
-  Select(scan, s, config);
-  const Normal normal = Accumulate(scan, s, config);
-  if (normal.beams < std::max(3, config.min_beams) || CountBits(normal.legs) < config.min_legs) {
-    result.status = RangeFitResult::Status::kTooFewBeams;
-    return result;
-  }
-  result.converged = true;
-  Finish(normal, &result);
+  if (result.applied) result.T_sensor_rack = pose;
   return result;
 }
 

@@ -27,18 +27,16 @@ const char* TrackStateName(TrackState state) {
 namespace {
 
 constexpr std::size_t kOdomBuffer = 512;  // samples kept: 10 s at 50 Hz
-// The detector's last stage on the tracker's own measurement (range_fit.h): on round legs
-// the pose of maximum likelihood of the ranges and its covariance, which then are the
-// measurement's. On square legs, and where the ranges do not measure the rack (too few
-// beams, a singular information), the leg fit's pose stands with its own covariance: the
-// ranges' information at its pose leaves out the silhouettes it was fitted to, which is
-// not its spread (measured on data/scans/docking: taken as the measurement's covariance on
-// rack-a UST-10LX, it let the track follow a wrong fit, 82 % available on the approach).
+
+// The detector's last stage on the tracker's own measurement (range_fit.h): the pose of
+// maximum likelihood of the ranges and its covariance, which then are the measurement's.
+// Where the ranges do not measure the rack (too few beams, a singular information, a fit
+// that would move far) the leg fit's pose stands with its own covariance.
 void RefineByRanges(const RackModel& model, const Scan& scan, const RangeFitConfig& config,
                     RangeFitScratch* scratch, LegPoseFit* z) {
   if (!config.enabled) return;
-  const RangeFitResult fit = RefineWithRanges(model, scan, z->T_sensor_rack, config, scratch);
-  if (!fit.fitted) return;
+  const RangeFitResult fit = FitRanges(model, scan, z->T_sensor_rack, config, scratch);
+  if (!fit.applied) return;
   z->T_sensor_rack = fit.T_sensor_rack;
   z->covariance = fit.covariance;
 }

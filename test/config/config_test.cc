@@ -410,7 +410,6 @@ max_iterations = 30
 step_tolerance = 1e-9
 [detector.range_fit]
 enabled = false
-square_legs = true
 max_incidence = 1.2
 edge_margin = 0.003
 gate = 3.5

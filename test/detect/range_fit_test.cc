@@ -110,6 +110,42 @@ TEST(BeamModelTest, BeamsNearLegsCoverEveryHitAcrossTheScansEnds) {
   }
 }
 
+// LegReach: how far a leg's outline reaches across a ray's line, by construction and against
+// finite differences of the pose.
+TEST(BeamModelTest, LegReachIsTheClearanceAcrossTheRay) {
+  for (const RackModel& rack : {SquareRack(), RoundRack()}) {
+    const Pose2 T(2.0, 0.1, DegToRad(14.0));
+    const PlacedRackModel placed(rack, T);
+    const Point2 c = placed.leg_center(0);
+    const double half = 0.5 * rack.legs[0].size;
+    // Through the centre: a circle reaches its radius; a square at least its half side.
+    const Point2 to_centre = c.normalized();
+    const double through = placed.LegReach(0, to_centre);
+    if (rack.legs[0].shape == RackLeg::Shape::kRound) {
+      EXPECT_NEAR(through, half, 1e-12);
+    } else {
+      EXPECT_GE(through, half - 1e-12);
+      EXPECT_LE(through, half * std::sqrt(2.0) + 1e-12);
+    }
+    // A ray 3 cm beside the leg's centre passes it by 3 cm less the reach of its outline.
+    const double beside = std::atan2(c.y(), c.x()) + 0.03 / c.norm();
+    EXPECT_LT(placed.LegReach(0, Direction(beside)), 0.0);
+    // The gradient is the derivative of the reach.
+    const Point2 dir = Direction(std::atan2(c.y(), c.x()) + 0.004 / c.norm());
+    Eigen::Vector3d g;
+    const double at = placed.LegReach(0, dir, &g);
+    ASSERT_GT(at, 0.0);
+    for (int k = 0; k < 3; ++k) {
+      Pose2 plus = T, minus = T;
+      (k == 0 ? plus.x : k == 1 ? plus.y : plus.yaw) += 1e-7;
+      (k == 0 ? minus.x : k == 1 ? minus.y : minus.yaw) -= 1e-7;
+      const double numeric = (PlacedRackModel(rack, plus).LegReach(0, dir) -
+                              PlacedRackModel(rack, minus).LegReach(0, dir)) / 2e-7;
+      EXPECT_NEAR(g(k), numeric, 1e-6) << rack.name << ", component " << k;
+    }
+  }
+}
+
 // Monte Carlo over seeded scans of the simulator (its whole noise model: Gaussian ranges,
 // angle jitter, dropouts, spurious returns, mixed pixels, 1 mm steps), the rack `distance`
 // ahead (+-0.3 m lateral, +-20 deg), the fit started 3 mm / 3 mrad off the truth; beside it
@@ -236,26 +272,6 @@ TEST(RangeFitTest, TooFewBeamsLeaveTheStart) {
   EXPECT_EQ(fit.T_sensor_rack.x, start.x);
   EXPECT_EQ(fit.T_sensor_rack.y, start.y);
   EXPECT_TRUE(fit.covariance.isZero(0.0));
-}
-
-// The detector's stage: on square legs the pose stands and only the covariance is taken;
-// on round legs the pose is the fit's.
-TEST(RangeFitTest, RefineWithRangesMovesOnlyRoundLegRacks) {
-  const SensorSpec sensor = *SensorPreset("ust10lx");
-  for (const RackModel& rack : {SquareRack(), RoundRack()}) {
-    const Pose2 truth(1.6, 0.1, DegToRad(10.0));
-    RaycastScene scene;
-    scene.AddRackParts(rack, truth, 0);
-    const Scan scan = SimulateScanExact(sensor, scene, Pose2());
-    const Pose2 start(1.603, 0.098, truth.yaw + 0.002);
-    RangeFitScratch scratch;
-    const RangeFitResult r = RefineWithRanges(rack, scan, start, RangeFitConfig{}, &scratch);
-    ASSERT_TRUE(r.applied) << rack.name;
-    EXPECT_GT(r.covariance(0, 0), 0.0);
-    const bool round = rack.legs[0].shape == RackLeg::Shape::kRound;
-    EXPECT_EQ(r.fitted, round);
-    EXPECT_NEAR(r.T_sensor_rack.x, round ? truth.x : start.x, 1e-4) << rack.name;
-  }
 }
 
 }  // namespace

@@ -59,6 +59,9 @@ class PlacedRackModel {
   /// `rack` is not owned and must outlive this.
   PlacedRackModel(const RackModel& rack, const Pose2& T_sensor_rack);
   void Place(const RackModel& rack, const Pose2& T_sensor_rack);
+  /// Grows the buffers for racks of up to `legs` legs and `panels` panels (Place then
+  /// allocates nothing).
+  void Reserve(std::size_t legs, std::size_t panels);
 
   /// The first part of the rack the ray from the sensor origin along the unit direction
   /// `dir` (sensor frame) meets.
@@ -72,6 +75,12 @@ class PlacedRackModel {
   /// silhouette gets the range of its closest approach to the circle (continuous with the
   /// circle's at the tangent), cos_incidence 0 and that range's gradient.
   RayOnRack CastAt(const Point2& dir, int leg, int face) const;
+
+  /// How far leg `leg` reaches across the line of the ray along `dir` [m]: > 0, the line
+  /// crosses the leg's outline, and moving the leg this far across the ray clears it; < 0,
+  /// the line passes the leg by that much. (Whether the leg is ahead is not looked at.) Its
+  /// gradient over the pose (x, y, yaw) goes to *gradient when not null.
+  double LegReach(std::size_t leg, const Point2& dir, Eigen::Vector3d* gradient = nullptr) const;
 
   /// Appends to *beams the indices of `scan`'s beams whose ray passes within `margin` [m] of
   /// a leg (a superset of the beams that can hit one), increasing and each once. Legs the

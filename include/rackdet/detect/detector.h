@@ -129,6 +129,7 @@ class Detector {
   std::vector<RackModel> models_;
   std::vector<double> yaw_periods_;  ///< [rad] models_[i].YawPeriod()
   std::size_t max_legs_ = 0;         ///< of any rack type
+  std::size_t max_panels_ = 0;       ///< of any rack type
   mutable ScratchPool scratch_;
 };
 

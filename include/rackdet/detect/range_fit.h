@@ -33,6 +33,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <vector>
 
 #include "rackdet/core/types.h"
@@ -42,14 +43,6 @@ namespace rackdet {
 
 struct RangeFitConfig {
   bool enabled = true;
-  /// Move the pose of racks whose legs are all square too (else only their covariance is
-  /// taken, at the leg fit's pose). On a flat face a point's distance to the face's line is
-  /// the range error times the cosine of the incidence, so the leg fit is a range fit there
-  /// already, and it holds what ranges alone do not: where the leg's silhouette is. Measured
-  /// on data/scans: on square legs the range fit raised x at 1-3 m from 0.90-1.20x the bound
-  /// to 1.03-1.36x and lost 16 racks to the leg check; on round legs it lowers x at 0-1 m from
-  /// 2.4-2.8x to 1.0x.
-  bool square_legs = false;
   RangeNoise noise;  ///< the sensor's (the defaults: the simulator's, about a TiM571's)
   /// [rad] beams meeting the surface more obliquely than this are not fitted: near a round
   /// leg's silhouette the range is not smooth in the pose at the noise's scale.
@@ -76,7 +69,6 @@ struct RangeFitResult {
   Status status = Status::kDisabled;
   Pose2 T_sensor_rack;   ///< the fitted pose, or the start when !applied
   bool applied = false;  ///< status kApplied; else the start stands
-  bool fitted = false;   ///< applied by FitRanges (the pose is the fit's), not RangeCovarianceAt
   /// The last round's steps fell below the tolerance; false: its iterations ran out, and the
   /// pose is the lowest cost they reached (downhill from the start).
   bool converged = false;
@@ -88,19 +80,20 @@ struct RangeFitResult {
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
 };
 
-/// FitRanges' working memory, one per thread calling it.
+/// FitRanges' working memory, one per thread calling it. Once Reserve'd for the scan's beams
+/// and the racks' legs and panels, a fit allocates nothing (unless more ties than beams).
 struct RangeFitScratch {
   PlacedRackModel placed;
   std::vector<int> beams;       ///< candidate beams (near a leg at the start)
   std::vector<Point2> dirs;     ///< their unit directions, sensor frame
   struct Tie {
-    int beam = 0;  ///< index into `beams`
-    int leg = 0;
-    int face = -1;  ///< RayOnRack::face; kPassed: the beam passed the leg
+    std::int32_t beam = 0;  ///< index into `beams`
+    std::int16_t leg = 0;
+    std::int16_t face = -1;  ///< RayOnRack::face; kPassed: the beam passed the leg
   };
-  static constexpr int kPassed = -2;
+  static constexpr std::int16_t kPassed = -2;
   std::vector<Tie> ties, previous;  ///< this round's beams on legs, and the last round's
-  void Reserve(std::size_t beams_per_scan);
+  void Reserve(std::size_t beams_per_scan, std::size_t legs, std::size_t panels);
 };
 
 /// The maximum-likelihood pose of `rack` from `scan`'s ranges, started at T_sensor_rack_start.
@@ -108,19 +101,5 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
                          const RangeFitConfig& config, RangeFitScratch* scratch);
 RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack_start,
                          const RangeFitConfig& config = {});
-
-/// The covariance the range fit would report at T_sensor_rack, without moving it: the beams
-/// selected there (as a round of the fit selects them), their inverse Fisher information
-/// inflated by chi^2 per degree of freedom. applied: there were enough beams and legs and
-/// the information is regular; T_sensor_rack is returned as given.
-RangeFitResult RangeCovarianceAt(const RackModel& rack, const Scan& scan,
-                                 const Pose2& T_sensor_rack, const RangeFitConfig& config,
-                                 RangeFitScratch* scratch);
-
-/// The detector's (and the tracker's) stage: FitRanges on a rack with a round leg, or on every
-/// rack with config.square_legs; RangeCovarianceAt on the others.
-RangeFitResult RefineWithRanges(const RackModel& rack, const Scan& scan,
-                                const Pose2& T_sensor_rack_start, const RangeFitConfig& config,
-                                RangeFitScratch* scratch);
 
 }  // namespace rackdet
