@@ -166,6 +166,8 @@ std::vector<DetectorParam> MakeParams() {
             In(1, 1000)),
       Param("range_fit", "step_tolerance", "m or rad",
             RACKDET_FIELD(double, range_fit.step_tolerance), Above(0, 1)),
+      Param("range_fit", "cost_tolerance", "", RACKDET_FIELD(double, range_fit.cost_tolerance),
+            In(0, 1)),
       Param("range_fit", "min_beams", "", RACKDET_FIELD(int, range_fit.min_beams), In(3, 100000)),
       Param("range_fit", "min_legs", "", RACKDET_FIELD(int, range_fit.min_legs), In(1, 100)),
       Param("range_fit", "max_shift", "m", RACKDET_FIELD(double, range_fit.max_shift), In(0, 1)),

@@ -54,7 +54,10 @@ double EnterSegment(const Point2& a, const Point2& b, const Point2& d) {
 
 }  // namespace
 
-double RangeNoise::Sigma(double range) const { return std::hypot(sigma, sigma_rel * range); }
+double RangeNoise::Sigma(double range) const {
+  const double proportional = sigma_rel * range;
+  return std::sqrt(sigma * sigma + proportional * proportional);  // no hypot: in the fit's loop
+}
 
 PlacedRackModel::PlacedRackModel(const RackModel& rack, const Pose2& T_sensor_rack) {
   Place(rack, T_sensor_rack);

@@ -11,11 +11,27 @@ namespace {
 
 constexpr double kHuge = 1e300;
 
+// A symmetric 3x3 sum of w J J^T, its upper triangle: half the work of a full one in the
+// fit's inner loop.
+struct Sym3 {
+  double xx = 0, xy = 0, xt = 0, yy = 0, yt = 0, tt = 0;
+  void Add(double w, const Eigen::Vector3d& J) {
+    const double wx = w * J(0), wy = w * J(1);
+    xx += wx * J(0), xy += wx * J(1), xt += wx * J(2);
+    yy += wy * J(1), yt += wy * J(2), tt += w * J(2) * J(2);
+  }
+  Eigen::Matrix3d Full() const {
+    Eigen::Matrix3d m;
+    m << xx, xy, xt, xy, yy, yt, xt, yt, tt;
+    return m;
+  }
+};
+
 // One Gauss-Newton system over the tied beams at one pose.
 struct Normal {
-  Eigen::Matrix3d weighted = Eigen::Matrix3d::Zero();  // sum w J J^T
+  Sym3 weighted;                                       // sum w J J^T
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();       // sum w J u
-  Eigen::Matrix3d fisher = Eigen::Matrix3d::Zero();    // sum J J^T
+  Sym3 fisher;                                         // sum J J^T
   double chi2 = 0.0;                                   // sum u^2
   double cost = 0.0;                                   // sum rho(u), misses included
   int beams = 0;
@@ -95,11 +111,10 @@ void AddPassed(const Scan& scan, const RangeFitScratch& s, const RangeFitScratch
   if (!(reach > -sigma_t)) return;
   // Linearized: reach + grad.step; the residual u is driven to 0 by J = -grad / sigma_t.
   const Eigen::Vector3d J = -grad / sigma_t;
-  const Eigen::Matrix3d JJ = J * J.transpose();
-  out->fisher += JJ;
+  out->fisher.Add(1.0, J);
   if (!(reach > 0.0)) return;
   const double u = reach / sigma_t;
-  out->weighted += JJ;
+  out->weighted.Add(1.0, J);
   out->rhs += u * J;
   out->cost += 0.5 * u * u;
 }
@@ -127,10 +142,9 @@ Normal Accumulate(const Scan& scan, const RangeFitScratch& s, const RangeFitConf
     double w = 0.0;
     out.cost += Rho(u, config, &w);
     const Eigen::Vector3d J = hit.gradient / sigma;
-    const Eigen::Matrix3d JJ = J * J.transpose();
-    out.weighted += w * JJ;
+    out.weighted.Add(w, J);
     out.rhs += (w * u) * J;
-    out.fisher += JJ;
+    out.fisher.Add(1.0, J);
     out.chi2 += u * u;
     ++out.beams;
     if (tie.leg < 32) out.legs |= 1u << tie.leg;
@@ -159,8 +173,16 @@ void PrepareBeams(const RackModel& rack, const Scan& scan, const Pose2& start,
   s.placed.Place(rack, start);
   s.beams.clear();
   s.placed.BeamsNearLegs(scan, config.max_shift, &s.beams);
+  // A run of consecutive beams turns by one increment from beam to beam: one sine and cosine
+  // per run, not per beam.
   s.dirs.resize(s.beams.size());
+  const Point2 turn(std::cos(scan.angle_increment), std::sin(scan.angle_increment));
   for (std::size_t k = 0; k < s.beams.size(); ++k) {
+    if (k > 0 && s.beams[k] == s.beams[k - 1] + 1) {
+      const Point2& p = s.dirs[k - 1];
+      s.dirs[k] = Point2(turn.x() * p.x() - turn.y() * p.y(), turn.y() * p.x() + turn.x() * p.y());
+      continue;
+    }
     const double a = scan.Angle(static_cast<std::size_t>(s.beams[k]));
     s.dirs[k] = Point2(std::cos(a), std::sin(a));
   }
@@ -169,7 +191,7 @@ void PrepareBeams(const RackModel& rack, const Scan& scan, const Pose2& start,
 // The result's covariance, beams and residual from the normal equations at the solution:
 // status kApplied, or kSingular when the information is not regular.
 void Finish(const Normal& normal, RangeFitResult* result) {
-  const Eigen::LDLT<Eigen::Matrix3d> fisher(normal.fisher);
+  const Eigen::LDLT<Eigen::Matrix3d> fisher(normal.fisher.Full());
   if (fisher.info() != Eigen::Success || !(fisher.vectorD().minCoeff() > 0.0)) {
     result->status = RangeFitResult::Status::kSingular;
     return;
@@ -231,7 +253,7 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
     double lambda = 1e-4;
     for (int it = 0; it < config.max_iterations && !converged; ++it) {
       ++result.iterations;
-      Eigen::Matrix3d damped = normal.weighted;
+      Eigen::Matrix3d damped = normal.weighted.Full();
       damped.diagonal() *= 1.0 + lambda;
       const Eigen::LDLT<Eigen::Matrix3d> ldlt(damped);
       const Eigen::Vector3d step = ldlt.solve(normal.rhs);
@@ -247,18 +269,21 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
                          std::abs(step(2)) < config.step_tolerance;
       if (at_next.cost <= normal.cost && at_next.beams >= std::max(3, config.min_beams) &&
           CountBits(at_next.legs) >= config.min_legs) {
+        // A step that gains next to nothing in likelihood ends it too: a round leg's cost
+        // has a kink at each silhouette, along which LM would crawl.
+        const bool flat = normal.cost - at_next.cost < config.cost_tolerance;
         pose = next;
         normal = at_next;
         lambda = std::max(1e-9, 0.1 * lambda);
-        converged = small;
+        converged = small || flat;
       } else {
         lambda *= 10.0;
         converged = small || lambda > 1e8;  // no step downhill is left: a minimum
       }
     }
     s.placed.Place(rack, pose);
-    // The iterations ran out (a round leg's cost has a kink at each silhouette, where LM
-    // crawls): the pose is still the lowest cost found, from the start downhill.
+    // The iterations ran out: the pose is still the lowest cost found, downhill from the
+    // start.
     if (!converged) break;
     std::swap(s.ties, s.previous);
   }

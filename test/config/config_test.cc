@@ -418,6 +418,7 @@ pass_margin = 0.004
 max_rounds = 4
 max_iterations = 20
 step_tolerance = 1e-7
+cost_tolerance = 1e-3
 min_beams = 8
 min_legs = 3
 max_shift = 0.03

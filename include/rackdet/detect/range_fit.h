@@ -56,6 +56,10 @@ struct RangeFitConfig {
   int max_rounds = 3;      ///< beams tied to the surfaces they meet at the new pose, at most
   int max_iterations = 30;  ///< Levenberg-Marquardt steps per round
   double step_tolerance = 1e-6;  ///< [m or rad] converged when the step is below
+  /// [-] ... or when a step lowers the cost (half the sum of the squared normalized
+  /// residuals, a negative log-likelihood) by less than this: a gain of 1e-4 moves the pose
+  /// about a hundredth of its standard deviation.
+  double cost_tolerance = 1e-4;
   int min_beams = 6;             ///< fewer beams on the legs: the leg fit's pose stands
   int min_legs = 2;              ///< legs with a fitted beam, at least
   /// [m], [rad] a fit moving further than this from its start is not a polish (the start is
