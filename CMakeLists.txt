@@ -64,6 +64,7 @@ rackdet_add_layer(detect
     src/detect/internal/match_search.cc src/detect/internal/hit_grids.cc src/detect/roi_merge.cc
     src/detect/haar_cascade.cc src/detect/reference_view.cc src/detect/icp.cc
     src/detect/leg_fit.cc src/detect/beam_model.cc src/detect/range_fit.cc
+    src/detect/beam_verifier.cc
     src/detect/sliding_cascade.cc src/detect/roi_cascade.cc
     src/detect/leg_checks.cc src/detect/refinement.cc src/detect/hypothesis.cc
     src/detect/arbitration.cc src/detect/detector_config.cc src/detect/detector.cc
@@ -158,7 +159,7 @@ if(RACKDET_BUILD_TESTS)
     rackdet_add_gtest(${stage}_test SOURCES test/core/${stage}_test.cc LIBS rackdet_core ${_offline})
   endforeach()
   foreach(stage IN ITEMS raster template_matcher template_matcher_search roi_merge haar_cascade
-      icp leg_fit range_fit leg_checks arbitration detector)
+      icp leg_fit range_fit beam_verifier leg_checks arbitration detector)
     rackdet_add_gtest(${stage}_test SOURCES test/detect/${stage}_test.cc LIBS rackdet_detect ${_offline})
   endforeach()
   foreach(stage IN ITEMS scan_log scan_log_odometry model_io rosbag_reader rosbag_odometry

@@ -3,10 +3,12 @@
 // band with the oracle and the Cramér-Rao bound (the accuracy target) beside them, and the
 // cascade alone (confusion matrix, PR and ROC curves with AUC), as text, JSON (--json FILE)
 // and SVG plots (--plots DIR).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -169,6 +171,33 @@ void WriteStatsJson(daemon::JsonWriter& w, const SceneStats& s) {
   }
   w.EndObject();
   w.EndObject();
+}
+
+// Where the verifier's true and false hypotheses lie: the positives' lowest and 1st
+// percentile log-likelihood ratio, and how many negatives score below the lowest positive (what
+// a threshold there would remove without losing a rack).
+struct VerifierSummary {
+  long positives = 0, negatives = 0, negatives_below = 0;
+  double positive_min = std::numeric_limits<double>::quiet_NaN();
+  double positive_p1 = std::numeric_limits<double>::quiet_NaN();
+};
+
+VerifierSummary SummarizeVerifier(const std::vector<ScoredLabel>& labels) {
+  VerifierSummary s;
+  std::vector<double> positive;
+  for (const ScoredLabel& l : labels) {
+    if (l.positive) positive.push_back(l.score);
+  }
+  std::sort(positive.begin(), positive.end());
+  s.positives = static_cast<long>(positive.size());
+  s.negatives = static_cast<long>(labels.size()) - s.positives;
+  if (positive.empty()) return s;
+  s.positive_min = positive.front();
+  s.positive_p1 = positive[positive.size() / 100];
+  for (const ScoredLabel& l : labels) {
+    if (!l.positive && l.score < s.positive_min) ++s.negatives_below;
+  }
+  return s;
 }
 
 void WriteCurveJson(daemon::JsonWriter& w, const std::vector<std::pair<double, double>>& curve) {
@@ -371,6 +400,19 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
                 labels.size(), cm.tp, cm.fp, cm.tn, cm.fn, Fmt("%.4f", cm.Precision()).c_str(),
                 Fmt("%.4f", cm.Recall()).c_str(), Fmt("%.4f", cm.F1()).c_str(), Fmt("%.4f", auc).c_str());
   out << line;
+
+  // The beam verifier, on the hypotheses that reached it.
+  const std::vector<ScoredLabel>& verified = eval.verifier_labels();
+  const auto verifier_pr = PrCurve(verified);
+  const VerifierSummary vs = SummarizeVerifier(verified);
+  out << "\nBeam verifier (log-likelihood ratio of rack / no rack), on the refined hypotheses "
+         "(positive: refined pose on a truth rack)\n";
+  std::snprintf(line, sizeof line,
+                "  hypotheses %zu (positive %ld) | positives' LLR min %s, 1st percentile %s | "
+                "negatives below the positives' minimum: %ld of %ld\n",
+                verified.size(), vs.positives, Fmt("%.1f", vs.positive_min).c_str(),
+                Fmt("%.1f", vs.positive_p1).c_str(), vs.negatives_below, vs.negatives);
+  out << line;
   if (skipped > 0) out << "\n" << skipped << " malformed record(s) skipped\n";
 
   if (const auto& json_path = o.json_path) {
@@ -402,6 +444,14 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
     WriteCurveJson(w, pr);
     w.Key("roc_curve");
     WriteCurveJson(w, roc);
+    w.EndObject();
+    w.Key("verifier").BeginObject();
+    w.Key("hypotheses").Uint(verified.size());
+    w.Key("positives").Int(vs.positives);
+    w.Key("positive_min_llr").Number(vs.positive_min);
+    w.Key("negatives_below_positive_min").Int(vs.negatives_below);
+    w.Key("pr_curve");
+    WriteCurveJson(w, verifier_pr);
     w.EndObject();
     w.EndObject();
     std::ofstream f(*json_path);
@@ -455,6 +505,9 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
                  RenderLinePlotSvg("Cascade ROC on merged ROIs (AUC " + Fmt("%.4f", auc) + ")",
                                    "false positive rate", "true positive rate",
                                    {{"cascade", roc}, {"chance", {{0.0, 0.0}, {1.0, 1.0}}}}));
+    WriteSvgFile(*dir + "/verifier-pr.svg",
+                 RenderLinePlotSvg("Beam verifier precision-recall on refined hypotheses", "recall",
+                                   "precision", {{"verifier", verifier_pr}}));
   }
   (void)err;
   return 0;

@@ -201,6 +201,15 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
       if (truth.rack == rack.name && OnTruth(rack, truth.T_sensor_rack, roi.T_sensor_rack, match_)) positive = true;
     }
     roi_labels_.push_back({roi.cascade_score, positive, roi.accepted});
+    if (std::isnan(roi.beam_llr)) continue;
+    // The verifier: each hypothesis it judged, labelled by whether its refined pose is on a
+    // truth rack of its type.
+    bool on_truth = false;
+    for (const TruthRack& truth : record.truth) {
+      if (truth.rack == rack.name && OnTruth(rack, truth.T_sensor_rack, roi.T_refined, match_))
+        on_truth = true;
+    }
+    verifier_labels_.push_back({roi.beam_llr, on_truth, roi.verdict != RoiVerdict::kBeamEvidence});
   }
 }
 

@@ -90,6 +90,9 @@ class Evaluation {
   SceneStats Total() const;
   /// One label per ROI the cascade judged: positive if it lies on a truth rack of its type.
   const std::vector<ScoredLabel>& roi_labels() const { return roi_labels_; }
+  /// One label per hypothesis the beam verifier judged (score: its log-likelihood ratio):
+  /// positive if its refined pose lies on a truth rack of its type.
+  const std::vector<ScoredLabel>& verifier_labels() const { return verifier_labels_; }
   const std::vector<RackModel>& models() const { return models_; }
   const std::vector<Failure>& failures() const { return failures_; }
   /// Per rack type, the matched racks' mean error along the line of sight (sensor to the
@@ -107,6 +110,7 @@ class Evaluation {
   bool oracle_;
   std::map<std::string, SceneStats> scenes_;
   std::vector<ScoredLabel> roi_labels_;
+  std::vector<ScoredLabel> verifier_labels_;
   std::vector<Failure> failures_;
   std::map<std::string, LineOfSight> line_of_sight_;
 };

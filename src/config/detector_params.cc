@@ -173,6 +173,18 @@ std::vector<DetectorParam> MakeParams() {
       Param("range_fit", "max_shift", "m", RACKDET_FIELD(double, range_fit.max_shift), In(0, 1)),
       Param("range_fit", "max_rotation", "rad", RACKDET_FIELD(double, range_fit.max_rotation),
             In(0, 1)),
+      // BeamVerifierConfig (the beams' evidence, after the range fit)
+      Param("verifier", "enabled", RACKDET_FIELD(bool, verifier.enabled)),
+      Param("verifier", "reject", RACKDET_FIELD(bool, verifier.reject)),
+      Param("verifier", "min_llr", "", RACKDET_FIELD(double, verifier.min_llr), In(-1e6, 1e6)),
+      Param("verifier", "gate", "sigmas", RACKDET_FIELD(double, verifier.gate), Above(0, 100)),
+      Param("verifier", "outlier", "", RACKDET_FIELD(double, verifier.outlier), Above(0, 1)),
+      Param("verifier", "dropout", "", RACKDET_FIELD(double, verifier.dropout), Above(0, 1)),
+      Param("verifier", "no_echo", "", RACKDET_FIELD(double, verifier.no_echo), Above(0, 0.999)),
+      Param("verifier", "edge", "m", RACKDET_FIELD(double, verifier.edge), In(0, 0.1)),
+      Param("verifier", "free_margin", "m", RACKDET_FIELD(double, verifier.free_margin),
+            In(0, 0.5)),
+      Param("verifier", "adjacent", "", RACKDET_FIELD(double, verifier.adjacent), Above(0, 1)),
       // LegCheckConfig (the leg evidence check)
       Param("legs", "check_legs", RACKDET_FIELD(bool, check_legs)),
       Param("legs", "core_fraction", "", RACKDET_FIELD(double, legs.core_fraction), Above(0, 1)),

@@ -238,6 +238,15 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
     h.refined.covariance = fit.covariance;
     h.refined.T_sensor_rack = fit.T_sensor_rack;
   }
+  if (verdict == RoiVerdict::kDetected && scan && config_.method == DetectionMethod::kProposed &&
+      config_.verifier.enabled) {
+    const BeamEvidence ev =
+        ScoreBeams(model, *scan, h.refined.T_sensor_rack, config_.range_fit.noise,
+                   config_.verifier, &slot.range_fit.placed, &slot.range_fit.beams);
+    h.refined.beam_llr = o.beam_llr = ev.llr;
+    if (config_.verifier.reject && ev.llr < config_.verifier.min_llr)
+      verdict = RoiVerdict::kBeamEvidence;
+  }
   o.T_refined = h.refined.T_sensor_rack;
   o.fit_error = h.refined.fit_error;
   if (verdict == RoiVerdict::kDetected && scan && beams && config_.check_legs) {

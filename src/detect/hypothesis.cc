@@ -9,6 +9,7 @@ const char* VerdictName(RoiVerdict v) {
     case RoiVerdict::kFewInliers: return "few-inliers";
     case RoiVerdict::kFitError: return "fit-error";
     case RoiVerdict::kIcpShift: return "icp-shift";
+    case RoiVerdict::kBeamEvidence: return "beam-evidence";
     case RoiVerdict::kLegAbsent: return "leg-absent";
     case RoiVerdict::kFewLegs: return "few-legs";
     case RoiVerdict::kUnexplained: return "leg-unexplained";

@@ -59,6 +59,7 @@ void WriteSensorFrameFields(JsonWriter& w, const Detection& d) {
   w.Key("inliers").Int(d.inliers);
   w.Key("leg_fit").Bool(d.leg_fit);
   w.Key("range_fit").Bool(d.range_fit);
+  w.Key("beam_llr").Number(d.beam_llr);
   // The per-scan covariance (range_fit.h); null when the range model had too few beams.
   w.Key("cov");
   if (d.covariance.isZero(0.0)) {

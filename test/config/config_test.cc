@@ -334,7 +334,7 @@ ParamValue OtherValue(const DetectorParam& p) {
     }
     case Type::kReal: {
       const double v = std::get<double>(d);
-      for (const double c : {v * 1.5, v * 0.5, (p.min + p.max) / 2}) {
+      for (const double c : {v * 1.5, v * 0.5, v + 1.0, (p.min + p.max) / 2}) {
         if (c != v && c <= p.max && (c > p.min || (!p.min_open && c == p.min))) return c;
       }
       break;
@@ -423,6 +423,17 @@ min_beams = 8
 min_legs = 3
 max_shift = 0.03
 max_rotation = 0.04
+[detector.verifier]
+enabled = false
+reject = true
+min_llr = -5
+gate = 3.5
+outlier = 0.02
+dropout = 0.02
+no_echo = 0.2
+edge = 0.004
+free_margin = 0.05
+adjacent = 0.1
 [detector.legs]
 check_legs = false
 core_fraction = 0.6
@@ -522,7 +533,7 @@ coincident_leg = 0.6
 TEST(DetectorTablesTest, EachStageTableRoundTripsAndSetsOnlyItsOwnFields) {
   std::map<std::string, std::vector<const DetectorParam*>> tables;
   for (const DetectorParam& p : DetectorParams()) tables[p.table].push_back(&p);
-  EXPECT_EQ(tables.size(), 12u);  // [detector] and its eleven stage tables
+  EXPECT_EQ(tables.size(), 13u);  // [detector] and its twelve stage tables
   for (const auto& [table, params] : tables) {
     std::string text = Header(*params.front());
     std::vector<std::string> names;

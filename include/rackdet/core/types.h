@@ -212,6 +212,9 @@ struct Detection {
   /// [m^2, m rad, rad^2] covariance of (x, y, yaw) of T_sensor_rack: the range fit's (its
   /// inverse Fisher information); zero when the range fit did not apply.
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  /// The beams' log-likelihood ratio for the rack at this pose (beam_verifier.h); 0 when the
+  /// verifier did not run.
+  double beam_llr = 0.0;
 
   Pose2 T_rack_sensor() const { return T_sensor_rack.Inverse(); }
 };

@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "rackdet/detect/beam_verifier.h"
 #include "rackdet/detect/icp.h"
 #include "rackdet/detect/leg_checks.h"
 #include "rackdet/detect/leg_fit.h"
@@ -70,6 +71,9 @@ struct DetectorConfig {
   /// After the leg fit (the proposed method, Detect() only: needs the ranges): the pose of
   /// maximum likelihood of the ranges the beams measured (range_fit.h), and its covariance.
   RangeFitConfig range_fit;
+  /// Then (the proposed method, Detect() only) the beams' evidence for the rack at its pose,
+  /// from the sensor's physics (beam_verifier.h), under range_fit's noise model.
+  BeamVerifierConfig verifier;
   bool check_legs = true;           ///< the leg evidence check (Detect() only: needs the beams)
   LegCheckConfig legs;
 };

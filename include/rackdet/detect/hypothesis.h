@@ -3,6 +3,8 @@
 // where its legs stand. One value per ROI, written by the one task that handles the ROI.
 #pragma once
 
+#include <limits>
+
 #include <vector>
 
 #include "rackdet/core/types.h"
@@ -18,6 +20,7 @@ enum class RoiVerdict {
   kFewInliers,     ///< fewer inlier pairs than min_inliers
   kFitError,       ///< the fit's RMS error above the limit for its range
   kIcpShift,       ///< ICP moved the ROI further than max_icp_shift
+  kBeamEvidence,   ///< the beams' evidence for the rack below min_llr (beam_verifier.h)
   kLegAbsent,      ///< a beam passes through where a leg should stand
   kFewLegs,        ///< fewer free-standing legs than min_present
   kUnexplained,    ///< a leg in view neither stands free nor is hidden by something closer
@@ -38,6 +41,9 @@ struct RoiOutcome {
   RoiVerdict verdict = RoiVerdict::kCascade;
   Pose2 T_refined;            ///< after ICP and the leg fit (the coarse pose if ICP did not run)
   double fit_error = 0.0;     ///< [m] ICP's RMS error, if it ran
+  /// The beams' log-likelihood ratio for the rack at T_refined (beam_verifier.h); NaN if
+  /// the hypothesis did not get that far.
+  double beam_llr = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// A leg of a hypothesis where its refined pose puts it, in the sensor frame.

@@ -1,0 +1,77 @@
+// A rack hypothesis against the whole scan, from the sensor's physics: the log-likelihood
+// ratio of the beams under "this rack stands here" against "no rack here".
+//
+// Every beam whose ray meets a leg of the rack model at the pose (beam_model.h) predicts a
+// return at the leg's range h. What it measured, r, tells the two hypotheses apart:
+//   - r well short of h (more than `gate` sigmas): something nearer hides the leg. Under both
+//     hypotheses alike: no evidence (an occluder is as likely in front of a rack as of
+//     nothing).
+//   - r within the gate of h: a hit. Under "rack" its density is the sensor's Gaussian about
+//     h; under "no rack" the beam goes on to some background, taken uniform over (h, range
+//     max]: log N(r; h, sigma) + log(range_max - h), a few units per beam at 10 mm.
+//   - r well beyond h, or no echo, on a beam that crosses the leg's outline by less than half
+//     its footprint (plus `edge` for the pose's error): it may have missed the leg. No
+//     evidence.
+//   - r well beyond h: the beam went through where the leg should stand. Under "rack" only an
+//     outlier explains it (probability `outlier`), under "no rack" it is what happens:
+//     log(outlier / (1 - no_echo)).
+//   - no echo: a dropout under "rack" (`dropout`), an open background under "no rack"
+//     (`no_echo`): log(dropout / no_echo).
+// And the legs stand free: the rack has nothing within `free_margin` of a leg at scan
+// height. A beam passing beside a leg (its line within free_margin of the outline) that
+// returns at the leg's depth hit something touching the leg (a wall it is flush with, the
+// wider object it is part of): likely without a rack there, unlikely with one:
+// log(adjacent) per such beam.
+// The sum is the hypothesis' evidence; a detection needs `min_llr`. The number of beams a
+// leg should get at its range, its occlusion and the sensor's noise all come from the model,
+// not from fixed counts.
+//
+// Pure computation; allocation-free once the scratch has grown.
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "rackdet/core/types.h"
+#include "rackdet/detect/beam_model.h"
+
+namespace rackdet {
+
+struct BeamVerifierConfig {
+  bool enabled = true;  ///< compute the evidence (reported as Detection::beam_llr)
+  /// Refute hypotheses with less evidence than min_llr. Off: the evidence is reported, the
+  /// leg checks (leg_checks.h) decide. Measured on data/scans with 0: false detections 7 -> 5
+  /// in 3500 scans, recall 99.54 % -> 99.53 %, held out and on the real recordings no
+  /// change; but of two racks whose legs stand 1 cm apart one is refuted (each leg has the
+  /// other rack's leg beside it, which the free-standing term counts against it).
+  bool reject = false;
+  double min_llr = 0.0;  ///< with `reject`: 0, the rack is the likelier (even priors)
+  double gate = 4.0;          ///< [sigmas] a hit's window about the predicted range
+  double outlier = 0.01;      ///< [-] P(a return beyond a leg that stands there)
+  double dropout = 0.01;      ///< [-] P(no echo from a leg that stands there)
+  double no_echo = 0.1;       ///< [-] P(no echo past the leg's range with no rack there)
+  /// [m] a beam crossing a leg's outline by less than half its footprint plus this (the
+  /// pose's error) may have missed the leg: a return beyond it there is no evidence.
+  double edge = 0.003;
+  double free_margin = 0.04;  ///< [m] around a leg nothing of the rack stands at scan height
+  double adjacent = 0.05;     ///< [-] P(a return touching a free-standing leg)
+};
+
+struct BeamEvidence {
+  double llr = 0.0;      ///< the sum (see the file comment)
+  int hits = 0;          ///< beams on a leg within the gate
+  int occluded = 0;      ///< beams short of a leg
+  int through = 0;       ///< beams through a leg (a return beyond it)
+  int no_echo = 0;       ///< beams through a leg without an echo
+  int edge = 0;          ///< beams at a leg's silhouette returning beyond it (no evidence)
+  int adjacent = 0;      ///< beams beside a leg returning at its depth
+};
+
+/// The evidence of `rack` at T_sensor_rack in `scan` under the sensor's `noise`. `placed`
+/// and `beams` are working memory (their buffers are reused).
+BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack,
+                        const RangeNoise& noise, const BeamVerifierConfig& config,
+                        PlacedRackModel* placed, std::vector<int>* beams);
+
+}  // namespace rackdet

@@ -1,0 +1,71 @@
+// A rack hypothesis against the whole scan (see beam_verifier.h).
+#include "rackdet/detect/beam_verifier.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rackdet {
+
+BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack,
+                        const RangeNoise& noise, const BeamVerifierConfig& config,
+                        PlacedRackModel* placed, std::vector<int>* beams) {
+  BeamEvidence ev;
+  placed->Place(rack, T_sensor_rack);
+  beams->clear();
+  placed->BeamsNearLegs(scan, config.free_margin, beams);
+  const double range_max = scan.range_max > 0.0 ? scan.range_max : 30.0;
+  const double log_through = std::log(config.outlier / (1.0 - config.no_echo));
+  const double log_no_echo = std::log(config.dropout / config.no_echo);
+  const double log_adjacent = std::log(config.adjacent);
+  const double log_norm = -0.5 * std::log(2.0 * kPi);
+  for (const int b : *beams) {
+    const auto i = static_cast<std::size_t>(b);
+    const float raw = scan.ranges[i];
+    if (std::isnan(raw) || (std::isfinite(raw) && raw < scan.range_min)) continue;  // invalid
+    const bool echo = std::isfinite(raw) && raw <= scan.range_max;
+    const double r = static_cast<double>(raw);
+    const double a = scan.Angle(i);
+    const Point2 dir(std::cos(a), std::sin(a));
+    const RayOnRack hit = placed->Cast(dir);
+    if (hit.on_leg()) {
+      const double h = hit.range;
+      const double sigma = noise.Sigma(h);
+      // A beam whose line crosses the leg by less than half its footprint (plus the pose's
+      // few millimetres) may have missed it: a return beyond says nothing there.
+      const double edge = 0.5 * scan.angle_increment * h + config.edge;
+      const bool at_edge = placed->LegReach(static_cast<std::size_t>(hit.leg), dir) < edge;
+      if ((!echo || r > h + config.gate * sigma) && at_edge) {
+        ++ev.edge;
+      } else if (!echo) {
+        ++ev.no_echo;
+        ev.llr += log_no_echo;
+      } else if (r < h - config.gate * sigma) {
+        ++ev.occluded;
+      } else if (r <= h + config.gate * sigma) {
+        ++ev.hits;
+        const double u = (r - h) / sigma;
+        ev.llr += log_norm - std::log(sigma) - 0.5 * u * u + std::log(std::max(sigma, range_max - h));
+      } else {
+        ++ev.through;
+        ev.llr += log_through;
+      }
+      continue;
+    }
+    if (hit.what != RayOnRack::What::kNothing || !echo) continue;  // a panel, or open space
+    // Beside a leg: a return at its depth touches it.
+    for (std::size_t leg = 0; leg < rack.legs.size(); ++leg) {
+      const double reach = placed->LegReach(leg, dir);
+      if (reach >= 0.0 || reach < -config.free_margin) continue;
+      const double depth = placed->leg_center(leg).dot(dir);
+      const double half = 0.5 * rack.legs[leg].size;
+      if (std::abs(r - depth) <= half + config.gate * noise.Sigma(depth)) {
+        ++ev.adjacent;
+        ev.llr += log_adjacent;
+        break;
+      }
+    }
+  }
+  return ev;
+}
+
+}  // namespace rackdet
