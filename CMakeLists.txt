@@ -81,8 +81,8 @@ rackdet_add_layer(sensors
   PUBLIC rackdet_core
   PRIVATE rackdet_formats)  # replay: reads recorded logs as if live
 rackdet_add_layer(sim
-  SOURCES src/sim/raycast.cc src/sim/simulator.cc src/sim/world.cc src/sim/docking_run.cc
-    src/sim/sensor_emulators.cc
+  SOURCES src/sim/raycast.cc src/sim/simulator.cc src/sim/world.cc src/sim/look_alike.cc
+    src/sim/look_alike_items.cc src/sim/docking_run.cc src/sim/sensor_emulators.cc
   PUBLIC rackdet_core
   PRIVATE rackdet_sensors)  # the emulators speak the sensors' protocols
 rackdet_add_layer(train

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "sim/internal/docking_run.h"
+#include "sim/internal/look_alike.h"
 #include "sim/internal/sim_common.h"
 #include "sim/internal/world.h"
 
@@ -517,7 +518,7 @@ internal::DockingMotion DockingMotionOf(const ScenarioConfig& config, const Worl
 }  // namespace
 
 std::vector<std::string> ScenarioNames() {
-  return {"dock-approach", "under-rack", "aisle", "clutter-negative", "docking-run"};
+  return {"dock-approach", "under-rack", "aisle", "clutter-negative", "docking-run", "look-alike"};
 }
 
 int DockingRunScans(const ScenarioConfig& config, double dwell) {
@@ -565,6 +566,10 @@ void SimulateScenario(const ScenarioConfig& config, const std::function<void(Sim
   } else if (name == "clutter-negative") {
     world = ClutterWorld(config, world_rng);
     poses = DriveApproaches(world.tables, world.table_half_x, config.scans, dt, motion_rng);
+  } else if (name == "look-alike") {
+    internal::LookAlikeWorld a = internal::MakeLookAlikeWorld(config, world_rng);
+    poses = internal::DriveLookAlike(a, config.scans, dt, motion_rng);
+    world = std::move(a.world);
   } else if (name == "docking-run") {
     world = DockWorld(config, world_rng);
     docking.emplace(DockingMotionOf(config, world, motion_rng));

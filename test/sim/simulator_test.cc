@@ -390,7 +390,7 @@ TEST(SimulateScenario, UnderRackStaysUnder) {
 // a true rack with a person's legs inside looked occupied).
 TEST(SimulateScenario, NothingStandsBetweenARacksLegs) {
   int clutter_points = 0;
-  for (const std::string scenario : {"dock-approach", "under-rack", "aisle"}) {
+  for (const std::string scenario : {"dock-approach", "under-rack", "aisle", "look-alike"}) {
     for (std::uint64_t seed = 1; seed <= 12; ++seed) {
       const ScenarioConfig c = Config(scenario, 150, seed);
       for (const SimFrame& f : SimulateScenario(c)) {
@@ -407,7 +407,7 @@ TEST(SimulateScenario, NothingStandsBetweenARacksLegs) {
           }
           const Pose2 T_rack_sensor = t.T_sensor_rack.Inverse();
           for (std::size_t k = 0; k < points.size(); ++k) {
-            if (objects[k] != kBeamClutter) continue;
+            if (objects[k] != kBeamClutter && ObjectLookAlikeKind(objects[k]) < 0) continue;
             ++clutter_points;
             const Point2 q = T_rack_sensor * points[k];
             EXPECT_FALSE(std::abs(q.x()) < hx && std::abs(q.y()) < hy)
@@ -448,6 +448,57 @@ TEST(SimulateScenario, ClutterNegativeHasNoRack) {
     }
     EXPECT_GT(clutter, 100);  // a room full of things
   }
+}
+
+// Things that look like racks, every kind of them in view, and real racks of both types
+// among them; only the real racks are truth, and the robot comes close to the look-alikes.
+TEST(SimulateScenario, LookAlikeShowsEveryKindBesideRealRacks) {
+  for (const std::uint64_t seed : {3u, 9u}) {
+    const ScenarioConfig c = Config("look-alike", 300, seed);
+    const auto frames = SimulateScenario(c);
+    ASSERT_EQ(frames.size(), 300u);
+    std::vector<int> returns(kLookAlikeKinds, 0);
+    std::set<std::string> types;
+    int visible = 0;  // truth racks with 3 legs or more in view
+    double closest_look_alike = 1e9;
+    for (const SimFrame& f : frames) {
+      ASSERT_FALSE(f.truth.empty()) << "seed " << seed << " t " << f.scan.stamp;
+      for (std::size_t t = 0; t < f.truth.size(); ++t) {
+        types.insert(f.truth[t].rack);
+        visible += f.legs_visible[t] >= 3 ? 1 : 0;
+      }
+      const Points2 points = ScanToPoints(f.scan);
+      const std::vector<int> objects = PointObjects(f.scan, f.beam_objects);
+      for (std::size_t k = 0; k < points.size(); ++k) {
+        const int kind = ObjectLookAlikeKind(objects[k]);
+        if (kind < 0) continue;
+        ++returns[static_cast<std::size_t>(kind)];
+        if (kind != static_cast<int>(LookAlike::kPerson))
+          closest_look_alike = std::min(closest_look_alike, points[k].norm());
+      }
+      ExpectLegPointsOnLegs(f, c.racks, "look-alike seed " + std::to_string(seed));
+    }
+    for (int kind = 0; kind < kLookAlikeKinds; ++kind)
+      EXPECT_GT(returns[static_cast<std::size_t>(kind)], 100) << "seed " << seed << " kind " << kind;
+    EXPECT_EQ(types.size(), 2u) << "seed " << seed << ": every rack type is placed";
+    EXPECT_GT(visible, 20) << "seed " << seed;
+    // The first episode approaches a look-alike head-on, up to under it or 0.3-0.6 m before it.
+    EXPECT_LT(closest_look_alike, 1.2) << "seed " << seed;
+  }
+}
+
+TEST(SimulateScenario, LookAlikeObjectIds) {
+  std::set<int> ids;
+  for (int kind = 0; kind < kLookAlikeKinds; ++kind) {
+    const int id = LookAlikeObject(static_cast<LookAlike>(kind));
+    ids.insert(id);
+    EXPECT_EQ(ObjectLookAlikeKind(id), kind);
+    EXPECT_EQ(ObjectRackIndex(id), -1);
+    EXPECT_EQ(ObjectLegIndex(id), -1);
+  }
+  EXPECT_EQ(ids.size(), static_cast<std::size_t>(kLookAlikeKinds));
+  for (const int id : {kBeamClutter, kBeamNoReturn, kBeamArtifact, 0, RackPartObject(3, 2)})
+    EXPECT_EQ(ObjectLookAlikeKind(id), -1) << id;
 }
 
 TEST(SimulateScenario, InvalidBeamsNeverBecomePoints) {

@@ -18,6 +18,9 @@
 //                     SimFrame::truth_rack_index gives it for each truth rack; 0 is the
 //                     target rack in dock-approach, under-rack and docking-run).
 //   kBeamClutter (-1) a true surface return from anything else (walls, boxes, people, tables)
+//   <= kBeamLookAlike a true surface return from a rack look-alike of the look-alike
+//                     scenario: LookAlikeObject(kind) = -16 - kind; the other scenarios
+//                     tag their tables, pallets and people as clutter
 //   kBeamNoReturn     no point: no echo (inf), dropout, or invalid (nan, below range_min)
 //   kBeamArtifact     a point that lies on no surface: a mixed pixel or a spurious return
 // "Which points truly lie on the rack's legs": beams with ObjectRackIndex(id) == rack and
@@ -39,6 +42,25 @@ namespace rackdet {
 constexpr int kBeamClutter = -1;
 constexpr int kBeamNoReturn = -2;
 constexpr int kBeamArtifact = -3;
+
+/// What the look-alike scenario places that looks like a rack (object ids above).
+enum class LookAlike {
+  kPallet,     ///< EUR or US block pallet: 9 blocks, or a solid box when loaded
+  kTable,      ///< four legs, spacings unlike (or 10-20 cm off) a rack's
+  kChair,      ///< four thin legs 0.38-0.48 m apart
+  kShelving,   ///< a row of upright posts
+  kCart,       ///< four casters, some with a side panel
+  kPerson,     ///< a pair of legs, standing or walking
+  kOtherRack,  ///< a rack type's legs on a footprint 15-40 % larger or smaller
+};
+constexpr int kLookAlikeKinds = 7;
+constexpr int kBeamLookAlike = -16;  ///< LookAlikeObject(kPallet); the others below it
+inline int LookAlikeObject(LookAlike kind) { return kBeamLookAlike - static_cast<int>(kind); }
+/// The look-alike kind of an object id (0 .. kLookAlikeKinds - 1), -1 for anything else.
+inline int ObjectLookAlikeKind(int object) {
+  const int kind = kBeamLookAlike - object;
+  return kind >= 0 && kind < kLookAlikeKinds ? kind : -1;
+}
 
 /// The names SensorPreset knows: "tim571", "ust10lx", "r2000".
 std::vector<std::string> SensorPresetNames();
@@ -95,7 +117,7 @@ int CountVisibleLegs(const std::vector<int>& beam_objects, int rack_index, int m
 std::vector<int> PointObjects(const Scan& scan, const std::vector<int>& beam_objects);
 
 /// The scenarios SimulateScenario knows: "dock-approach", "under-rack", "aisle",
-/// "clutter-negative", "docking-run".
+/// "clutter-negative", "docking-run", "look-alike".
 std::vector<std::string> ScenarioNames();
 
 /// A whole run. The world (racks, walls, clutter, people) is drawn once from the seed; the
@@ -119,6 +141,16 @@ std::vector<std::string> ScenarioNames();
 ///     with a translation scale error (+-3 %), a rotation scale error (+-2 %) and a yaw-rate
 ///     bias (+-0.2 deg/s while moving), drawn per run from a stream of the seed of its own.
 ///     The target is world rack 0 and within range all along: truth[0] of every frame.
+///   look-alike: a walled warehouse area (18-22 x 11-13 m) full of things that look like
+///     racks (LookAlike: pallets, tables, chairs, shelving uprights with a wall or nothing
+///     behind, carts, people, racks of other sizes, several of each), with 2-3 real racks
+///     (every type given at least once) among them, most with a rack of another size beside
+///     them. The robot alternates between head-on approaches, as dock-approach's (from
+///     1.8-2.6 m before the face to under a table, a cart or a rack, or to 0.3-0.6 m before
+///     a pallet), to a look-alike, then to a real rack, and passes along a lane through the
+///     middle at 0.4-0.7 m/s past a real rack; the first approach is to a look-alike. Dock
+///     targets stand 1.3-3.2 m beside the lane, anything else anywhere. Only the real racks
+///     are truth.
 struct ScenarioConfig {
   std::string scenario = "dock-approach";
   SensorSpec sensor;  ///< e.g. *SensorPreset("tim571")

@@ -45,7 +45,7 @@ struct World {
   std::vector<Person> people;
   std::vector<Rect> occupied;
   std::vector<Rect> rack_footprints;  ///< racks' leg extents, which people walk around
-  std::vector<Pose2> tables;  ///< clutter-negative: the tables' frames, to drive under
+  std::vector<Pose2> tables;          ///< clutter-negative: the tables' frames, to drive under
   std::vector<double> table_half_x;
 };
 
