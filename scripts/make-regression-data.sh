@@ -9,9 +9,10 @@
 # made on data/scans (100 gives the set README.md reports as "held out"). It prints each
 # command it runs, then the files and their total size, and fails above 14 MB.
 #
-# The set: dock-approach and under-rack for rack-a and rack-b, aisle and clutter-negative,
-# each with a SICK TiM571 (15 Hz) and a Hokuyo UST-10LX (40 Hz); a few hundred scans each
-# (a whole docking approach takes ~12 s: 180 TiM571 scans, 480 UST-10LX scans). Default
+# The set: dock-approach and under-rack for rack-a and rack-b, aisle, clutter-negative and
+# look-alike (rack look-alikes, a few real racks among them), each with a SICK TiM571
+# (15 Hz) and a Hokuyo UST-10LX (40 Hz); a few hundred scans each (a whole docking
+# approach takes ~12 s: 180 TiM571 scans, 480 UST-10LX scans). Default
 # noise; ranges in 1 mm steps, written with 4 decimals. In docking/: one continuous
 # docking-run per rack and sensor (the staging pose to the lift pose, then 3 s standing
 # still; 50 Hz wheel odometry, the sensor 0.25 m ahead of the base), for the tracker.
@@ -61,6 +62,8 @@ sim aisle            rack-a tim571  300 31 "aisle-tim571.log.gz"
 sim aisle            rack-a ust10lx 300 32 "aisle-ust10lx.log.gz"
 sim clutter-negative rack-a tim571  300 41 "clutter-negative-tim571.log.gz"
 sim clutter-negative rack-a ust10lx 240 42 "clutter-negative-ust10lx.log.gz"
+sim look-alike       rack-a tim571  300 61 "look-alike-tim571.log.gz"
+sim look-alike       rack-a ust10lx 300 62 "look-alike-ust10lx.log.gz"
 
 docking rack-a tim571  51
 docking rack-a ust10lx 52
