@@ -18,6 +18,7 @@ BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_
   const double log_no_echo = std::log(config.dropout / config.no_echo);
   const double log_adjacent = std::log(config.adjacent);
   const double log_norm = -0.5 * std::log(2.0 * kPi);
+  unsigned touched = 0;  // legs with a return touching them (bit per leg, the first 32)
   for (const int b : *beams) {
     const auto i = static_cast<std::size_t>(b);
     const float raw = scan.ranges[i];
@@ -60,11 +61,13 @@ BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_
       const double half = 0.5 * rack.legs[leg].size;
       if (std::abs(r - depth) <= half + config.gate * noise.Sigma(depth)) {
         ++ev.adjacent;
-        ev.llr += log_adjacent;
+        if (leg < 32) touched |= 1u << leg;
         break;
       }
     }
   }
+  // Whether a leg stands free is one fact per leg, however many beams show it.
+  for (; touched; touched &= touched - 1) ev.llr += log_adjacent;
   return ev;
 }
 

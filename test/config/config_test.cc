@@ -425,7 +425,7 @@ max_shift = 0.03
 max_rotation = 0.04
 [detector.verifier]
 enabled = false
-reject = true
+reject = false
 min_llr = -5
 gate = 3.5
 outlier = 0.02

@@ -21,7 +21,8 @@
 // height. A beam passing beside a leg (its line within free_margin of the outline) that
 // returns at the leg's depth hit something touching the leg (a wall it is flush with, the
 // wider object it is part of): likely without a rack there, unlikely with one:
-// log(adjacent) per such beam.
+// log(adjacent) per leg so touched (whether a leg stands free is one fact, however many
+// beams show it; per beam, two racks parked 1 cm apart would refute each other).
 // The sum is the hypothesis' evidence; a detection needs `min_llr`. The number of beams a
 // leg should get at its range, its occlusion and the sensor's noise all come from the model,
 // not from fixed counts.
@@ -40,12 +41,12 @@ namespace rackdet {
 
 struct BeamVerifierConfig {
   bool enabled = true;  ///< compute the evidence (reported as Detection::beam_llr)
-  /// Refute hypotheses with less evidence than min_llr. Off: the evidence is reported, the
-  /// leg checks (leg_checks.h) decide. Measured on data/scans with 0: false detections 7 -> 5
-  /// in 3500 scans, recall 99.54 % -> 99.53 %, held out and on the real recordings no
-  /// change; but of two racks whose legs stand 1 cm apart one is refuted (each leg has the
-  /// other rack's leg beside it, which the free-standing term counts against it).
-  bool reject = false;
+  /// Refute hypotheses with less evidence than min_llr (after the range fit, before the leg
+  /// checks of leg_checks.h, which still run). Off: the evidence is only reported. Measured
+  /// (README, "No phantom racks"): data/scans 7 -> 6 false detections in 3500 scans, recall
+  /// 99.54 % -> 99.53 %; look-alike-tim571 15 -> 12 false in 300 scans; held out and on the
+  /// real recordings no change.
+  bool reject = true;
   double min_llr = 0.0;  ///< with `reject`: 0, the rack is the likelier (even priors)
   double gate = 4.0;          ///< [sigmas] a hit's window about the predicted range
   double outlier = 0.01;      ///< [-] P(a return beyond a leg that stands there)
@@ -55,7 +56,7 @@ struct BeamVerifierConfig {
   /// pose's error) may have missed the leg: a return beyond it there is no evidence.
   double edge = 0.003;
   double free_margin = 0.04;  ///< [m] around a leg nothing of the rack stands at scan height
-  double adjacent = 0.05;     ///< [-] P(a return touching a free-standing leg)
+  double adjacent = 0.05;     ///< [-] P(something touching a free-standing leg), per leg
 };
 
 struct BeamEvidence {
@@ -65,7 +66,7 @@ struct BeamEvidence {
   int through = 0;       ///< beams through a leg (a return beyond it)
   int no_echo = 0;       ///< beams through a leg without an echo
   int edge = 0;          ///< beams at a leg's silhouette returning beyond it (no evidence)
-  int adjacent = 0;      ///< beams beside a leg returning at its depth
+  int adjacent = 0;      ///< beams beside a leg returning at its depth (the llr counts legs)
 };
 
 /// The evidence of `rack` at T_sensor_rack in `scan` under the sensor's `noise`. `placed`
