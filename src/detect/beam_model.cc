@@ -59,6 +59,20 @@ double RangeNoise::Sigma(double range) const {
   return std::sqrt(sigma * sigma + proportional * proportional);  // no hypot: in the fit's loop
 }
 
+void BeamDirections(const Scan& scan, const std::vector<int>& beams, Points2* dirs) {
+  dirs->resize(beams.size());
+  const Point2 turn(std::cos(scan.angle_increment), std::sin(scan.angle_increment));
+  for (std::size_t k = 0; k < beams.size(); ++k) {
+    if (k > 0 && beams[k] == beams[k - 1] + 1) {
+      const Point2& p = (*dirs)[k - 1];
+      (*dirs)[k] = Point2(turn.x() * p.x() - turn.y() * p.y(), turn.y() * p.x() + turn.x() * p.y());
+      continue;
+    }
+    const double a = scan.Angle(static_cast<std::size_t>(beams[k]));
+    (*dirs)[k] = Point2(std::cos(a), std::sin(a));
+  }
+}
+
 PlacedRackModel::PlacedRackModel(const RackModel& rack, const Pose2& T_sensor_rack) {
   Place(rack, T_sensor_rack);
 }

@@ -8,25 +8,25 @@ namespace rackdet {
 
 BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack,
                         const RangeNoise& noise, const BeamVerifierConfig& config,
-                        PlacedRackModel* placed, std::vector<int>* beams) {
+                        PlacedRackModel* placed, std::vector<int>* beams, Points2* dirs) {
   BeamEvidence ev;
   placed->Place(rack, T_sensor_rack);
   beams->clear();
   placed->BeamsNearLegs(scan, config.free_margin, beams);
+  BeamDirections(scan, *beams, dirs);
   const double range_max = scan.range_max > 0.0 ? scan.range_max : 30.0;
   const double log_through = std::log(config.outlier / (1.0 - config.no_echo));
   const double log_no_echo = std::log(config.dropout / config.no_echo);
   const double log_adjacent = std::log(config.adjacent);
   const double log_norm = -0.5 * std::log(2.0 * kPi);
   unsigned touched = 0;  // legs with a return touching them (bit per leg, the first 32)
-  for (const int b : *beams) {
-    const auto i = static_cast<std::size_t>(b);
+  for (std::size_t k = 0; k < beams->size(); ++k) {
+    const auto i = static_cast<std::size_t>((*beams)[k]);
     const float raw = scan.ranges[i];
     if (std::isnan(raw) || (std::isfinite(raw) && raw < scan.range_min)) continue;  // invalid
     const bool echo = std::isfinite(raw) && raw <= scan.range_max;
     const double r = static_cast<double>(raw);
-    const double a = scan.Angle(i);
-    const Point2 dir(std::cos(a), std::sin(a));
+    const Point2& dir = (*dirs)[k];
     const RayOnRack hit = placed->Cast(dir);
     if (hit.on_leg()) {
       const double h = hit.range;

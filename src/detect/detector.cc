@@ -242,7 +242,8 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
       config_.verifier.enabled) {
     const BeamEvidence ev =
         ScoreBeams(model, *scan, h.refined.T_sensor_rack, config_.range_fit.noise,
-                   config_.verifier, &slot.range_fit.placed, &slot.range_fit.beams);
+                   config_.verifier, &slot.range_fit.placed, &slot.range_fit.beams,
+                   &slot.range_fit.dirs);
     h.refined.beam_llr = o.beam_llr = ev.llr;
     if (config_.verifier.reject && ev.llr < config_.verifier.min_llr)
       verdict = RoiVerdict::kBeamEvidence;

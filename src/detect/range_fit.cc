@@ -173,19 +173,7 @@ void PrepareBeams(const RackModel& rack, const Scan& scan, const Pose2& start,
   s.placed.Place(rack, start);
   s.beams.clear();
   s.placed.BeamsNearLegs(scan, config.max_shift, &s.beams);
-  // A run of consecutive beams turns by one increment from beam to beam: one sine and cosine
-  // per run, not per beam.
-  s.dirs.resize(s.beams.size());
-  const Point2 turn(std::cos(scan.angle_increment), std::sin(scan.angle_increment));
-  for (std::size_t k = 0; k < s.beams.size(); ++k) {
-    if (k > 0 && s.beams[k] == s.beams[k - 1] + 1) {
-      const Point2& p = s.dirs[k - 1];
-      s.dirs[k] = Point2(turn.x() * p.x() - turn.y() * p.y(), turn.y() * p.x() + turn.x() * p.y());
-      continue;
-    }
-    const double a = scan.Angle(static_cast<std::size_t>(s.beams[k]));
-    s.dirs[k] = Point2(std::cos(a), std::sin(a));
-  }
+  BeamDirections(scan, s.beams, &s.dirs);
 }
 
 // The result's covariance, beams and residual from the normal equations at the solution:

@@ -22,7 +22,8 @@ const Pose2 kRack(2.0, 0.1, DegToRad(10.0));
 BeamEvidence Score(const RackModel& rack, const Scan& scan, const Pose2& T) {
   PlacedRackModel placed;
   std::vector<int> beams;
-  return ScoreBeams(rack, scan, T, RangeNoise{}, BeamVerifierConfig{}, &placed, &beams);
+  Points2 dirs;
+  return ScoreBeams(rack, scan, T, RangeNoise{}, BeamVerifierConfig{}, &placed, &beams, &dirs);
 }
 
 Scan Exact(const RaycastScene& scene) {

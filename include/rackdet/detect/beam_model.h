@@ -51,6 +51,10 @@ struct RayOnRack {
   bool on_leg() const { return what == What::kLeg; }
 };
 
+/// The unit directions (sensor frame) of `scan`'s beams `beams` into *dirs: one sine and
+/// cosine per run of consecutive beams, the others turned by one increment from the last.
+void BeamDirections(const Scan& scan, const std::vector<int>& beams, Points2* dirs);
+
 /// A rack placed in the sensor frame, ready for rays: the rotation and each leg's centre
 /// taken once per pose.
 class PlacedRackModel {

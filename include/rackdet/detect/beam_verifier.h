@@ -69,10 +69,10 @@ struct BeamEvidence {
   int adjacent = 0;      ///< beams beside a leg returning at its depth (the llr counts legs)
 };
 
-/// The evidence of `rack` at T_sensor_rack in `scan` under the sensor's `noise`. `placed`
-/// and `beams` are working memory (their buffers are reused).
+/// The evidence of `rack` at T_sensor_rack in `scan` under the sensor's `noise`. `placed`,
+/// `beams` and `dirs` are working memory (their buffers are reused).
 BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack,
                         const RangeNoise& noise, const BeamVerifierConfig& config,
-                        PlacedRackModel* placed, std::vector<int>* beams);
+                        PlacedRackModel* placed, std::vector<int>* beams, Points2* dirs);
 
 }  // namespace rackdet

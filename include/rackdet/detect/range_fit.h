@@ -89,7 +89,7 @@ struct RangeFitResult {
 struct RangeFitScratch {
   PlacedRackModel placed;
   std::vector<int> beams;       ///< candidate beams (near a leg at the start)
-  std::vector<Point2> dirs;     ///< their unit directions, sensor frame
+  Points2 dirs;                 ///< their unit directions, sensor frame
   struct Tie {
     std::int32_t beam = 0;  ///< index into `beams`
     std::int16_t leg = 0;
