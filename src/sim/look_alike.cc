@@ -270,11 +270,7 @@ LookAlikeWorld MakeLookAlikeWorld(const ScenarioConfig& c, std::mt19937_64& rng)
   const double hx = a.half_x = Uniform(rng, 9.0, 11.0);
   const double hy = a.half_y = Uniform(rng, 5.5, 6.5);
   const double door = Uniform(rng, -hx + 1.0, hx - 2.5);
-  AddWall(w, Point2(-hx, -hy), Point2(hx, -hy));
-  AddWall(w, Point2(hx, -hy), Point2(hx, hy));
-  AddWall(w, Point2(hx, hy), Point2(door + 1.5, hy));
-  AddWall(w, Point2(door, hy), Point2(-hx, hy));
-  AddWall(w, Point2(-hx, hy), Point2(-hx, -hy));
+  AddRoomWalls(w, hx, hy, door);
   // Shelving along one or both long walls, the wall 0.3-0.9 m behind the uprights.
   const double first_side = RandomSign(rng);
   const int wall_rows = UniformInt(rng, 1, 2);

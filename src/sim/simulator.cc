@@ -428,11 +428,7 @@ World ClutterWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
   World w;
   const double hx = Uniform(rng, 6.0, 8.0), hy = Uniform(rng, 4.5, 6.0);
   const double door = Uniform(rng, -hx + 1.0, hx - 2.5);
-  AddWall(w, Point2(-hx, -hy), Point2(hx, -hy));
-  AddWall(w, Point2(hx, -hy), Point2(hx, hy));
-  AddWall(w, Point2(hx, hy), Point2(door + 1.5, hy));
-  AddWall(w, Point2(door, hy), Point2(-hx, hy));
-  AddWall(w, Point2(-hx, hy), Point2(-hx, -hy));
+  AddRoomWalls(w, hx, hy, door);
   auto rack_like = [&](double sx, double sy) {
     for (const RackModel& r : c.racks) {
       const RackExtent e = ExtentOf(r);

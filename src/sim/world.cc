@@ -60,6 +60,14 @@ void AddWall(World& w, const Point2& a, const Point2& b) {
   Occupy(w, Pose2(mid.x(), mid.y(), std::atan2(d.y(), d.x())), d.norm() / 2.0, 0.05);
 }
 
+void AddRoomWalls(World& w, double hx, double hy, double door) {
+  AddWall(w, Point2(-hx, -hy), Point2(hx, -hy));
+  AddWall(w, Point2(hx, -hy), Point2(hx, hy));
+  AddWall(w, Point2(hx, hy), Point2(door + 1.5, hy));
+  AddWall(w, Point2(door, hy), Point2(-hx, hy));
+  AddWall(w, Point2(-hx, hy), Point2(-hx, -hy));
+}
+
 void PlaceRack(World& w, const std::vector<RackModel>& models, int model, const Pose2& T) {
   const int index = static_cast<int>(w.racks.size());
   w.racks.push_back({model, T});

@@ -55,6 +55,8 @@ bool IsFree(const World& w, const Point2& c, double radius);
 void Occupy(World& w, const Pose2& T, double half_x, double half_y);
 /// A wall segment (clutter), occupied 5 cm to either side.
 void AddWall(World& w, const Point2& a, const Point2& b);
+/// The walls of a room [-hx, hx] x [-hy, hy] with a 1.5 m door in the +y wall from x = door.
+void AddRoomWalls(World& w, double hx, double hy, double door);
 /// A truth rack of models[model] at T: its parts tagged by its index in w.racks.
 void PlaceRack(World& w, const std::vector<RackModel>& models, int model, const Pose2& T);
 /// Four legs at (+-sx/2, +-sy/2) of T, round (diameter `size`) or square (side `size`).
