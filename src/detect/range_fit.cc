@@ -39,7 +39,7 @@ struct Normal {
 };
 
 // The beams that meet a leg at the current pose (s.placed) smoothly and within the gate, each
-// tied to the surface it meets, and the beams that passed a round leg, into s.ties.
+// tied to the surface it meets, and the beams that passed a leg, into s.ties.
 void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) {
   s.ties.clear();
   const double cos_max = std::cos(config.max_incidence);
@@ -190,7 +190,6 @@ void Finish(const Normal& normal, RangeFitResult* result) {
   result->applied = true;
   result->beams = normal.beams;
   result->legs = CountBits(normal.legs);
-  result->rms = std::sqrt(normal.chi2 / normal.beams);
   result->covariance = inflation * fisher.solve(Eigen::Matrix3d::Identity());
 }
 
@@ -240,7 +239,6 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
     }
     double lambda = 1e-4;
     for (int it = 0; it < config.max_iterations && !converged; ++it) {
-      ++result.iterations;
       Eigen::Matrix3d damped = normal.weighted.Full();
       damped.diagonal() *= 1.0 + lambda;
       const Eigen::LDLT<Eigen::Matrix3d> ldlt(damped);
@@ -275,7 +273,6 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
     if (!converged) break;
     std::swap(s.ties, s.previous);
   }
-  result.converged = converged;
   if (std::hypot(pose.x - T_sensor_rack_start.x, pose.y - T_sensor_rack_start.y) >
           config.max_shift ||
       std::abs(WrapAngle(pose.yaw - T_sensor_rack_start.yaw)) > config.max_rotation) {

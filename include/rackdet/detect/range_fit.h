@@ -73,13 +73,8 @@ struct RangeFitResult {
   Status status = Status::kDisabled;
   Pose2 T_sensor_rack;   ///< the fitted pose, or the start when !applied
   bool applied = false;  ///< status kApplied; else the start stands
-  /// The last round's steps fell below the tolerance; false: its iterations ran out, and the
-  /// pose is the lowest cost they reached (downhill from the start).
-  bool converged = false;
   int beams = 0;         ///< beams fitted at the solution
   int legs = 0;          ///< legs with at least one of them
-  int iterations = 0;
-  double rms = 0.0;  ///< [sigmas] RMS of the fitted beams' normalized residuals
   /// [m^2, m rad, rad^2] of (x, y, yaw) when applied, else zero (see the file comment).
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
 };
