@@ -31,16 +31,31 @@ ScanPoints ScanToBeamPoints(const Scan& scan) {
 }
 
 void ScanToBeamPoints(const Scan& scan, ScanPoints* out) {
+  const std::size_t n = scan.ranges.size();
   out->points.clear();
   out->beam.clear();
-  out->points.reserve(scan.ranges.size());
-  out->beam.reserve(scan.ranges.size());
-  out->point_of_beam.assign(scan.ranges.size(), -1);
-  for (std::size_t i = 0; i < scan.ranges.size(); ++i) {
+  out->points.reserve(n);
+  out->beam.reserve(n);
+  out->point_of_beam.assign(n, -1);
+  // The same angles give the same cos and sin: BeamPoint's coordinates to the last bit.
+  if (out->beam_cos.size() != n || out->table_angle_min != scan.angle_min ||
+      out->table_angle_increment != scan.angle_increment) {
+    out->beam_cos.resize(n);
+    out->beam_sin.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double a = scan.Angle(i);
+      out->beam_cos[i] = std::cos(a);
+      out->beam_sin[i] = std::sin(a);
+    }
+    out->table_angle_min = scan.angle_min;
+    out->table_angle_increment = scan.angle_increment;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
     if (!scan.IsValid(i)) continue;
     out->point_of_beam[i] = static_cast<int>(out->points.size());
     out->beam.push_back(static_cast<int>(i));
-    out->points.push_back(BeamPoint(scan, i));
+    const double r = scan.ranges[i];
+    out->points.push_back(Point2(r * out->beam_cos[i], r * out->beam_sin[i]));
   }
 }
 

@@ -80,7 +80,7 @@ struct Detector::Scratch {
   std::vector<Hypothesis> hypotheses;
   std::vector<SlotScratch> slots;  // one per ROI slot
   ArbitrationScratch arbitration;
-  Points2 points_by_x;  // the cascade's windows are cut from these (SortByX)
+  PointStrips strips;  // the cascade's windows are cut from these (BinByX)
 };
 
 Detector::ScratchPool::ScratchPool() = default;
@@ -213,6 +213,7 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
     s.range_fit.Reserve(points, max_legs_, max_panels_);
   }
   scratch.arbitration.Reserve(slots);
+  scratch.strips.Reserve(points);
   // The ICP's buffers, one set per task that may run at once.
   for (const Rack& rack : racks_) {
     if (const MultiReferenceIcp* icp = IcpOf(rack)) icp->Reserve(points, pool_size);
@@ -308,7 +309,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
   t0 = Clock::now();
   const Stage stage{points, scan, beams, scratch,
                     config_.method == DetectionMethod::kTraditionalHaar};
-  if (!stage.slid) SortByX(points, &scratch.points_by_x);
+  if (!stage.slid) BinByX(points, &scratch.strips);
   pool.ParallelFor(n, [this, &stage](int i) {
     const Roi& roi = stage.scratch.rois[static_cast<std::size_t>(i)];
     RoiOutcome& o = stage.scratch.hypotheses[static_cast<std::size_t>(i)].outcome;
@@ -319,7 +320,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
       o.accepted = true;
     } else {
       o = ClassifyRoi(racks_[static_cast<std::size_t>(roi.best.rack_index)].pipeline.cascade, roi,
-                      stage.scratch.points_by_x, config_);
+                      stage.scratch.strips, config_);
     }
   });
   if (!stage.slid) result->cascade_ms = MsSince(t0);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -10,6 +11,13 @@ namespace {
 
 constexpr double kHalfCols = kWindowCols / 2.0;  // 12.5: the origin is the centre of cell 12
 constexpr double kHalfRows = kWindowRows / 2.0;  // 10.5: ... and of row 10
+
+#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && \
+    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+constexpr bool kLittleEndian = true;
+#else
+constexpr bool kLittleEndian = false;
+#endif
 
 /// Weight of unit rectangle (ux, uy) of a feature type.
 int UnitWeight(HaarType type, int ux, int uy) {
@@ -34,20 +42,25 @@ int Window::Count() const {
 
 namespace {
 
-// The cells of the points in [begin, end) under T_sensor_rack.
+// The cells of the points in [begin, end) under T_sensor_rack. Points farther than
+// `radius` [m] from the rack origin along y cannot fall into the window (see
+// ExtractWindowSortedByX) and are skipped before their transform; radius = inf keeps all.
 template <typename It>
-Window CutWindow(It begin, It end, const Pose2& T_sensor_rack, double resolution) {
+Window CutWindow(It begin, It end, const Pose2& T_sensor_rack, double resolution,
+                 double radius = std::numeric_limits<double>::infinity()) {
   Window w;
   const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
   const double c = std::cos(T_rack_sensor.yaw), s = std::sin(T_rack_sensor.yaw);
   const double inv_res = 1.0 / resolution;
+  const double y_lo = T_sensor_rack.y - radius, y_hi = T_sensor_rack.y + radius;
   for (It it = begin; it != end; ++it) {
     const Point2& p = *it;
+    if (!(p.y() >= y_lo && p.y() <= y_hi)) continue;
     // p_rack = T_rack_sensor * p_sensor, then into cells.
     const double u = (T_rack_sensor.x + c * p.x() - s * p.y()) * inv_res + kHalfCols;
     const double v = (T_rack_sensor.y + s * p.x() + c * p.y()) * inv_res + kHalfRows;
     if (!(u >= 0.0 && v >= 0.0 && u < kWindowCols && v < kWindowRows)) continue;
-    w.set(static_cast<int>(u), static_cast<int>(v), 1);
+    w.cells[static_cast<std::size_t>(static_cast<int>(v) * kWindowCols + static_cast<int>(u))] = 1;
   }
   return w;
 }
@@ -58,25 +71,102 @@ Window ExtractWindow(const Points2& points_sensor, const Pose2& T_sensor_rack, d
   return CutWindow(points_sensor.begin(), points_sensor.end(), T_sensor_rack, resolution);
 }
 
-Window ExtractWindowSortedByX(const Points2& points_by_x, const Pose2& T_sensor_rack,
-                              double resolution) {
-  // A point in the window is at most the window's half-diagonal from the rack origin (a
-  // rigid motion keeps distances), so its x differs from the origin's by no more; one cell
-  // more keeps rounding well away from the cut.
-  const double radius = (std::hypot(kHalfCols, kHalfRows) + 1.0) * resolution;
-  const auto below = [](const Point2& p, double x) { return p.x() < x; };
-  const auto first = std::lower_bound(points_by_x.begin(), points_by_x.end(),
-                                      T_sensor_rack.x - radius, below);
-  const auto last = std::lower_bound(first, points_by_x.end(), T_sensor_rack.x + radius, below);
-  return CutWindow(first, last, T_sensor_rack, resolution);
+void BinByX(const Points2& points, PointStrips* out) {
+  constexpr double kStrip = 0.125;   // [m]
+  constexpr double kMaxStrips = static_cast<double>(PointStrips::kMaxStrips);
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
+  std::size_t finite = 0;
+  for (const Point2& p : points) {
+    if (!(std::isfinite(p.x()) && std::isfinite(p.y()))) continue;
+    x0 = std::min(x0, p.x());
+    x1 = std::max(x1, p.x());
+    ++finite;
+  }
+  out->points.resize(finite);
+  if (finite == 0) {
+    out->begin.assign(1, 0);
+    out->x0 = 0.0;
+    out->width = kStrip;
+    return;
+  }
+  // The strip of a point is floor((x - x0) / width), clamped into range.
+  out->x0 = x0;
+  out->width = std::max(kStrip, (x1 - x0) / (kMaxStrips - 1.0));
+  const double inv = 1.0 / out->width;
+  const std::size_t strips = static_cast<std::size_t>(std::min(kMaxStrips, (x1 - x0) * inv + 1.0));
+  const auto strip_of = [&](double x) {
+    return std::min(strips - 1, static_cast<std::size_t>((x - x0) * inv));
+  };
+  std::vector<std::uint32_t>& begin = out->begin;
+  begin.assign(strips + 1, 0);
+  for (const Point2& p : points) {
+    if (std::isfinite(p.x()) && std::isfinite(p.y())) ++begin[strip_of(p.x()) + 1];
+  }
+  for (std::size_t s = 1; s <= strips; ++s) begin[s] += begin[s - 1];
+  // Scatter: begin[s] runs through strip s and ends at its end, the next strip's start;
+  // shifted back by one strip afterwards.
+  for (const Point2& p : points) {
+    if (std::isfinite(p.x()) && std::isfinite(p.y())) out->points[begin[strip_of(p.x())]++] = p;
+  }
+  for (std::size_t s = strips; s > 0; --s) begin[s] = begin[s - 1];
+  begin[0] = 0;
 }
 
-void SortByX(const Points2& points, Points2* out) {
-  out->clear();
-  for (const Point2& p : points) {
-    if (std::isfinite(p.x()) && std::isfinite(p.y())) out->push_back(p);
+Window ExtractWindow(const PointStrips& strips, const Pose2& T_sensor_rack, double resolution) {
+  // A point in the window is at most the window's half-diagonal from the rack origin (a
+  // rigid motion keeps distances), so its x and its y differ from the origin's by no more;
+  // one cell more keeps rounding well away from the cut.
+  const double radius = (std::hypot(kHalfCols, kHalfRows) + 1.0) * resolution;
+  const std::size_t n = strips.strips();
+  if (n == 0 || !std::isfinite(T_sensor_rack.x)) return Window{};
+  // (The radius's spare cell covers the rounding of a point's strip.)
+  const double lo = std::floor((T_sensor_rack.x - radius - strips.x0) / strips.width);
+  const double hi = std::floor((T_sensor_rack.x + radius - strips.x0) / strips.width);
+  if (hi < 0.0 || lo > static_cast<double>(n - 1)) return Window{};
+  const std::size_t first = lo < 0.0 ? 0 : static_cast<std::size_t>(lo);
+  const std::size_t last = std::min(n - 1, static_cast<std::size_t>(hi));
+  const auto begin = strips.points.begin();
+  return CutWindow(begin + strips.begin[first], begin + strips.begin[last + 1], T_sensor_rack,
+                   resolution, radius);
+}
+
+int WindowCoordinates(const PointStrips& strips, const Pose2& T_sensor_rack, double resolution,
+                      double margin, Point2* uv, int capacity) {
+  const double radius = (std::hypot(kHalfCols + margin, kHalfRows + margin) + 1.0) * resolution;
+  const std::size_t n = strips.strips();
+  if (n == 0 || !std::isfinite(T_sensor_rack.x)) return 0;
+  const double lo = std::floor((T_sensor_rack.x - radius - strips.x0) / strips.width);
+  const double hi = std::floor((T_sensor_rack.x + radius - strips.x0) / strips.width);
+  if (hi < 0.0 || lo > static_cast<double>(n - 1)) return 0;
+  const std::size_t first = lo < 0.0 ? 0 : static_cast<std::size_t>(lo);
+  const std::size_t last = std::min(n - 1, static_cast<std::size_t>(hi));
+  const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
+  const double c = std::cos(T_rack_sensor.yaw), s = std::sin(T_rack_sensor.yaw);
+  const double inv_res = 1.0 / resolution;
+  const double y_lo = T_sensor_rack.y - radius, y_hi = T_sensor_rack.y + radius;
+  const double u_lo = -margin, v_lo = -margin;
+  const double u_hi = kWindowCols + margin, v_hi = kWindowRows + margin;
+  int count = 0;
+  for (std::size_t i = strips.begin[first]; i < strips.begin[last + 1]; ++i) {
+    const Point2& p = strips.points[i];
+    if (!(p.y() >= y_lo && p.y() <= y_hi)) continue;
+    const double u = (T_rack_sensor.x + c * p.x() - s * p.y()) * inv_res + kHalfCols;
+    const double v = (T_rack_sensor.y + s * p.x() + c * p.y()) * inv_res + kHalfRows;
+    if (!(u >= u_lo && v >= v_lo && u < u_hi && v < v_hi)) continue;
+    if (count == capacity) return -1;
+    uv[count++] = Point2(u, v);
   }
-  std::sort(out->begin(), out->end(), [](const Point2& a, const Point2& b) { return a.x() < b.x(); });
+  return count;
+}
+
+Window CutShifted(const Point2* uv, int count, double du, double dv) {
+  Window w;
+  for (int i = 0; i < count; ++i) {
+    const double u = uv[i].x() - du, v = uv[i].y() - dv;
+    if (!(u >= 0.0 && v >= 0.0 && u < kWindowCols && v < kWindowRows)) continue;
+    w.cells[static_cast<std::size_t>(static_cast<int>(v) * kWindowCols + static_cast<int>(u))] = 1;
+  }
+  return w;
 }
 
 Window RotateHalfTurn(const Window& w) {
@@ -91,14 +181,30 @@ Window RotateHalfTurn(const Window& w) {
 
 IntegralImage ComputeIntegralImage(const Window& w) {
   IntegralImage ii;  // row 0 and column 0 stay zero
-  for (int row = 0; row < kWindowRows; ++row) {
-    std::int32_t row_sum = 0;
-    const std::size_t above = static_cast<std::size_t>(row * kIntegralCols);
-    const std::size_t here = above + kIntegralCols;
-    for (int col = 0; col < kWindowCols; ++col) {
-      row_sum += w.at(col, row);
-      ii.sum[here + static_cast<std::size_t>(col) + 1] = ii.sum[above + static_cast<std::size_t>(col) + 1] + row_sum;
+  const std::uint8_t* cells = w.cells.data();
+  std::int32_t* sum = ii.sum.data();
+  for (int row = 0; row < kWindowRows; ++row, cells += kWindowCols) {
+    // The running counts along the row, eight cells to a word: multiplying a word of 0/1
+    // bytes by 0x0101..01 leaves in byte b the sum of bytes 0..b (little-endian; a count
+    // <= 25 never carries into the next byte), and the word's last byte carries on.
+    std::uint8_t run[32] = {};
+    std::memcpy(run, cells, kWindowCols);
+    if (kLittleEndian) {
+      std::uint64_t carry = 0;
+      for (int k = 0; k < 32; k += 8) {
+        std::uint64_t word = 0;
+        std::memcpy(&word, run + k, sizeof(word));
+        word = word * 0x0101010101010101ull + carry * 0x0101010101010101ull;
+        std::memcpy(run + k, &word, sizeof(word));
+        carry = word >> 56;
+      }
+    } else {
+      for (int col = 1; col < kWindowCols; ++col) run[col] = static_cast<std::uint8_t>(run[col] + run[col - 1]);
     }
+    // Row r + 1 of the table is row r plus those counts (a loop the compiler vectorises).
+    const std::int32_t* above = sum + row * kIntegralCols + 1;
+    std::int32_t* here = sum + (row + 1) * kIntegralCols + 1;
+    for (int col = 0; col < kWindowCols; ++col) here[col] = above[col] + run[col];
   }
   return ii;
 }

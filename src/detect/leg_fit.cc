@@ -211,17 +211,26 @@ Pose2 SolveTargets(const Points2& points_sensor, const std::vector<Target>& targ
   Eigen::Matrix3d JtJ;
   Eigen::Vector3d Jtr;
   double cost = evaluate(T_rack_sensor, &JtJ, &Jtr);
+  // A candidate's normal equations are built in the same pass as its cost (the sums are
+  // the same whether or not the step is then taken), and kept when it is.
+  Eigen::Matrix3d candidate_JtJ;
+  Eigen::Vector3d candidate_Jtr;
   for (int it = 0; it < config.max_iterations; ++it) {
     Eigen::Matrix3d A = JtJ;
     A.diagonal() += lambda * (JtJ.diagonal().array() + 1e-12).matrix();
     const Eigen::Vector3d step = A.ldlt().solve(-Jtr);
     if (!step.allFinite()) break;
+    // At the minimum no step lowers the cost beyond rounding; the damping would grow until
+    // the step is below the tolerance anyway, one evaluation per tenfold.
+    if (step.lpNorm<Eigen::Infinity>() < config.step_tolerance) break;
     const Pose2 candidate(T_rack_sensor.x + step.x(), T_rack_sensor.y + step.y(),
                           WrapAngle(T_rack_sensor.yaw + step.z()));
-    const double candidate_cost = evaluate(candidate, nullptr, nullptr);
+    const double candidate_cost = evaluate(candidate, &candidate_JtJ, &candidate_Jtr);
     if (candidate_cost <= cost) {
       T_rack_sensor = candidate;
-      cost = evaluate(T_rack_sensor, &JtJ, &Jtr);
+      cost = candidate_cost;
+      JtJ = candidate_JtJ;
+      Jtr = candidate_Jtr;
       lambda = std::max(lambda * 0.1, 1e-12);
       if (step.lpNorm<Eigen::Infinity>() < config.step_tolerance) break;
     } else {

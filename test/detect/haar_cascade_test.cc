@@ -50,14 +50,14 @@ TEST(ExtractWindowTest, CellMappingIsCentredOnTheRackOrigin) {
   }
 }
 
-// The fast cut (a slab of x-sorted points) against the plain one over every point, on
-// random scenes and poses, with points on and just outside the windows' edges, duplicates,
-// and non-finite points.
-TEST(ExtractWindowTest, SortedByXCutsTheSameWindows) {
+// The fast cut (the strips of binned points near the pose) against the plain one over every
+// point, on random scenes and poses, with points on and just outside the windows' edges,
+// duplicates, and non-finite points.
+TEST(ExtractWindowTest, BinnedPointsCutTheSameWindows) {
   std::mt19937 rng(20261218);
   std::uniform_real_distribution<double> coord(-4.0, 4.0), yaw(-M_PI, M_PI), unit(0.0, 1.0);
   const double res = 0.0528;
-  Points2 sorted;
+  PointStrips strips;
   int cells = 0;
   for (int trial = 0; trial < 300; ++trial) {
     Points2 points;
@@ -77,12 +77,18 @@ TEST(ExtractWindowTest, SortedByXCutsTheSameWindows) {
     }
     points.push_back(Point2(std::nan(""), 0.0));
     points.push_back(Point2(0.0, std::numeric_limits<double>::infinity()));
-    SortByX(points, &sorted);
+    // A far outlier now and then: the strips then widen to keep their count bounded.
+    if (trial % 3 == 0) points.push_back(Point2(trial % 2 == 0 ? 1e7 : -1e7, 3.0));
+    BinByX(points, &strips);
     const Window slow = ExtractWindow(points, T_sensor_rack, res);
-    ASSERT_EQ(ExtractWindowSortedByX(sorted, T_sensor_rack, res), slow) << "trial " << trial;
+    ASSERT_EQ(ExtractWindow(strips, T_sensor_rack, res), slow) << "trial " << trial;
     cells += slow.Count();
   }
   EXPECT_GT(cells, 300 * 20) << "the windows were not empty";
+  BinByX(Points2{}, &strips);
+  EXPECT_EQ(ExtractWindow(strips, Pose2(0.0, 0.0, 0.0), res).Count(), 0);
+  BinByX(Points2{Point2(1e7, 0.0), Point2(-1e7, 0.0)}, &strips);
+  EXPECT_LE(strips.strips(), PointStrips::kMaxStrips);
 }
 
 TEST(ExtractWindowTest, FollowsTheCandidateHeading) {

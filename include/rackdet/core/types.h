@@ -117,6 +117,11 @@ struct ScanPoints {
   const Point2& AtBeam(std::size_t i) const {
     return points[static_cast<std::size_t>(point_of_beam[i])];
   }
+
+  /// cos and sin of every beam's angle, kept for the next scan of the same geometry (a
+  /// sensor's scans all share theirs: a sin and a cos per beam once, not per scan).
+  std::vector<double> beam_cos, beam_sin;
+  double table_angle_min = 0.0, table_angle_increment = 0.0;
 };
 
 /// ScanToPoints with the beam index of each point and the point of each beam.

@@ -52,15 +52,44 @@ struct Window {
 /// with its heading (cell mapping in the file comment). Points outside are ignored.
 Window ExtractWindow(const Points2& points_sensor, const Pose2& T_sensor_rack, double resolution);
 
-/// The same window from points sorted by x (ascending; ties in any order): only the points
-/// whose x is within the window's circumradius (plus a cell) of the pose's origin are
-/// visited, the others cannot fall into it. Equal to ExtractWindow on the same points in
-/// any order, since a window is a set of cells (haar_cascade_test compares the two).
-Window ExtractWindowSortedByX(const Points2& points_by_x, const Pose2& T_sensor_rack,
-                              double resolution);
-/// The finite points of `points` sorted by x into *out (whose buffer is reused), for
-/// ExtractWindowSortedByX; a point with a NaN or infinite coordinate never falls into a window.
-void SortByX(const Points2& points, Points2* out);
+/// The finite points of one scan binned into strips along x, for cutting many windows of
+/// the scan: a window visits only the strips its circumcircle reaches. Built in two passes
+/// over the points (a counting sort), its buffers reused scan after scan.
+struct PointStrips {
+  static constexpr std::size_t kMaxStrips = 1024;
+  /// Grows the buffers to their bounds for scans of up to `points` points.
+  void Reserve(std::size_t points) {
+    begin.reserve(kMaxStrips + 1);
+    this->points.reserve(points);
+  }
+
+  double x0 = 0.0;     ///< [m] left edge of strip 0
+  double width = 0.0;  ///< [m] of a strip
+  std::vector<std::uint32_t> begin;  ///< strip s holds points[begin[s] .. begin[s + 1] - 1]
+  Points2 points;
+  std::size_t strips() const { return begin.empty() ? 0 : begin.size() - 1; }
+};
+
+/// Bins the finite points of `points` into *out (a point with a NaN or infinite coordinate
+/// never falls into a window). Strips are 0.125 m wide, wider where the points spread over
+/// more than 1024 of them (a scan of far outliers must not need an array of its extent).
+void BinByX(const Points2& points, PointStrips* out);
+
+/// The same window as ExtractWindow on the binned points: only the points of the strips
+/// within the window's circumradius (plus a cell) of the pose's origin, and within it along
+/// y, are transformed, the others cannot fall into it. Equal to ExtractWindow on the same
+/// points in any order, since a window is a set of cells (haar_cascade_test compares them).
+Window ExtractWindow(const PointStrips& strips, const Pose2& T_sensor_rack, double resolution);
+
+/// The binned points near the window at T_sensor_rack in its cell coordinates: (u, v) =
+/// (col, row) + the fraction within the cell, of every point that can fall into the window
+/// or into one shifted from it by up to `margin` cells along the rack's axes. Writes at most
+/// `capacity` of them to `uv` and returns their count, or -1 when there are more.
+int WindowCoordinates(const PointStrips& strips, const Pose2& T_sensor_rack, double resolution,
+                      double margin, Point2* uv, int capacity);
+/// The window of those points shifted by (du, dv) cells: the window at the pose moved by
+/// (du, dv) * resolution along the rack's x and y axes holds the cells (u - du, v - dv).
+Window CutShifted(const Point2* uv, int count, double du, double dv);
 
 /// The window of the same scene at the heading + pi: cell (c, r) -> (24 - c, 20 - r).
 Window RotateHalfTurn(const Window& w);

@@ -12,7 +12,7 @@
 namespace rackdet {
 
 /// The cascade's verdict on `roi` (of the cascade's rack type) in the scan's points,
-/// `points_by_x` (SortByX: every window is cut from the slab of points near its pose).
+/// binned by BinByX (every window is cut from the strips of points near its pose).
 ///
 /// A ROI stands for every candidate merged into it: when the window at its best pose is
 /// rejected (the matcher's best heading can be a few degrees off when legs of a
@@ -21,7 +21,7 @@ namespace rackdet {
 /// cells around the first tried one (see DetectorConfig). The outcome carries the first
 /// accepted pose, or the first tried one. Uses config.cascade_slack, roi_attempts,
 /// roi_jitter. Pure; safe from any number of threads.
-RoiOutcome ClassifyRoi(const HaarCascade& cascade, const Roi& roi, const Points2& points_by_x,
+RoiOutcome ClassifyRoi(const HaarCascade& cascade, const Roi& roi, const PointStrips& strips,
                        const DetectorConfig& config);
 
 }  // namespace rackdet
