@@ -69,8 +69,13 @@ std::vector<Candidate> BestFirstCopy(const std::vector<Candidate>& candidates) {
 // squared one: the two may disagree within rounding at exactly `radius`.
 bool IsMember(const Candidate& c, const Candidate& roi, const RoiMergeConfig& config,
               double period) {
-  return c.rack_index == roi.rack_index &&
-         std::hypot(c.T_sensor_rack.x - roi.T_sensor_rack.x,
+  if (c.rack_index != roi.rack_index) return false;
+  // Far outside the radius (by more than any rounding of hypot's): not a member, without
+  // the hypot and the fmod of the exact test below.
+  const double dx = c.T_sensor_rack.x - roi.T_sensor_rack.x;
+  const double dy = c.T_sensor_rack.y - roi.T_sensor_rack.y;
+  if (dx * dx + dy * dy > config.radius * config.radius * (1.0 + 1e-6)) return false;
+  return std::hypot(c.T_sensor_rack.x - roi.T_sensor_rack.x,
                     c.T_sensor_rack.y - roi.T_sensor_rack.y) <= config.radius &&
          std::abs(AngleDiff(c.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, period)) <=
              config.yaw_tolerance;
