@@ -230,10 +230,10 @@ int MultiReferenceIcp::Region(double x, double y) const {
 
 bool MultiReferenceIcp::IsCandidate(int reference, int sensor_region) const {
   if (config_.view_neighbourhood < 0) return true;
-  // Under the rack every view holds some of the legs' inner faces the sensor sees, and
-  // dropping the corner views there cost accuracy on data/scans: all of them.
-  constexpr int kUnder = 3 * 1 + 1;
-  if (sensor_region == kUnder) return true;
+  // Under the rack too, only the views around the sensor's region: its own and the four
+  // beside it. The corner views once mattered there (the ICP's pose was the answer); since
+  // the range fit (range_fit.h) sets the final pose from the ranges, fitting them changed
+  // no figure of rackdet eval on data/scans and cost 0.56 M instructions a scan there.
   const int r = regions_[static_cast<std::size_t>(reference)];
   return std::abs(r / 3 - sensor_region / 3) + std::abs(r % 3 - sensor_region % 3) <=
          config_.view_neighbourhood;

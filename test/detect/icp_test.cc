@@ -370,8 +370,10 @@ TEST(MultiReferenceIcp, CandidatesAreTheSensorRegionAndItsNeighbours) {
   // The rack 1.5 m to the right: the sensor on its left.
   EXPECT_EQ(CandidateNames(icp, Pose2(0.0, -1.5, 0.0)),
             (Names{"front-left", "left", "under", "back-left"}));
-  // Under the rack: every view.
-  EXPECT_EQ(icp.CandidateReferences(Pose2(0.1, -0.05, 0.1)).size(), 9u);
+  // Under the rack: the under view and the four beside it, not the corners.
+  Names under = CandidateNames(icp, Pose2(0.1, -0.05, 0.1));
+  std::sort(under.begin(), under.end());
+  EXPECT_EQ(under, (Names{"back", "front", "left", "right", "under"}));
   IcpConfig all;
   all.view_neighbourhood = -1;
   EXPECT_EQ(MultiFor(SquareRack(), all).CandidateReferences(Pose2(2.0, 0.0, 0.0)).size(), 9u);

@@ -32,7 +32,9 @@
 // cut by the legs' faces). Refine fits only the views whose region is the coarse pose's
 // sensor region or shares an edge with it (view_neighbourhood): from the front, the front,
 // front-left, front-right and under views; from a corner, three views; from under the rack,
-// where every view holds some of the inner faces in sight, all nine. Views are placed in
+// the under view and the four beside it (not the corners: the range fit after the leg fit
+// sets the final pose, and fitting them there changed no figure of rackdet eval on
+// data/scans). Views are placed in
 // the grid by their viewpoints against the bounding box of all views' points (the legs).
 // Besides the cost, this keeps a far view from winning by a shifted match: the right view's
 // faces seen from the left are the left faces a leg's width away.
@@ -92,8 +94,8 @@ struct IcpConfig {
   double refinement_max_rotation = 0.01;
   double selection_distance = 0.05;    ///< [m] truncation of the eq. (8) selection score
   /// Candidates: the views whose region is within this many steps (along rows and columns)
-  /// of the sensor's region in the 3 x 3 grid, every view when the sensor is under the
-  /// rack; < 0 fits every view (the paper's eq. (8) over all nine).
+  /// of the sensor's region in the 3 x 3 grid; < 0 fits every view (the paper's eq. (8)
+  /// over all nine).
   int view_neighbourhood = 1;
   /// Correspondences from the k-d trees instead of the lookup grids: the same nearest points
   /// (ties aside), many times slower; kept as the reference the grids are tested against.
