@@ -73,14 +73,8 @@ struct IcpConfig {
   double final_max_distance = 0.03;    ///< [m] smallest gate (~3 sigma of the range noise)
   double gate_shrink = 0.8;            ///< [-] gate factor per iteration
   double sigma_factor = 3.0;           ///< [-] gate <= this x robust sigma of the distances
-  /// Converged when an update is below both tolerances: 0.5 mm, a tenth of the range
-  /// noise's sigma at least, is as far as the ICP's pose needs to settle, the leg fit and the
-  /// range fit start from it. Measured against 1e-4: fewer iterations (-4 % instructions on
-  /// dock-approach), and fewer racks lost to the fit-error and leg checks after it
-  /// (data/scans recall 99.51 -> 99.58 %, held-out seeds +0.1 point; why the tighter
-  /// tolerance ended worse is not established).
-  double translation_tolerance = 5e-4;  ///< [m]
-  double rotation_tolerance = 5e-4;     ///< [rad]
+  double translation_tolerance = 1e-4;  ///< [m] converged when the update is below ...
+  double rotation_tolerance = 1e-4;     ///< [rad] ... both tolerances
   int min_inliers = 6;                 ///< fewer pairs: not converged
   /// Drop pairs whose reference surface faces away from the sensor (needs normals): a LiDAR
   /// never sees a face from behind. Off reproduces the plain ICP of the paper's baseline.
