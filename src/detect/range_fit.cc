@@ -248,11 +248,16 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
         result.status = RangeFitResult::Status::kSingular;
         return result;
       }
+      // A step below the tolerance is not worth its evaluation: the pose has settled
+      // (taken or refused, it would move the pose by less than the tolerance).
+      if (step.head<2>().norm() < config.step_tolerance &&
+          std::abs(step(2)) < config.step_tolerance) {
+        converged = true;
+        break;
+      }
       const Pose2 next(pose.x + step(0), pose.y + step(1), WrapAngle(pose.yaw + step(2)));
       s.placed.Place(rack, next);
       const Normal at_next = Accumulate(scan, s, config);
-      const bool small = step.head<2>().norm() < config.step_tolerance &&
-                         std::abs(step(2)) < config.step_tolerance;
       if (at_next.cost <= normal.cost && at_next.beams >= std::max(3, config.min_beams) &&
           CountBits(at_next.legs) >= config.min_legs) {
         // A step that gains next to nothing in likelihood ends it too: a round leg's cost
@@ -261,10 +266,10 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
         pose = next;
         normal = at_next;
         lambda = std::max(1e-9, 0.1 * lambda);
-        converged = small || flat;
+        converged = flat;
       } else {
         lambda *= 10.0;
-        converged = small || lambda > 1e8;  // no step downhill is left: a minimum
+        converged = lambda > 1e8;  // no step downhill is left: a minimum
       }
     }
     s.placed.Place(rack, pose);
