@@ -135,13 +135,39 @@ std::optional<LegPoseFit> LegPoseCovariance(const RackModel& rack, const Points2
 std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& points_sensor,
                                         const Pose2& T_sensor_rack_prior, int min_legs,
                                         double max_shift, double max_rotation,
-                                        double sigma_floor) {
+                                        double sigma_floor, LegPoseFitScratch* scratch) {
+  LegPoseFitScratch own;
+  LegPoseFitScratch& s = scratch ? *scratch : own;
+  // Only the points near the prior's rack can take part; they are picked once, in order (the
+  // sums below see the same points in the same order, so every result is the same bits).
+  // With r = the legs' reach from the rack origin and c = a cluster's reach from a predicted
+  // leg centre: a cluster lies within r + c of the prior's origin, the coarse pose's origin
+  // within 2 (r + c) (a rigid fit of cluster means onto the model's legs), the leg fit's
+  // points within its extent r + max_distance + 0.05 of that, and the covariance's within
+  // r + max_distance of a pose within max_shift of the prior.
+  const LegFitConfig defaults;
+  double legs_reach = 0.0, widest = 0.0;
+  for (const RackLeg& leg : rack.legs) {
+    legs_reach = std::max(legs_reach, leg.center.norm() + 0.75 * leg.size);
+    widest = std::max(widest, leg.size);
+  }
+  const double cluster = max_shift + widest + widest * 1.5 + 0.02;
+  const double radius = std::max(3.0 * legs_reach + 2.0 * cluster + defaults.max_distance + 0.05,
+                                 legs_reach + defaults.max_distance + max_shift) +
+                        0.1;
+  s.near.clear();
+  s.near.reserve(points_sensor.size());
+  const Point2 origin(T_sensor_rack_prior.x, T_sensor_rack_prior.y);
+  for (const Point2& p : points_sensor) {
+    if ((p - origin).squaredNorm() <= radius * radius) s.near.push_back(p);
+  }
+  const Points2& points = s.near;
   // (1) Leg centres near their predicted places; a leg hidden or out of view has no cluster.
   std::vector<LegCentre> centres;
   centres.reserve(rack.legs.size());
   for (const RackLeg& leg : rack.legs) {
     const Point2 predicted = T_sensor_rack_prior * leg.center;
-    if (auto c = ClusterAt(points_sensor, predicted, leg, max_shift + leg.size)) {
+    if (auto c = ClusterAt(points, predicted, leg, max_shift + leg.size)) {
       centres.push_back(*c);
     }
   }
@@ -166,14 +192,14 @@ std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& po
   config.max_rotation = 0.08;
   config.rounds = 2;                 // the coarse pose is close: two associations settle it
   config.solver.max_iterations = 10;
-  const LegFitResult fit = FitLegs(rack, points_sensor, coarse, config);
+  const LegFitResult fit = FitLegs(rack, points, coarse, config, &s.leg_fit);
   const Pose2 pose = fit.applied ? fit.T_sensor_rack : coarse;
   if (std::hypot(pose.x - T_sensor_rack_prior.x, pose.y - T_sensor_rack_prior.y) > max_shift ||
       std::abs(AngleDiff(pose.yaw, T_sensor_rack_prior.yaw, rack.YawPeriod())) > max_rotation) {
     return std::nullopt;
   }
 
-  return LegPoseCovariance(rack, points_sensor, pose, std::max(min_legs, 2), sigma_floor);
+  return LegPoseCovariance(rack, points, pose, std::max(min_legs, 2), sigma_floor);
 }
 
 }  // namespace rackdet

@@ -84,6 +84,7 @@ struct Tracker::Impl {
   DetectionResult window;  // one window search's result (reused)
   ScanPoints beams;        // this scan's points and beams (reused)
   RangeFitScratch range_fit;
+  LegPoseFitScratch leg_pose;
 
   // Odometry at stamp t: interpolated between the samples around it, held from the newest
   // for up to max_age after it; nullopt when there is none or it is stale.
@@ -241,7 +242,7 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
   // legs are enough for a known rack), checked against the beams: no beam may pass through
   // a leg it claims, and two legs must stand free.
   std::optional<LegPoseFit> z = FitRackToLegs(model, m.beams.points, predicted, 2, gate_xy,
-                                              gate_yaw, config_.measurement_sigma);
+                                              gate_yaw, config_.measurement_sigma, &m.leg_pose);
   if (z) {
     const LegEvidence e = CheckLegs(scan, m.beams, model, z->T_sensor_rack, detector_->config().legs);
     if (e.present < 2 || e.absent > 0) z.reset();

@@ -28,6 +28,7 @@
 #include <Eigen/Core>
 
 #include "rackdet/core/types.h"
+#include "rackdet/detect/leg_fit.h"
 #include "rackdet/detect/detector.h"
 
 namespace rackdet {
@@ -182,10 +183,15 @@ struct LegPoseFit {
   int points = 0;
   double rms = 0.0;  ///< [m]
 };
+/// FitRackToLegs' working memory, reused from scan to scan (no allocation once grown).
+struct LegPoseFitScratch {
+  Points2 near;  ///< the scan points within reach of the prior's rack
+  LegFitScratch leg_fit;
+};
 std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& points_sensor,
                                         const Pose2& T_sensor_rack_prior, int min_legs,
                                         double max_shift, double max_rotation,
-                                        double sigma_floor);
+                                        double sigma_floor, LegPoseFitScratch* scratch = nullptr);
 
 /// The covariance part of FitRackToLegs alone, at a pose found otherwise (a detection's): the
 /// points within the leg fit's 3 cm of a leg surface, at least `min_legs` legs with points.
