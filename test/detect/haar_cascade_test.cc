@@ -91,6 +91,44 @@ TEST(ExtractWindowTest, BinnedPointsCutTheSameWindows) {
   EXPECT_LE(strips.strips(), PointStrips::kMaxStrips);
 }
 
+// The jittered windows of the 2nd classifier: moved into one window's cells once, then
+// shifted, against a cut at each shifted pose. Random points (none on a cell edge, where
+// the two roundings could part) around random poses.
+TEST(ExtractWindowTest, ShiftedWindowsAreTheWindowsAtTheShiftedPoses) {
+  std::mt19937 rng(20261224);
+  std::uniform_real_distribution<double> coord(-4.0, 4.0), yaw(-M_PI, M_PI), unit(0.0, 1.0);
+  const double res = 0.0528, jitter = 0.5;
+  PointStrips strips;
+  std::vector<Point2> uv(2048);
+  int cells = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Pose2 base(coord(rng), coord(rng), yaw(rng));
+    Points2 points;
+    for (int i = 0; i < 300; ++i) points.push_back(Point2(coord(rng), coord(rng)));
+    for (int i = 0; i < 100; ++i) {
+      points.push_back(base * Point2((unit(rng) - 0.5) * 27 * res, (unit(rng) - 0.5) * 23 * res));
+    }
+    BinByX(points, &strips);
+    const int n = WindowCoordinates(strips, base, res, jitter, uv.data(), static_cast<int>(uv.size()));
+    ASSERT_GE(n, 0);
+    const double c = std::cos(base.yaw), s = std::sin(base.yaw), step = jitter * res;
+    for (int a = -1; a <= 1; ++a) {
+      for (int b = -1; b <= 1; ++b) {
+        const Pose2 p(base.x + step * (c * a - s * b), base.y + step * (s * a + c * b), base.yaw);
+        const Window direct = ExtractWindow(points, p, res);
+        ASSERT_EQ(CutShifted(uv.data(), n, a * jitter, b * jitter), direct)
+            << "trial " << trial << " shift " << a << "," << b;
+        cells += direct.Count();
+      }
+    }
+    // Too small a buffer is told, not overrun.
+    if (n > 0) {
+      EXPECT_EQ(WindowCoordinates(strips, base, res, jitter, uv.data(), n - 1), -1);
+    }
+  }
+  EXPECT_GT(cells, 200 * 9 * 20) << "the windows were not empty";
+}
+
 TEST(ExtractWindowTest, FollowsTheCandidateHeading) {
   // Rack rotated by 90 degrees: its x axis is the sensor's y axis.
   const Pose2 T_sensor_rack(1.0, 0.0, kPi / 2);
