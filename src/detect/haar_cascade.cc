@@ -44,7 +44,7 @@ namespace {
 
 // The cells of the points in [begin, end) under T_sensor_rack. Points farther than
 // `radius` [m] from the rack origin along y cannot fall into the window (see
-// ExtractWindowSortedByX) and are skipped before their transform; radius = inf keeps all.
+// ExtractWindow(PointStrips)) and are skipped before their transform; radius = inf keeps all.
 template <typename It>
 Window CutWindow(It begin, It end, const Pose2& T_sensor_rack, double resolution,
                  double radius = std::numeric_limits<double>::infinity()) {
@@ -112,34 +112,44 @@ void BinByX(const Points2& points, PointStrips* out) {
   begin[0] = 0;
 }
 
+namespace {
+
+// The points of the strips that x in [x - radius, x + radius] reaches, as [*first, *last)
+// indices into strips.points; false when none is (the radius's spare cell covers the
+// rounding of a point's strip).
+bool StripRange(const PointStrips& strips, double x, double radius, std::size_t* first,
+                std::size_t* last) {
+  const std::size_t n = strips.strips();
+  if (n == 0 || !std::isfinite(x)) return false;
+  const double top = static_cast<double>(n - 1);
+  const double lo = std::floor((x - radius - strips.x0) / strips.width);
+  const double hi = std::floor((x + radius - strips.x0) / strips.width);
+  if (hi < 0.0 || lo > top) return false;
+  // Clamped as doubles: a far pose must not convert out of size_t's range.
+  *first = strips.begin[static_cast<std::size_t>(std::max(lo, 0.0))];
+  *last = strips.begin[static_cast<std::size_t>(std::min(hi, top)) + 1];
+  return true;
+}
+
+}  // namespace
+
 Window ExtractWindow(const PointStrips& strips, const Pose2& T_sensor_rack, double resolution) {
   // A point in the window is at most the window's half-diagonal from the rack origin (a
   // rigid motion keeps distances), so its x and its y differ from the origin's by no more;
   // one cell more keeps rounding well away from the cut.
   const double radius = (std::hypot(kHalfCols, kHalfRows) + 1.0) * resolution;
-  const std::size_t n = strips.strips();
-  if (n == 0 || !std::isfinite(T_sensor_rack.x)) return Window{};
-  // (The radius's spare cell covers the rounding of a point's strip.)
-  const double lo = std::floor((T_sensor_rack.x - radius - strips.x0) / strips.width);
-  const double hi = std::floor((T_sensor_rack.x + radius - strips.x0) / strips.width);
-  if (hi < 0.0 || lo > static_cast<double>(n - 1)) return Window{};
-  const std::size_t first = lo < 0.0 ? 0 : static_cast<std::size_t>(lo);
-  const std::size_t last = std::min(n - 1, static_cast<std::size_t>(hi));
+  std::size_t first = 0, last = 0;
+  if (!StripRange(strips, T_sensor_rack.x, radius, &first, &last)) return Window{};
   const auto begin = strips.points.begin();
-  return CutWindow(begin + strips.begin[first], begin + strips.begin[last + 1], T_sensor_rack,
-                   resolution, radius);
+  return CutWindow(begin + static_cast<std::ptrdiff_t>(first),
+                   begin + static_cast<std::ptrdiff_t>(last), T_sensor_rack, resolution, radius);
 }
 
 int WindowCoordinates(const PointStrips& strips, const Pose2& T_sensor_rack, double resolution,
                       double margin, Point2* uv, int capacity) {
   const double radius = (std::hypot(kHalfCols + margin, kHalfRows + margin) + 1.0) * resolution;
-  const std::size_t n = strips.strips();
-  if (n == 0 || !std::isfinite(T_sensor_rack.x)) return 0;
-  const double lo = std::floor((T_sensor_rack.x - radius - strips.x0) / strips.width);
-  const double hi = std::floor((T_sensor_rack.x + radius - strips.x0) / strips.width);
-  if (hi < 0.0 || lo > static_cast<double>(n - 1)) return 0;
-  const std::size_t first = lo < 0.0 ? 0 : static_cast<std::size_t>(lo);
-  const std::size_t last = std::min(n - 1, static_cast<std::size_t>(hi));
+  std::size_t first = 0, last = 0;
+  if (!StripRange(strips, T_sensor_rack.x, radius, &first, &last)) return 0;
   const Pose2 T_rack_sensor = T_sensor_rack.Inverse();
   const double c = std::cos(T_rack_sensor.yaw), s = std::sin(T_rack_sensor.yaw);
   const double inv_res = 1.0 / resolution;
@@ -147,7 +157,7 @@ int WindowCoordinates(const PointStrips& strips, const Pose2& T_sensor_rack, dou
   const double u_lo = -margin, v_lo = -margin;
   const double u_hi = kWindowCols + margin, v_hi = kWindowRows + margin;
   int count = 0;
-  for (std::size_t i = strips.begin[first]; i < strips.begin[last + 1]; ++i) {
+  for (std::size_t i = first; i < last; ++i) {
     const Point2& p = strips.points[i];
     if (!(p.y() >= y_lo && p.y() <= y_hi)) continue;
     const double u = (T_rack_sensor.x + c * p.x() - s * p.y()) * inv_res + kHalfCols;

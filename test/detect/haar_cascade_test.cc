@@ -89,6 +89,10 @@ TEST(ExtractWindowTest, BinnedPointsCutTheSameWindows) {
   EXPECT_EQ(ExtractWindow(strips, Pose2(0.0, 0.0, 0.0), res).Count(), 0);
   BinByX(Points2{Point2(1e7, 0.0), Point2(-1e7, 0.0)}, &strips);
   EXPECT_LE(strips.strips(), PointStrips::kMaxStrips);
+  // Poses far beyond the strips, either way, and a NaN one: empty windows.
+  for (const double x : {1e30, -1e30, std::nan("")}) {
+    EXPECT_EQ(ExtractWindow(strips, Pose2(x, 0.0, 0.3), res).Count(), 0) << x;
+  }
 }
 
 // The jittered windows of the 2nd classifier: moved into one window's cells once, then
