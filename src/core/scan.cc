@@ -5,8 +5,8 @@
 namespace rackdet {
 namespace {
 
-// The one place a range becomes a point: ScanToPoints and ScanToBeamPoints give the same
-// coordinates to the last bit.
+// A range as a point. ScanToBeamPoints computes the same product from the cos and sin it
+// keeps per scan geometry (the same values): both give the same coordinates to the last bit.
 Point2 BeamPoint(const Scan& scan, std::size_t i) {
   const double a = scan.Angle(i);
   const double r = scan.ranges[i];

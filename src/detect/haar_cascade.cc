@@ -6,18 +6,15 @@
 #include <limits>
 #include <utility>
 
+#include "detect/internal/byte_order.h"
+
 namespace rackdet {
 namespace {
 
 constexpr double kHalfCols = kWindowCols / 2.0;  // 12.5: the origin is the centre of cell 12
 constexpr double kHalfRows = kWindowRows / 2.0;  // 10.5: ... and of row 10
 
-#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && \
-    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
-constexpr bool kLittleEndian = true;
-#else
-constexpr bool kLittleEndian = false;
-#endif
+using internal::kLittleEndian;
 
 /// Weight of unit rectangle (ux, uy) of a feature type.
 int UnitWeight(HaarType type, int ux, int uy) {

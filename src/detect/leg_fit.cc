@@ -232,7 +232,6 @@ Pose2 SolveTargets(const Points2& points_sensor, const std::vector<Target>& targ
       JtJ = candidate_JtJ;
       Jtr = candidate_Jtr;
       lambda = std::max(lambda * 0.1, 1e-12);
-      if (step.lpNorm<Eigen::Infinity>() < config.step_tolerance) break;
     } else {
       lambda *= 10.0;
       if (lambda > 1e8) break;

@@ -75,8 +75,7 @@ bool IsMember(const Candidate& c, const Candidate& roi, const RoiMergeConfig& co
   const double dx = c.T_sensor_rack.x - roi.T_sensor_rack.x;
   const double dy = c.T_sensor_rack.y - roi.T_sensor_rack.y;
   if (dx * dx + dy * dy > config.radius * config.radius * (1.0 + 1e-6)) return false;
-  return std::hypot(c.T_sensor_rack.x - roi.T_sensor_rack.x,
-                    c.T_sensor_rack.y - roi.T_sensor_rack.y) <= config.radius &&
+  return std::hypot(dx, dy) <= config.radius &&
          std::abs(AngleDiff(c.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, period)) <=
              config.yaw_tolerance;
 }

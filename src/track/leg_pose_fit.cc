@@ -28,8 +28,11 @@ struct LegCentre {
   double weight = 0.0;               // points in its cluster
 };
 
+// [m] a leg's points lie within this of one another: its size, plus noise.
+double ClusterSpan(const RackLeg& leg) { return leg.size * 1.5 + 0.02; }
+
 // The points of the object nearest to `predicted` within `reach`: the nearest point and every
-// point within a leg's size (plus noise) of it. Returns their mean and count.
+// point within ClusterSpan of it. Returns their mean and count.
 std::optional<LegCentre> ClusterAt(const Points2& points, const Point2& predicted,
                                    const RackLeg& leg, double reach) {
   const double reach2 = reach * reach;
@@ -41,7 +44,7 @@ std::optional<LegCentre> ClusterAt(const Points2& points, const Point2& predicte
   }
   if (nearest < 0) return std::nullopt;
   const Point2 seed = points[static_cast<std::size_t>(nearest)];
-  const double span = leg.size * 1.5 + 0.02;  // [m] a leg's points lie within this of one another
+  const double span = ClusterSpan(leg);
   Point2 sum = Point2::Zero();
   int n = 0;
   for (const Point2& p : points) {
@@ -138,23 +141,32 @@ std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& po
                                         double sigma_floor, LegPoseFitScratch* scratch) {
   LegPoseFitScratch own;
   LegPoseFitScratch& s = scratch ? *scratch : own;
+  // The leg fit of step (3): all legs with points, no along-circle prior (there is no ICP
+  // pose to keep), within a few centimetres of the coarse pose.
+  LegFitConfig config;
+  config.min_legs = std::max(min_legs, 2);
+  config.round_leg_prior = 0.0;
+  config.max_shift = 0.05;
+  config.max_rotation = 0.08;
+  config.rounds = 2;                 // the coarse pose is close: two associations settle it
+  config.solver.max_iterations = 10;
+
   // Only the points near the prior's rack can take part; they are picked once, in order (the
   // sums below see the same points in the same order, so every result is the same bits).
   // With r = the legs' reach from the rack origin and c = a cluster's reach from a predicted
   // leg centre: a cluster lies within r + c of the prior's origin, the coarse pose's origin
   // within 2 (r + c) (a rigid fit of cluster means onto the model's legs), the leg fit's
-  // points within its extent r + max_distance + 0.05 of that, and the covariance's within
-  // r + max_distance of a pose within max_shift of the prior.
-  const LegFitConfig defaults;
-  double legs_reach = 0.0, widest = 0.0;
+  // points within its extent r + max_distance + max_shift of that, and the covariance's
+  // within r + max_distance of a pose within max_shift of the prior.
+  double legs_reach = 0.0, cluster = 0.0;
   for (const RackLeg& leg : rack.legs) {
-    legs_reach = std::max(legs_reach, leg.center.norm() + 0.75 * leg.size);
-    widest = std::max(widest, leg.size);
+    legs_reach = std::max(legs_reach, leg.center.norm() + 0.75 * leg.size);  // FitLegs' extent
+    cluster = std::max(cluster, max_shift + leg.size + ClusterSpan(leg));  // ClusterAt's reach
   }
-  const double cluster = max_shift + widest + widest * 1.5 + 0.02;
-  const double radius = std::max(3.0 * legs_reach + 2.0 * cluster + defaults.max_distance + 0.05,
-                                 legs_reach + defaults.max_distance + max_shift) +
-                        0.1;
+  const double radius =
+      std::max(3.0 * legs_reach + 2.0 * cluster + config.max_distance + config.max_shift,
+               legs_reach + config.max_distance + max_shift) +
+      0.1;
   s.near.clear();
   s.near.reserve(points_sensor.size());
   const Point2 origin(T_sensor_rack_prior.x, T_sensor_rack_prior.y);
@@ -183,15 +195,7 @@ std::optional<LegPoseFit> FitRackToLegs(const RackModel& rack, const Points2& po
   // (2) The coarse pose; the prior resolves the symmetric alternatives by construction.
   const Pose2 coarse = RigidFit(centres);
 
-  // (3) The leg fit's polish, all legs with points, no along-circle prior (there is no ICP
-  // pose to keep), within a few centimetres of the coarse pose.
-  LegFitConfig config;
-  config.min_legs = std::max(min_legs, 2);
-  config.round_leg_prior = 0.0;
-  config.max_shift = 0.05;
-  config.max_rotation = 0.08;
-  config.rounds = 2;                 // the coarse pose is close: two associations settle it
-  config.solver.max_iterations = 10;
+  // (3) The leg fit's polish (config above).
   const LegFitResult fit = FitLegs(rack, points, coarse, config, &s.leg_fit);
   const Pose2 pose = fit.applied ? fit.T_sensor_rack : coarse;
   if (std::hypot(pose.x - T_sensor_rack_prior.x, pose.y - T_sensor_rack_prior.y) > max_shift ||

@@ -28,8 +28,8 @@
 #include <Eigen/Core>
 
 #include "rackdet/core/types.h"
-#include "rackdet/detect/leg_fit.h"
 #include "rackdet/detect/detector.h"
+#include "rackdet/detect/leg_fit.h"
 
 namespace rackdet {
 

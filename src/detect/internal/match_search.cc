@@ -26,6 +26,7 @@
 #include <cstring>
 #include <limits>
 
+#include "detect/internal/byte_order.h"
 #include "detect/internal/template_matcher_internal.h"
 #include "rackdet/core/thread_pool.h"
 
@@ -56,13 +57,6 @@ inline std::uint64_t SumLanes(const std::uint8_t* base, const std::ptrdiff_t* of
   for (; i < count; ++i) sum += load(offsets[i]);
   return sum;
 }
-
-#if defined(__BYTE_ORDER__) && defined(__ORDER_LITTLE_ENDIAN__) && \
-    __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
-constexpr bool kLittleEndian = true;
-#else
-constexpr bool kLittleEndian = false;
-#endif
 
 /// Bit b set when lane b (the b-th byte in memory) of `sums` is >= needed (1..max + 1).
 inline unsigned LanesAtLeast(std::uint64_t sums, int needed, int max) {
