@@ -20,6 +20,7 @@ struct ReplayOptions {
   DetectorFlags detector;
   ReplayTracking tracking;
   std::string mounting;  ///< "X,Y,YAW"; empty: the log's
+  std::string prior;     ///< "X,Y,YAW"; empty: none
 };
 
 void AddOptions(CLI::App& app, ReplayOptions* o) {
@@ -37,6 +38,10 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
   app.add_option("--target", o->tracking.target,
                  "with --track: track this rack type alone, as the daemon's set_target does")
       ->type_name("RACK");
+  app.add_option("--prior", o->prior,
+                 "with --target: the rack's pose T_sensor_rack at each log's first scan, as "
+                 "set_target's prior (radius 0.5 m, yaw window 0.35 rad)")
+      ->type_name("X,Y,YAW");
   app.add_option("--mounting", o->mounting,
                  "T_base_sensor as X,Y,YAW [m, m, rad] for --track (default: the log's "
                  "mounting line, else 0,0,0)")
@@ -47,6 +52,11 @@ void AddOptions(CLI::App& app, ReplayOptions* o) {
 int Replay(const ReplayOptions& o, std::ostream& out, std::ostream& err) {
   ReplayTracking tracking = o.tracking;
   if (!o.mounting.empty()) tracking.mounting = ParseMounting(o.mounting, "--mounting");
+  if (!o.prior.empty()) {
+    if (!tracking.enabled || tracking.target.empty())
+      throw UsageError("--prior: needs --track and --target");
+    tracking.prior = ParseMounting(o.prior, "--prior");
+  }
   const std::uint64_t skipped = WriteReplay(o.logs, o.topic, o.odom_topic, o.detector, tracking, out);
   if (skipped > 0) err << "rackdet replay: " << skipped << " malformed record(s) skipped\n";
   return 0;

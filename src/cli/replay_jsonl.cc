@@ -107,6 +107,7 @@ std::uint64_t WriteReplay(const std::vector<std::string>& logs, const std::strin
       if (!tracking.target.empty()) {
         SearchHint target;
         target.rack = tracking.target;
+        target.T_sensor_rack = tracking.prior;  // SearchHint's radius and yaw window
         tracker->SetTarget(target);
       }
     }

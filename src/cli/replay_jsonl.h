@@ -40,6 +40,9 @@ struct ReplayTracking {
   /// T_base_sensor; nullopt: the log's `mounting` line, else 0 0 0.
   std::optional<Pose2> mounting;
   std::string target;  ///< a rack type to track alone, as set_target does; empty: every rack
+  /// with `target`: set_target's prior, T_sensor_rack at each log's first scan, with
+  /// set_target's default radius and yaw window (SearchHint's)
+  std::optional<Pose2> prior;
 };
 
 /// WriteReplay with tracking: with `tracking.enabled` each line has a "tracks" array and

@@ -238,6 +238,7 @@ void ScanPipeline::WriteTracking(JsonWriter& w) const {
   w.Key("window_searches").Uint(t.window_searches);
   w.Key("detections_used").Uint(t.detections_used);
   w.Key("leg_fits_used").Uint(t.leg_fits_used);
+  w.Key("range_fits_at_prediction").Uint(t.range_fits_at_prediction);
   w.Key("gated").Uint(t.gated);
   w.Key("coasted").Uint(t.coasted);
   w.Key("started").Uint(t.started);

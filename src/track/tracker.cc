@@ -238,16 +238,41 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
 
   const double gate_xy = std::max(config_.gate_xy, f.first_gate);
   const double gate_yaw = std::max(config_.gate_yaw, f.first_yaw_gate);
-  // The fast path: the rack model fitted to its legs near where the prediction puts them (two
-  // legs are enough for a known rack), checked against the beams: no beam may pass through
-  // a leg it claims, and two legs must stand free.
-  std::optional<LegPoseFit> z = FitRackToLegs(model, m.beams.points, predicted, 2, gate_xy,
-                                              gate_yaw, config_.measurement_sigma, &m.leg_pose);
-  if (z) {
-    const LegEvidence e = CheckLegs(scan, m.beams, model, z->T_sensor_rack, detector_->config().legs);
-    if (e.present < 2 || e.absent > 0) z.reset();
+  // The fast paths, each checked against the beams: no beam may pass through a leg the pose
+  // claims, and two legs must stand free (two legs are enough for a known rack).
+  const DetectorConfig& dc = detector_->config();
+  auto legs_agree = [&](const Pose2& pose) {
+    const LegEvidence e = CheckLegs(scan, m.beams, model, pose, dc.legs);
+    return e.present >= 2 && e.absent == 0;
+  };
+  std::optional<LegPoseFit> z;
+  bool at_prediction = false;
+  // First, for a track measured in the last scan, the range fit (the measurement either way)
+  // started at the prediction itself, as an iterated EKF linearizes at it: one scan's
+  // odometry from a measurement, the prediction is within millimetres of the rack. One
+  // further off than the fit may move (max_shift) is refused, and the legs' fit below takes
+  // over; so it does after coasting, and for a set_target prior's first measurement (that
+  // prior is known only to within the target's radius).
+  if (dc.range_fit.enabled && track.state == TrackState::kTracking && f.first_gate == 0.0) {
+    const RangeFitResult fit = FitRanges(model, scan, predicted, dc.range_fit, &m.range_fit);
+    if (fit.applied && fit.legs >= 2 && legs_agree(fit.T_sensor_rack)) {
+      LegPoseFit direct;
+      direct.T_sensor_rack = fit.T_sensor_rack;
+      direct.covariance = fit.covariance;
+      direct.legs = fit.legs;
+      direct.points = fit.beams;
+      z = direct;
+      at_prediction = true;
+    }
   }
-  if (z) RefineByRanges(model, scan, detector_->config().range_fit, &m.range_fit, &*z);
+  // Else the rack model fitted to its legs near where the prediction puts them (as far as
+  // the gate), then refined by the range fit from there.
+  if (!z) {
+    z = FitRackToLegs(model, m.beams.points, predicted, 2, gate_xy, gate_yaw,
+                      config_.measurement_sigma, &m.leg_pose);
+    if (z && !legs_agree(z->T_sensor_rack)) z.reset();
+    if (z) RefineByRanges(model, scan, dc.range_fit, &m.range_fit, &*z);
+  }
   bool from_detection = false;
   if (!z) {
     // Else the detector, in a window that grows with the prediction's uncertainty.
@@ -290,6 +315,7 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
   P = 0.5 * (P + P.transpose());
   track.legs = z->legs;
   ++(from_detection ? stats_.detections_used : stats_.leg_fits_used);
+  if (at_prediction) ++stats_.range_fits_at_prediction;
   f.first_gate = f.first_yaw_gate = 0.0;
   return true;
 }

@@ -164,14 +164,19 @@ TEST_F(TrackerTest, HoldsTheRackUnderItAndCoastsThroughAnOcclusion) {
   EXPECT_GT(under, 50);
   EXPECT_EQ(measured_under, under) << "under the rack, two legs must measure every scan";
   EXPECT_GT(stats.leg_fits_used, 0u) << "the two-leg fit never measured";
+  // A track measured in the last scan is measured by the range fit from its prediction; after
+  // the occlusion (and at the first measurement) the legs' fit takes over.
+  EXPECT_GT(stats.range_fits_at_prediction, stats.leg_fits_used / 2);
+  EXPECT_LT(stats.range_fits_at_prediction, stats.leg_fits_used);
   EXPECT_EQ(stats.lost, 0u);
   std::printf("[          ] %llu scans: %llu full searches, %llu windows, %llu detections and %llu "
-              "two-leg fits used, %llu gated, %llu coasted\n",
+              "two-leg fits used (%llu range fits at the prediction), %llu gated, %llu coasted\n",
               static_cast<unsigned long long>(stats.scans),
               static_cast<unsigned long long>(stats.full_searches),
               static_cast<unsigned long long>(stats.window_searches),
               static_cast<unsigned long long>(stats.detections_used),
               static_cast<unsigned long long>(stats.leg_fits_used),
+              static_cast<unsigned long long>(stats.range_fits_at_prediction),
               static_cast<unsigned long long>(stats.gated),
               static_cast<unsigned long long>(stats.coasted));
 }

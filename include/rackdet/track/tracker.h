@@ -5,9 +5,10 @@
 // Per scan, for each track:
 //   1. predict T_sensor_rack from wheel odometry (interpolated to the scan's stamp), or with a
 //      constant-position model when odometry is missing or stale;
-//   2. measure in a window around the prediction: the detector with a SearchHint (the fast
-//      path), else the rack model fitted to the legs near their predicted places (two legs
-//      fix the pose of a known rack; the prediction says which legs they are);
+//   2. measure around the prediction: the range fit (range_fit.h) started at the prediction;
+//      else the rack model fitted to the legs near their predicted places (two legs fix the
+//      pose of a known rack; the prediction says which legs they are), refined by the range
+//      fit; else the detector in a window around the prediction (a SearchHint);
 //   3. gate: a measurement further from the prediction than its uncertainty allows is a jump
 //      and is not used;
 //   4. update an extended Kalman filter on SE(2) with the fit's covariance.
@@ -111,6 +112,8 @@ struct TrackerStats {
   std::uint64_t window_searches = 0;  ///< fast-path searches around a prediction
   std::uint64_t detections_used = 0;  ///< measurements from the detector (3+ legs)
   std::uint64_t leg_fits_used = 0;    ///< measurements from the legs' fit (2+ legs)
+  /// of leg_fits_used, the range fit started at the prediction (no leg fit needed)
+  std::uint64_t range_fits_at_prediction = 0;
   std::uint64_t gated = 0;            ///< measurements rejected by the gate (jumps)
   std::uint64_t coasted = 0;          ///< track-scans without a measurement
   std::uint64_t started = 0, lost = 0;
