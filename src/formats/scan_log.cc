@@ -25,6 +25,7 @@
 #include <stdexcept>
 #include <string_view>
 #include <system_error>
+#include <type_traits>
 
 #include "formats/internal/gzip_stream.h"
 
@@ -58,12 +59,47 @@ class Tokens {
   const char* end_;
 };
 
+/// A plain decimal, `[-]digits[.digits]`, as the writer prints ranges ("3.9690"): with at
+/// most 7 digits and 10 decimals its mantissa and 10^decimals are exact floats, so the one
+/// division rounds correctly, to the float from_chars gives (Clinger's fast path). False for
+/// any other form (exponents, "+", ".5", "2.", inf, nan, more digits): from_chars decides.
+bool ParsePlainDecimal(const char* first, const char* last, float* value) {
+  static constexpr float kPow10[] = {1e0f, 1e1f, 1e2f, 1e3f, 1e4f, 1e5f,
+                                     1e6f, 1e7f, 1e8f, 1e9f, 1e10f};
+  const char* p = first;
+  const bool negative = p < last && *p == '-';
+  if (negative) ++p;
+  // The digits' value wraps modulo 2^32 past 9 digits; such a token is refused below.
+  std::uint32_t mantissa = 0;
+  auto digits = [&] {
+    const char* begin = p;
+    for (std::uint32_t d; p < last && (d = static_cast<std::uint32_t>(*p - '0')) <= 9; ++p) {
+      mantissa = 10 * mantissa + d;
+    }
+    return p - begin;
+  };
+  const std::ptrdiff_t integer = digits();
+  std::ptrdiff_t decimals = 0;
+  if (p < last && *p == '.') {
+    ++p;
+    decimals = digits();
+    if (decimals == 0) return false;
+  }
+  if (p != last || integer == 0 || integer + decimals > 7 || decimals > 10) return false;
+  const float v = static_cast<float>(mantissa) / kPow10[decimals];  // 9 999 999 < 2^24
+  *value = negative ? -v : v;
+  return true;
+}
+
 /// from_chars accepts decimal, exponent, inf, infinity and nan in any case, but not a
 /// leading '+', which the format allows ("+inf").
 template <typename T>
 bool ParseFloat(std::string_view tok, T* value) {
   const char* first = tok.data();
   const char* last = tok.data() + tok.size();
+  if constexpr (std::is_same_v<T, float>) {
+    if (ParsePlainDecimal(first, last, value)) return true;
+  }
   if (first < last && *first == '+') {
     ++first;
     if (first < last && *first == '-') return false;

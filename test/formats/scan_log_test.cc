@@ -1,13 +1,18 @@
 #include "rackdet/formats/scan_log.h"
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <random>
 #include <sstream>
 #include <streambuf>
+#include <string>
+#include <system_error>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -297,6 +302,54 @@ TEST(ScanLogTest, ParsesOutsideToolsNumberForms) {
   EXPECT_TRUE(recs[1].truth.empty());
   EXPECT_EQ(recs[1].scan.angle_increment, 0.5);
   EXPECT_EQ(recs[1].scan.range_max, 10.0);
+}
+
+// The reader's fast path for plain decimals must give the float std::from_chars gives, to
+// the bit: every range a writer prints with 4 decimals up to 65.535 m, and random plain
+// decimals of 1-8 digits with 0-11 decimals, signed (beyond the fast path's 7 digits and
+// 10 decimals from_chars reads them).
+TEST(ScanLogTest, PlainDecimalsReadAsFromCharsReadsThem) {
+  std::vector<std::string> tokens;
+  char buf[32];
+  for (int v = 0; v <= 655350; ++v) {
+    std::snprintf(buf, sizeof buf, "%d.%04d", v / 10000, v % 10000);
+    tokens.push_back(buf);
+  }
+  std::mt19937_64 rng(7);
+  for (int i = 0; i < 200000; ++i) {
+    const int digits = 1 + static_cast<int>(rng() % 8);
+    const int decimals = static_cast<int>(rng() % 12);
+    std::string t = (rng() & 1) ? "-" : "";
+    std::string ds;
+    for (int k = 0; k < digits; ++k) ds += static_cast<char>('0' + rng() % 10);
+    if (decimals >= digits) ds = std::string(static_cast<std::size_t>(decimals - digits + 1), '0') + ds;
+    const std::size_t point = ds.size() - static_cast<std::size_t>(decimals);
+    t += ds.substr(0, point);
+    if (decimals > 0) t += "." + ds.substr(point);
+    tokens.push_back(t);
+  }
+  constexpr std::size_t kBeams = 1000;
+  while (tokens.size() % kBeams != 0) tokens.push_back("1.0");
+  std::string text = "rackdet-scanlog 1\nsensor s 0 0.001 " + std::to_string(kBeams) + " 0 100 0.1\n";
+  for (std::size_t i = 0; i < tokens.size(); i += kBeams) {
+    text += "scan " + std::to_string(i / kBeams);
+    for (std::size_t k = i; k < i + kBeams; ++k) text += " " + tokens[k];
+    text += "\n";
+  }
+  const auto recs = ReadAll(text);
+  ASSERT_EQ(recs.size(), tokens.size() / kBeams);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    const std::string& t = tokens[i];
+    float expected = 0.0f;
+    const auto [ptr, ec] = std::from_chars(t.data(), t.data() + t.size(), expected);
+    ASSERT_TRUE(ec == std::errc() && ptr == t.data() + t.size()) << t;
+    const float got = recs[i / kBeams].scan.ranges[i % kBeams];
+    if (std::memcmp(&got, &expected, sizeof got) != 0 && differ++ < 10) {
+      ADD_FAILURE() << t << ": read " << got << ", from_chars " << expected;
+    }
+  }
+  EXPECT_EQ(differ, 0u);
 }
 
 TEST(ScanLogTest, SensorIsKnownBeforeTheFirstScan) {
