@@ -52,6 +52,8 @@ double EnterSegment(const Point2& a, const Point2& b, const Point2& d) {
   return t > 0.0 && u >= 0.0 && u <= 1.0 ? t : kInf;
 }
 
+constexpr double kSqrt2 = 1.4142135623730951;
+
 }  // namespace
 
 double RangeNoise::Sigma(double range) const {
@@ -106,6 +108,11 @@ RayOnRack PlacedRackModel::Cast(const Point2& dir) const {
     const RackLeg& leg = rack_->legs[i];
     const double half = 0.5 * leg.size;
     const Point2& c = centers_[i];
+    // A ray whose line passes the leg's centre further than the leg's outer radius misses
+    // it: skipped before the exact test (with a margin far beyond rounding, so that no ray
+    // the exact test would let hit is skipped).
+    const double outer = leg.shape == RackLeg::Shape::kRound ? half : kSqrt2 * half;
+    if (std::abs(c.x() * dir.y() - c.y() * dir.x()) > outer * (1.0 + 1e-9) + 1e-12) continue;
     if (leg.shape == RackLeg::Shape::kRound) {
       const double t = EnterCircle(-c, dir, half);
       if (t >= best) continue;
