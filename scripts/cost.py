@@ -39,7 +39,11 @@ STAGES = [
     ("icp", r"rackdet::MultiReferenceIcp::Refine\("),
     ("leg fit", r"rackdet::FitLegs\("),
     ("leg checks", r"rackdet::CheckLegs\("),
+    ("range fit", r"rackdet::FitRanges\("),
+    ("beam verifier", r"rackdet::ScoreBeams\("),
     ("detect", r"rackdet::Detector::Detect\("),
+    ("tracker", r"rackdet::Tracker::Process\("),
+    ("log reading", r"rackdet::\(anonymous namespace\)::\w+::Next\(\)"),
 ]
 
 

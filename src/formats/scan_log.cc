@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <istream>
+#include <limits>
 #include <ostream>
 #include <stdexcept>
 #include <string_view>
@@ -38,32 +39,12 @@ constexpr int kMaxBeams = 1 << 20;        // guards the allocation against a gar
 
 bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
-/// Splits one line into whitespace-separated tokens without copying.
-class Tokens {
- public:
-  explicit Tokens(std::string_view line) : p_(line.data()), end_(line.data() + line.size()) {}
-  /// The next token, or an empty view at the end of the line.
-  std::string_view Next() {
-    while (p_ < end_ && IsSpace(*p_)) ++p_;
-    const char* start = p_;
-    while (p_ < end_ && !IsSpace(*p_)) ++p_;
-    return {start, static_cast<std::size_t>(p_ - start)};
-  }
-  bool AtEnd() {
-    while (p_ < end_ && IsSpace(*p_)) ++p_;
-    return p_ == end_;
-  }
-
- private:
-  const char* p_;
-  const char* end_;
-};
-
-/// A plain decimal, `[-]digits[.digits]`, as the writer prints ranges ("3.9690"): with at
-/// most 7 digits and 10 decimals its mantissa and 10^decimals are exact floats, so the one
-/// division rounds correctly, to the float from_chars gives (Clinger's fast path). False for
-/// any other form (exponents, "+", ".5", "2.", inf, nan, more digits): from_chars decides.
-bool ParsePlainDecimal(const char* first, const char* last, float* value) {
+/// A plain decimal, `[-]digits[.digits]`, at the start of [first, last), as the writer prints
+/// ranges ("3.9690"): with at most 7 digits and 10 decimals its mantissa and 10^decimals are
+/// exact floats, so the one division rounds correctly, to the float from_chars gives
+/// (Clinger's fast path). Returns the end of the decimal's text, or nullptr when there is no
+/// such decimal there (an exponent or any other character after it is the caller's to judge).
+const char* ReadPlainDecimal(const char* first, const char* last, float* value) {
   static constexpr float kPow10[] = {1e0f, 1e1f, 1e2f, 1e3f, 1e4f, 1e5f,
                                      1e6f, 1e7f, 1e8f, 1e9f, 1e10f};
   const char* p = first;
@@ -83,13 +64,50 @@ bool ParsePlainDecimal(const char* first, const char* last, float* value) {
   if (p < last && *p == '.') {
     ++p;
     decimals = digits();
-    if (decimals == 0) return false;
+    if (decimals == 0) return nullptr;
   }
-  if (p != last || integer == 0 || integer + decimals > 7 || decimals > 10) return false;
+  if (integer == 0 || integer + decimals > 7 || decimals > 10) return nullptr;
   const float v = static_cast<float>(mantissa) / kPow10[decimals];  // 9 999 999 < 2^24
   *value = negative ? -v : v;
-  return true;
+  return p;
 }
+
+/// Splits one line into whitespace-separated tokens without copying.
+class Tokens {
+ public:
+  explicit Tokens(std::string_view line) : p_(line.data()), end_(line.data() + line.size()) {}
+  /// The next token when it is a plain decimal (ReadPlainDecimal) or "inf" (a beam without
+  /// an echo, as the writer prints it), read in the pass that finds its end; else false, and
+  /// the token is left for Next().
+  bool NextPlainDecimal(float* value) {
+    while (p_ < end_ && IsSpace(*p_)) ++p_;
+    const char* end = nullptr;
+    if (end_ - p_ >= 3 && p_[0] == 'i' && p_[1] == 'n' && p_[2] == 'f') {
+      *value = std::numeric_limits<float>::infinity();
+      end = p_ + 3;
+    } else {
+      end = ReadPlainDecimal(p_, end_, value);
+    }
+    if (end == nullptr || (end < end_ && !IsSpace(*end))) return false;
+    p_ = end;
+    return true;
+  }
+  /// The next token, or an empty view at the end of the line.
+  std::string_view Next() {
+    while (p_ < end_ && IsSpace(*p_)) ++p_;
+    const char* start = p_;
+    while (p_ < end_ && !IsSpace(*p_)) ++p_;
+    return {start, static_cast<std::size_t>(p_ - start)};
+  }
+  bool AtEnd() {
+    while (p_ < end_ && IsSpace(*p_)) ++p_;
+    return p_ == end_;
+  }
+
+ private:
+  const char* p_;
+  const char* end_;
+};
 
 /// from_chars accepts decimal, exponent, inf, infinity and nan in any case, but not a
 /// leading '+', which the format allows ("+inf").
@@ -98,7 +116,7 @@ bool ParseFloat(std::string_view tok, T* value) {
   const char* first = tok.data();
   const char* last = tok.data() + tok.size();
   if constexpr (std::is_same_v<T, float>) {
-    if (ParsePlainDecimal(first, last, value)) return true;
+    if (ReadPlainDecimal(first, last, value) == last) return true;
   }
   if (first < last && *first == '+') {
     ++first;
@@ -314,6 +332,7 @@ void NativeScanLog::ParseScan(std::string_view line, std::uint64_t number, LogRe
   const auto beams = static_cast<std::size_t>(sensor_.beam_count);
   scan.ranges.resize(beams);
   for (std::size_t i = 0; i < beams; ++i) {
+    if (t.NextPlainDecimal(&scan.ranges[i])) continue;
     const std::string_view tok = t.Next();
     if (tok.empty()) {
       Fail(number, "expected " + std::to_string(beams) + " ranges after the stamp, got " +
@@ -371,6 +390,7 @@ void NativeScanLog::ParseIntensity(std::string_view line, std::uint64_t number, 
   const auto beams = static_cast<std::size_t>(sensor_.beam_count);
   std::vector<float> values(beams);
   for (std::size_t i = 0; i < beams; ++i) {
+    if (t.NextPlainDecimal(&values[i])) continue;
     const std::string_view tok = t.Next();
     if (tok.empty()) {
       Fail(number, "expected " + std::to_string(beams) + " intensities after the stamp, got " +

@@ -307,7 +307,7 @@ TEST(ScanLogTest, ParsesOutsideToolsNumberForms) {
 // The reader's fast path for plain decimals must give the float std::from_chars gives, to
 // the bit: every range a writer prints with 4 decimals up to 65.535 m, and random plain
 // decimals of 1-8 digits with 0-11 decimals, signed (beyond the fast path's 7 digits and
-// 10 decimals from_chars reads them).
+// 10 decimals from_chars reads them), and "inf".
 TEST(ScanLogTest, PlainDecimalsReadAsFromCharsReadsThem) {
   std::vector<std::string> tokens;
   char buf[32];
@@ -328,6 +328,7 @@ TEST(ScanLogTest, PlainDecimalsReadAsFromCharsReadsThem) {
     if (decimals > 0) t += "." + ds.substr(point);
     tokens.push_back(t);
   }
+  for (int i = 0; i < 1000; ++i) tokens.push_back("inf");  // the writer's beam without an echo
   constexpr std::size_t kBeams = 1000;
   while (tokens.size() % kBeams != 0) tokens.push_back("1.0");
   std::string text = "rackdet-scanlog 1\nsensor s 0 0.001 " + std::to_string(kBeams) + " 0 100 0.1\n";
