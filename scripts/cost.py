@@ -9,8 +9,9 @@ Counts, not times, so they are stable on a loaded machine. For each log:
   Per stage: the inclusive cost of each stage's function, differenced the same way.
 - allocations (DHAT): the replay of N scans less the replay of W + 1 scans, over N - W - 1:
   the steady state after a warm-up of W scans (default 10). Counted twice: every allocation
-  of the replay (reading the log, writing JSON included), and those made inside
-  Detector::Detect (a call stack through it).
+  of the replay (reading the log, writing JSON included), those made inside
+  Detector::Detect (a call stack through it), and those inside Tracker::Process (with
+  --replay-arg=--track; the tracker's calls of Detect included).
 
 Usage:
   scripts/cost.sh [--build DIR] [--scans N] [--warmup W] [--no-allocs] [--no-stages]
@@ -99,9 +100,11 @@ def dhat(replay, out):
         d = json.load(f)
     frames = d["ftbl"]
     detect = {i for i, fr in enumerate(frames) if "rackdet::Detector::Detect(" in fr}
+    tracker = {i for i, fr in enumerate(frames) if "rackdet::Tracker::Process(" in fr}
     total = sum(pp["tbk"] for pp in d["pps"])
     inside = sum(pp["tbk"] for pp in d["pps"] if any(f in detect for f in pp["fs"]))
-    return total, inside
+    in_tracker = sum(pp["tbk"] for pp in d["pps"] if any(f in tracker for f in pp["fs"]))
+    return total, inside, in_tracker
 
 
 def main():
@@ -149,10 +152,11 @@ def main():
                 "stages_per_scan": {k: (s_n[k] - s1[k]) / (n - 1) for k in s_n},
             }
             if not args.no_allocs:
-                a_w, d_w = dhat(replay(w + 1), os.path.join(tmp, "dh1.json"))
-                a_n, d_n = dhat(replay(n), os.path.join(tmp, "dhn.json"))
+                a_w, d_w, t_w = dhat(replay(w + 1), os.path.join(tmp, "dh1.json"))
+                a_n, d_n, t_n = dhat(replay(n), os.path.join(tmp, "dhn.json"))
                 row["allocs_per_scan"] = (a_n - a_w) / (n - w - 1)
                 row["detect_allocs_per_scan"] = (d_n - d_w) / (n - w - 1)
+                row["tracker_allocs_per_scan"] = (t_n - t_w) / (n - w - 1)
                 if args.max_detect_allocs is not None and row["detect_allocs_per_scan"] > args.max_detect_allocs:
                     failed = True
             results.append(row)
@@ -172,12 +176,13 @@ def print_row(row, args, first):
     if first:
         head = f"{'log':<34} {'scans':>5} {'instr/scan':>11} {'start-up':>11}"
         if not args.no_allocs:
-            head += f" {'allocs/scan':>11} {'in Detect':>9}"
+            head += f" {'allocs/scan':>11} {'in Detect':>9} {'in Tracker':>10}"
         print(head)
     line = (f"{row['log']:<34} {row['scans']:>5} {row['instructions_per_scan'] / 1e6:>10.2f}M"
             f" {row['startup_instructions'] / 1e6:>10.1f}M")
     if "allocs_per_scan" in row:
-        line += f" {row['allocs_per_scan']:>11.1f} {row['detect_allocs_per_scan']:>9.1f}"
+        line += (f" {row['allocs_per_scan']:>11.1f} {row['detect_allocs_per_scan']:>9.1f}"
+                 f" {row['tracker_allocs_per_scan']:>10.1f}")
     print(line)
     if not args.no_stages:
         parts = [f"{k} {v / 1e6:.3f}M" for k, v in row["stages_per_scan"].items() if v]

@@ -11,6 +11,7 @@
 #include <Eigen/Dense>
 
 #include "rackdet/core/thread_pool.h"
+#include "rackdet/detect/leg_checks.h"
 #include "rackdet/track/odometry_gate.h"
 
 namespace rackdet {
@@ -85,6 +86,8 @@ struct Tracker::Impl {
   ScanPoints beams;        // this scan's points and beams (reused)
   RangeFitScratch range_fit;
   LegPoseFitScratch leg_pose;
+  LegCheckScratch leg_check;
+  std::size_t reserved_beams = 0;  // the scratch's buffers are grown for scans this long
 
   // Odometry at stamp t: interpolated between the samples around it, held from the newest
   // for up to max_age after it; nullopt when there is none or it is stale.
@@ -242,7 +245,7 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
   // claims, and two legs must stand free (two legs are enough for a known rack).
   const DetectorConfig& dc = detector_->config();
   auto legs_agree = [&](const Pose2& pose) {
-    const LegEvidence e = CheckLegs(scan, m.beams, model, pose, dc.legs);
+    const LegEvidence e = CheckLegs(scan, m.beams, model, pose, dc.legs, &m.leg_check);
     return e.present >= 2 && e.absent == 0;
   };
   std::optional<LegPoseFit> z;
@@ -326,6 +329,16 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
   const double t = scan.stamp;
   const std::optional<Pose2> odom_now = m.OdomAt(t, config_.odom_max_age);
   ScanToBeamPoints(scan, &m.beams);
+  if (scan.ranges.size() > m.reserved_beams) {  // once per sensor: no growth scan after scan
+    std::size_t legs = 0, panels = 0;
+    for (const RackModel& r : detector_->models()) {
+      legs = std::max(legs, r.legs.size());
+      panels = std::max(panels, r.panels.size());
+    }
+    m.range_fit.Reserve(scan.ranges.size(), legs, panels);
+    m.leg_check.Reserve(legs);
+    m.reserved_beams = scan.ranges.size();
+  }
 
   // Lost tracks were reported once, at the last scan.
   for (std::size_t i = tracks_.size(); i-- > 0;) {
