@@ -15,10 +15,10 @@ Counts, not times, so they are stable on a loaded machine. For each log:
 
 Usage:
   scripts/cost.sh [--build DIR] [--scans N] [--warmup W] [--no-allocs] [--no-stages]
-                  [--max-detect-allocs A] [--json FILE] [-- REPLAY_ARGS...] LOG...
+                  [--max-detect-allocs A] [--max-tracker-allocs A] [--json FILE] [-- REPLAY_ARGS...] LOG...
 
 --max-detect-allocs A exits 1 when any log's steady-state allocations per scan inside
-Detector::Detect exceed A (CI: 0). REPLAY_ARGS go to `rackdet replay` (e.g. --racks rack-a).
+Detector::Detect exceed A (CI: 0); --max-tracker-allocs A the same for Tracker::Process. REPLAY_ARGS go to `rackdet replay` (e.g. --racks rack-a).
 """
 import argparse
 import gzip
@@ -117,6 +117,8 @@ def main():
     ap.add_argument("--no-stages", action="store_true", help="no per-stage breakdown")
     ap.add_argument("--max-detect-allocs", type=float, default=None,
                     help="exit 1 if steady allocations per scan inside Detect exceed this")
+    ap.add_argument("--max-tracker-allocs", type=float, default=None,
+                    help="exit 1 if steady allocations per scan inside Tracker::Process exceed this")
     ap.add_argument("--json", help="also write the figures as JSON")
     ap.add_argument("--replay-arg", action="append", default=[], help="extra argument for rackdet replay")
     args = ap.parse_args()
@@ -159,6 +161,9 @@ def main():
                 row["tracker_allocs_per_scan"] = (t_n - t_w) / (n - w - 1)
                 if args.max_detect_allocs is not None and row["detect_allocs_per_scan"] > args.max_detect_allocs:
                     failed = True
+                if (args.max_tracker_allocs is not None
+                        and row["tracker_allocs_per_scan"] > args.max_tracker_allocs):
+                    failed = True
             results.append(row)
             print_row(row, args, first=len(results) == 1)
             sys.stdout.flush()
@@ -166,7 +171,8 @@ def main():
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)
     if failed:
-        print(f"cost: steady-state allocations inside Detector::Detect above {args.max_detect_allocs} per scan",
+        print(f"cost: steady-state allocations per scan inside Detector::Detect above "
+              f"{args.max_detect_allocs}, or inside Tracker::Process above {args.max_tracker_allocs}",
               file=sys.stderr)
         return 1
     return 0

@@ -27,6 +27,9 @@ done
 echo "=== steady-state allocations in Detector::Detect (must be 0)"
 bash scripts/cost.sh --build build/host-release --scans 25 --no-stages --max-detect-allocs 0 \
   data/scans/dock-approach-rack-a-tim571.log.gz
+echo "=== steady-state allocations in Tracker::Process (must be 0)"
+bash scripts/cost.sh --build build/host-release --scans 25 --no-stages --max-tracker-allocs 0 \
+  --replay-arg=--track data/scans/docking/docking-run-rack-a-tim571.log.gz
 
 # The ARM build must detect what the host build detects: the same racks on the same scans,
 # poses within 0.1 mm and 0.01 deg (rackdet regress's defaults), over the whole regression
