@@ -6,8 +6,10 @@
 # RACKDET_BINARY defaults to $RACKDET, else build/rackdet; OUT_DIR to data/scans. Every
 # file is deterministic (fixed seeds): rerunning gives the same bytes. SEED_OFFSET (default
 # 0) is added to every seed: a fresh set of the same scenes for a held-out check of choices
-# made on data/scans (100 gives the set README.md reports as "held out"). It prints each
-# command it runs, then the files and their total size, and fails above 14 MB.
+# made on data/scans (100 gives the set README.md reports as "held out"). SIM_ARGS in the
+# environment is passed to every `rackdet simulate` (e.g. SIM_ARGS="--noise-sigma 0.005": the
+# same scenes with half the range noise). It prints each command it runs, then the files and
+# their total size, and fails above 14 MB.
 #
 # The set: dock-approach and under-rack for rack-a and rack-b, aisle, clutter-negative and
 # look-alike (rack look-alikes, a few real racks among them), each with a SICK TiM571
@@ -22,6 +24,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rackdet="${1:-${RACKDET:-$here/build/rackdet}}"
 out="${2:-$here/data/scans}"
 offset="${3:-0}"
+read -r -a sim_args <<< "${SIM_ARGS:-}"
 
 if [[ ! -x "$rackdet" ]]; then
   echo "make-regression-data: no rackdet binary at $rackdet (build it, or pass its path)" >&2
@@ -42,14 +45,14 @@ run() {
 # scenario rack sensor scans seed file
 sim() {
   run "$rackdet" simulate --scenario "$1" --rack "$2" --sensor "$3" --scans "$4" --seed "$(($5 + offset))" \
-    --models models --out "$out/$6"
+    --models models --out "$out/$6" "${sim_args[@]}"
 }
 
 # rack sensor seed: a docking run, as long as it takes (until 3 s after the arrival)
 docking() {
   mkdir -p "$out/docking"
   run "$rackdet" simulate --scenario docking-run --rack "$1" --sensor "$2" --seed "$(($3 + offset))" \
-    --models models --out "$out/docking/docking-run-$1-$2.log.gz"
+    --models models --out "$out/docking/docking-run-$1-$2.log.gz" "${sim_args[@]}"
 }
 
 for rack in rack-a rack-b; do
