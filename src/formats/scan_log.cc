@@ -26,7 +26,6 @@
 #include <stdexcept>
 #include <string_view>
 #include <system_error>
-#include <type_traits>
 
 #include "formats/internal/gzip_stream.h"
 
@@ -115,9 +114,6 @@ template <typename T>
 bool ParseFloat(std::string_view tok, T* value) {
   const char* first = tok.data();
   const char* last = tok.data() + tok.size();
-  if constexpr (std::is_same_v<T, float>) {
-    if (ReadPlainDecimal(first, last, value) == last) return true;
-  }
   if (first < last && *first == '+') {
     ++first;
     if (first < last && *first == '-') return false;
