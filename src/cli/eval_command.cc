@@ -388,6 +388,12 @@ int Eval(const EvalOptions& o, std::ostream& out, std::ostream& err) {
   for (const auto& [stage, n] : by_stage) out << ' ' << stage << ' ' << n;
   out << '\n';
 
+  // The caps that bound a scan's cost, where they bit.
+  const Evaluation::Caps& caps = eval.caps();
+  out << "Caps that bit (the worst case's bounds): max_candidates in " << caps.candidate_scans
+      << " of " << caps.scans << " scans, max_rois in " << caps.roi_scans << " ("
+      << caps.rois_left_out << " ROIs left out)\n";
+
   // The cascade alone.
   const std::vector<ScoredLabel>& labels = eval.roi_labels();
   const ConfusionMatrix cm = Confusion(labels);

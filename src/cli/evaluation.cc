@@ -92,6 +92,9 @@ void Evaluation::Add(const std::string& scene, const LogRecord& record, const Po
                      const DetectionResult& result, const RangeNoise* noise) {
   SceneStats& s = scenes_[scene];
   const long scan_index = s.scans++;
+  ++caps_.scans;
+  if (result.candidate_caps > 0) ++caps_.candidate_scans;
+  if (result.rois_left_out > 0) ++caps_.roi_scans, caps_.rois_left_out += result.rois_left_out;
   s.detections += static_cast<long>(result.detections.size());
   s.truth += static_cast<long>(record.truth.size());
 

@@ -103,6 +103,14 @@ class Evaluation {
     double Mean() const { return racks ? sum / double(racks) : 0.0; }
   };
   const std::map<std::string, LineOfSight>& line_of_sight() const { return line_of_sight_; }
+  /// Where the cost caps bit (DetectionResult::candidate_caps, rois_left_out), over the scans.
+  struct Caps {
+    long scans = 0;              ///< scans evaluated
+    long candidate_scans = 0;    ///< scans in which a matcher returned its max_candidates
+    long roi_scans = 0;          ///< scans in which max_rois left a ROI out
+    long rois_left_out = 0;      ///< ROIs left out, summed
+  };
+  const Caps& caps() const { return caps_; }
 
  private:
   std::vector<RackModel> models_;
@@ -113,6 +121,7 @@ class Evaluation {
   std::vector<ScoredLabel> verifier_labels_;
   std::vector<Failure> failures_;
   std::map<std::string, LineOfSight> line_of_sight_;
+  Caps caps_;
 };
 
 /// The range noise the simulator wrote in a log's header comment ("... noise sigma 0.01 m +

@@ -80,7 +80,7 @@ void AddOptions(CLI::App& app, SimulateOptions* o) {
           },
           ""));
   app.add_option("--rack", o->rack,
-                 "the target rack type for dock-approach / under-rack / docking-run")
+                 "the target rack type for dock-approach / under-rack / docking-run / forest")
       ->type_name("NAME")
       ->capture_default_str();
   app.add_option("--models", o->models, kModelsDirHelp)->type_name("DIR");

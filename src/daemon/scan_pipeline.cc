@@ -104,6 +104,11 @@ void ScanPipeline::PublishResults() {
   worker_->TakeResults(&finished_);
   for (ScanDone& done : finished_) {
     ++stats_.scans_processed;
+    if (done.result.candidate_caps > 0) ++stats_.candidate_cap_scans;
+    if (done.result.rois_left_out > 0) {
+      ++stats_.roi_cap_scans;
+      stats_.rois_left_out += static_cast<std::uint64_t>(done.result.rois_left_out);
+    }
     if (!done.error.empty()) {
       ++stats_.processor_errors;
       log_.Log(LogKind::kDetectionError, LogLevel::kError,

@@ -57,6 +57,11 @@ void DaemonStats::WriteJson(JsonWriter& w, const LiveState& live) const {
   w.Key("sensor_losses").Uint(sensor_losses);
   w.Key("sensor_stale").Uint(sensor_stale);
   w.Key("detection_errors").Uint(processor_errors);
+  w.Key("caps").BeginObject();
+  w.Key("candidate_scans").Uint(candidate_cap_scans);
+  w.Key("roi_scans").Uint(roi_cap_scans);
+  w.Key("rois_left_out").Uint(rois_left_out);
+  w.EndObject();
   w.Key("clients").Uint(live.clients);
   w.Key("connections").Uint(connections);
   w.Key("clients_refused").Uint(clients_refused);

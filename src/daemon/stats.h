@@ -61,6 +61,10 @@ struct DaemonStats {
   std::uint64_t scans_no_valid_beam = 0;
   std::uint64_t detections_sent = 0;
   std::uint64_t processor_errors = 0;  ///< shown as "detection_errors"
+  // The cost caps (DetectionResult::candidate_caps, rois_left_out), where they bit.
+  std::uint64_t candidate_cap_scans = 0;
+  std::uint64_t roi_cap_scans = 0;
+  std::uint64_t rois_left_out = 0;
   // The sensor.
   std::uint64_t input_errors = 0;
   std::uint64_t sensor_connects = 0;

@@ -16,6 +16,7 @@ void ClearResult(DetectionResult* r) {
   r->detections.clear();
   r->rois.clear();
   r->candidates = r->accepted = 0;
+  r->candidate_caps = r->rois_left_out = 0;
   r->raster_ms = r->match_ms = r->merge_ms = r->cascade_ms = r->icp_ms = 0;
 }
 

@@ -172,8 +172,12 @@ void Detector::FindCandidates(const Points2& points, ThreadPool& pool, const Sea
   const SearchHint* window = hint.T_sensor_rack ? &hint : nullptr;
   for (int r = 0; r < static_cast<int>(racks_.size()); ++r) {
     if (!Wanted(r, hint)) continue;
+    const std::size_t before = candidates.size();
     racks_[static_cast<std::size_t>(r)].matcher.Match(scratch.image, pool, window, &candidates,
                                                       &scratch.match);  // Eq. (5)
+    const int max = config_.matcher.max_candidates;
+    if (max > 0 && candidates.size() - before >= static_cast<std::size_t>(max))
+      ++result->candidate_caps;
   }
   result->match_ms = MsSince(t1);
 }
@@ -276,6 +280,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
                    DetectionResult* result) const {
   result->rois.clear();
   result->candidates = result->accepted = 0;
+  result->candidate_caps = result->rois_left_out = 0;
   result->raster_ms = result->match_ms = result->merge_ms = result->cascade_ms = result->icp_ms = 0;
   // 1st classifier (or, for the Traditional Haar baseline, the sliding cascade).
   FindCandidates(points, pool, hint, scratch, result);
@@ -290,6 +295,7 @@ void Detector::Run(const Points2& points, const Scan* scan, const ScanPoints* be
   const int n =
       MergeRois(scratch.candidates, config_.merge, yaw_periods_, &scratch.rois, &scratch.merge);
   result->merge_ms = MsSince(t0);
+  result->rois_left_out = scratch.merge.left_out;
 
   // One slot per ROI (PrepareSlots made max_rois of them; more only if the merge made more).
   const std::size_t slots = static_cast<std::size_t>(n);

@@ -19,29 +19,41 @@ bool BestFirst(const Candidate& a, const Candidate& b) {
   return a.T_sensor_rack.yaw < b.T_sensor_rack.yaw;
 }
 
-// The merged ROIs as indices into `sorted` (BestFirst order), into *rois.
+// The merged ROIs as indices into `sorted` (BestFirst order), into *rois; with `beyond`, the
+// ROIs the merge would have formed past max_rois into it (the cap's count: the same merge
+// continued, each candidate merged into any ROI before it, kept or not).
 template <typename PeriodOf>
 void Merge(const std::vector<Candidate>& sorted, const RoiMergeConfig& config, PeriodOf period_of,
-           std::vector<std::size_t>* out) {
+           std::vector<std::size_t>* out, std::vector<std::size_t>* beyond = nullptr) {
   std::vector<std::size_t>& rois = *out;
   rois.clear();
+  std::vector<std::size_t> none;  // without `beyond`: stays empty, the loop ends at the cap
+  std::vector<std::size_t>& past = beyond ? *beyond : none;
+  past.clear();
   const double radius_sq = config.radius * config.radius;
-  for (std::size_t k = 0; k < sorted.size(); ++k) {
-    const Candidate& c = sorted[k];
-    if (static_cast<int>(rois.size()) >= config.max_rois) break;
-    const double period = period_of(c.rack_index);
-    bool merged = false;
-    for (const std::size_t r : rois) {
+  auto merges_into = [&](const Candidate& c, double period, const std::vector<std::size_t>& into) {
+    for (const std::size_t r : into) {
       const Candidate& roi = sorted[r];
       if (roi.rack_index != c.rack_index) continue;
       const double dx = c.T_sensor_rack.x - roi.T_sensor_rack.x;
       const double dy = c.T_sensor_rack.y - roi.T_sensor_rack.y;
       if (dx * dx + dy * dy > radius_sq) continue;
       if (std::fabs(AngleDiff(c.T_sensor_rack.yaw, roi.T_sensor_rack.yaw, period)) > config.yaw_tolerance) continue;
-      merged = true;  // the ROI already carries the better pose
-      break;
+      return true;  // the ROI already carries the better pose
     }
-    if (!merged) rois.push_back(k);
+    return false;
+  };
+  for (std::size_t k = 0; k < sorted.size(); ++k) {
+    const Candidate& c = sorted[k];
+    const bool full = static_cast<int>(rois.size()) >= config.max_rois;
+    if (full && beyond == nullptr) break;
+    const double period = period_of(c.rack_index);
+    if (merges_into(c, period, rois)) continue;
+    if (!full) {
+      rois.push_back(k);
+    } else if (!merges_into(c, period, past)) {
+      past.push_back(k);
+    }
   }
 }
 
@@ -130,7 +142,9 @@ int MergeRois(const std::vector<Candidate>& candidates, const RoiMergeConfig& co
     return YawPeriodOf(yaw_period_by_rack, rack_index);
   };
   scratch->kept.reserve(sorted.size());
-  Merge(sorted, config, period_of, &scratch->kept);
+  scratch->beyond.reserve(sorted.size());
+  Merge(sorted, config, period_of, &scratch->kept, &scratch->beyond);
+  scratch->left_out = static_cast<int>(scratch->beyond.size());
   const std::size_t n = scratch->kept.size();
   if (out->size() < n) out->resize(n);
   for (std::size_t i = 0; i < n; ++i) {

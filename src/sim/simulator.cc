@@ -478,6 +478,62 @@ World ClutterWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
   return w;
 }
 
+// forest: 'Embedded speed''s worst case. A grid of 200 free-standing posts of the racks' leg
+// shapes and sizes (jittered, randomly turned), at a pitch near the racks' leg spacings, with
+// 2-3 racks among them, each with its approach corridor clear; a room around it.
+World ForestWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
+  constexpr int kCols = 24, kRows = 14, kPosts = 200;
+  int target = 0;
+  FindRack(c, &target);
+  const int n_types = static_cast<int>(c.racks.size());
+  World w;
+  const double pitch = Uniform(rng, 0.5, 0.8);  // [m] between neighbouring posts
+  const double hx = 0.5 * kCols * pitch + 1.0, hy = 0.5 * kRows * pitch + 1.0;
+  AddRoomWalls(w, hx, hy, Uniform(rng, -hx + 1.0, hx - 2.5));
+  const int racks = UniformInt(rng, 2, 3);
+  for (int k = 0; k < racks; ++k) {
+    const int m = k == 0 ? target : UniformInt(rng, 0, n_types - 1);
+    const RackExtent e = ExtentOf(c.racks[static_cast<std::size_t>(m)]);
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      const Pose2 T(Uniform(rng, -hx + 1.5, hx - 1.5), Uniform(rng, -hy + 1.5, hy - 1.5),
+                    Uniform(rng, -kPi, kPi));
+      const Point2 start = T * Point2(-4.5, 0.0);
+      if (std::abs(start.x()) > hx - 0.5 || std::abs(start.y()) > hy - 0.5) continue;
+      bool free = IsFree(w, Point2(T.x, T.y), std::hypot(e.half_x, e.half_y) + 0.3);
+      for (double d = 0.5; free && d <= 4.5; d += 0.5) free = IsFree(w, T * Point2(-d, 0.0), 0.9);
+      if (!free) continue;
+      PlaceRack(w, c.racks, m, T);
+      Occupy(w, T * Pose2(-2.7 - e.half_x / 2.0, 0.0, 0.0), 2.3 - e.half_x / 2.0 + 0.3, 1.0);
+      w.tables.push_back(T);  // the approaches' targets
+      w.table_half_x.push_back(e.half_x);
+      break;
+    }
+  }
+  std::vector<const RackLeg*> legs;  // one of each rack type's legs: the posts' shapes
+  for (const RackModel& r : c.racks) {
+    if (!r.legs.empty()) legs.push_back(&r.legs.front());
+  }
+  if (legs.empty()) return w;
+  int posts = 0;
+  for (int i = 0; i < kCols && posts < kPosts; ++i) {
+    for (int j = 0; j < kRows && posts < kPosts; ++j) {
+      const Point2 p(-hx + 1.0 + (i + 0.5) * pitch + Uniform(rng, -0.05, 0.05),
+                     -hy + 1.0 + (j + 0.5) * pitch + Uniform(rng, -0.05, 0.05));
+      const RackLeg& leg = *legs[static_cast<std::size_t>(UniformInt(rng, 0, static_cast<int>(legs.size()) - 1))];
+      const double yaw = Uniform(rng, -kPi, kPi);
+      if (!IsFree(w, p, leg.size + 0.1)) continue;
+      if (leg.shape == RackLeg::Shape::kRound) {
+        w.statics.AddCircle(p, leg.size / 2.0, kBeamClutter);
+      } else {
+        w.statics.AddBox(Pose2(p.x(), p.y(), yaw), leg.size / 2.0, leg.size / 2.0, kBeamClutter);
+      }
+      Occupy(w, Pose2(p.x(), p.y(), 0.0), leg.size, leg.size);
+      ++posts;
+    }
+  }
+  return w;
+}
+
 std::vector<Pose2> UnderRackPoses(int scans, double dt, std::mt19937_64& rng) {
   const double ox = Uniform(rng, -0.05, 0.05), oy = Uniform(rng, -0.05, 0.05);
   const double base_yaw = (Chance(rng, 0.5) ? 0.0 : kPi) + DegToRad(Uniform(rng, -3.0, 3.0));
@@ -514,7 +570,8 @@ internal::DockingMotion DockingMotionOf(const ScenarioConfig& config, const Worl
 }  // namespace
 
 std::vector<std::string> ScenarioNames() {
-  return {"dock-approach", "under-rack", "aisle", "clutter-negative", "docking-run", "look-alike"};
+  return {"dock-approach", "under-rack", "aisle",      "clutter-negative",
+          "docking-run",   "look-alike", "forest"};
 }
 
 int DockingRunScans(const ScenarioConfig& config, double dwell) {
@@ -561,6 +618,9 @@ void SimulateScenario(const ScenarioConfig& config, const std::function<void(Sim
     world = std::move(a.world);
   } else if (name == "clutter-negative") {
     world = ClutterWorld(config, world_rng);
+    poses = DriveApproaches(world.tables, world.table_half_x, config.scans, dt, motion_rng);
+  } else if (name == "forest") {
+    world = ForestWorld(config, world_rng);
     poses = DriveApproaches(world.tables, world.table_half_x, config.scans, dt, motion_rng);
   } else if (name == "look-alike") {
     internal::LookAlikeWorld a = internal::MakeLookAlikeWorld(config, world_rng);

@@ -399,6 +399,7 @@ void Tracker::Process(const Scan& scan, ThreadPool& pool, DetectionResult* out) 
   out->detections.clear();
   out->rois.clear();
   out->candidates = out->accepted = 0;
+  out->candidate_caps = out->rois_left_out = 0;
   if (full) {
     SearchHint hint;
     hint.rack = m.target.rack;

@@ -146,7 +146,7 @@ TEST(CliTest, HelpShowsEachOptionsDefaultAndRange) {
   ASSERT_EQ(s.exit_code, 0) << s;
   for (const char* line : {"--scans K [1, 1000000]", "number of scans (default 300;", "--seed UINT",
                            "random seed (default 1)", "--noise-sigma M [0, 10]", "(default 0.01)",
-                           "--scenario NAME {dock-approach,under-rack,aisle,clutter-negative,docking-run,look-alike}",
+                           "--scenario NAME {dock-approach,under-rack,aisle,clutter-negative,docking-run,look-alike,forest}",
                            "--mounting X,Y,YAW"}) {
     EXPECT_TRUE(Contains(s.out, line)) << line << " missing from\n" << s;
   }

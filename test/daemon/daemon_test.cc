@@ -440,6 +440,12 @@ TEST_F(DaemonTest, MalformedRequestsGetErrorsAndTheConnectionStaysUsable) {
   ASSERT_TRUE(r);
   EXPECT_TRUE(r->Find("ok")->as_bool());
   EXPECT_GT(Num(*r, "scans_received"), -1.0);
+  // Where the cost caps bit: the fake detector's results fill no cap.
+  const JsonValue* caps = r->Find("caps");
+  ASSERT_NE(caps, nullptr);
+  EXPECT_EQ(Num(*caps, "candidate_scans"), 0.0);
+  EXPECT_EQ(Num(*caps, "roi_scans"), 0.0);
+  EXPECT_EQ(Num(*caps, "rois_left_out"), 0.0);
   ASSERT_TRUE(c.ReadUntil(IsDetection)) << "still streaming";
 }
 

@@ -362,6 +362,41 @@ TEST_F(DetectorTest, PhantomBorrowingTheLegsOfItsNeighboursIsExplainedAway) {
   std::cout << "phantoms without the rule: " << phantoms_without << " in " << scans << " scans\n";
 }
 
+// The caps that bound a scan's cost say when they bit: the matcher's (a rack type that
+// returned max_candidates) and the merge's (ROIs left out beyond max_rois).
+TEST_F(DetectorTest, TheCapsSayWhenTheyBite) {
+  ThreadPool pool(1);
+  const RackModel& rack = Model("rack-a");
+  RaycastScene scene;  // two racks apart: two ROIs at least
+  scene.AddRack(rack, Pose2(1.8, 1.0, 0.1), 0);
+  scene.AddRack(rack, Pose2(1.7, -1.1, -0.2), 1);
+  scene.AddSegment({6.0, -6.0}, {6.0, 6.0});
+  std::mt19937_64 rng(5);
+  const Scan scan = SimulateScan(*SensorPreset("tim571"), scene, Pose2(), NoiseModel{}, rng, 0.0);
+  const auto with = [](int max_candidates, int max_rois) {
+    DetectorConfig c;
+    c.matcher.max_candidates = max_candidates;
+    c.merge.max_rois = max_rois;
+    return LoadDetector(kModels, {"rack-a", "rack-b"}, c);
+  };
+  const DetectionResult free = with(1000, 200)->Detect(scan, pool);
+  EXPECT_EQ(free.candidate_caps, 0);
+  EXPECT_EQ(free.rois_left_out, 0);
+  ASSERT_GE(free.rois.size(), 2u);
+  ASSERT_GT(free.candidates, 4);
+
+  const DetectionResult few = with(2, 200)->Detect(scan, pool);
+  EXPECT_GE(few.candidate_caps, 1) << "rack-a's matcher returns its 2";
+  EXPECT_LE(few.candidates, 4);
+  EXPECT_EQ(few.rois_left_out, 0);
+
+  const DetectionResult one = with(1000, 1)->Detect(scan, pool);
+  EXPECT_EQ(one.candidate_caps, 0);
+  EXPECT_EQ(one.rois.size(), 1u);
+  EXPECT_EQ(one.rois_left_out, static_cast<int>(free.rois.size()) - 1)
+      << "every ROI of the uncapped merge but the best";
+}
+
 TEST_F(DetectorTest, SearchHintRestrictsRackTypeAndWindow) {
   ThreadPool pool(1);
   std::mt19937_64 noise_rng(11);

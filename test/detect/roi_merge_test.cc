@@ -92,6 +92,31 @@ TEST(RoiMerge, MaxRoisKeepsTheBest) {
   for (int i = 0; i < 5; ++i) EXPECT_DOUBLE_EQ(rois[static_cast<std::size_t>(i)].score, 29 - i);
 }
 
+// The count of ROIs max_rois leaves out is what the same merge without the cap makes beyond
+// it: a candidate past the cap that would merge into a kept ROI, or into one already left
+// out, is no further ROI.
+TEST(RoiMerge, TheRoisLeftOutAreThoseTheUncappedMergeMakesBeyondTheCap) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> xy(-2.0, 2.0), yaw(-0.4, 0.4);
+  std::uniform_int_distribution<int> score(0, 40), rack(0, 1);
+  std::vector<Candidate> c;
+  for (int i = 0; i < 300; ++i) c.push_back(Make(xy(rng), xy(rng), yaw(rng), 0.1 * score(rng), 0, rack(rng)));
+  const std::vector<double> periods = {kPi, 2.0 * kPi};
+  RoiMergeConfig uncapped;
+  uncapped.max_rois = 100000;
+  const int all = static_cast<int>(MergeCandidates(c, uncapped, periods).size());
+  ASSERT_GT(all, 20);
+  for (const int cap : {1, 5, 20, all, all + 5}) {
+    RoiMergeConfig config;
+    config.max_rois = cap;
+    std::vector<Roi> rois;
+    RoiMergeScratch scratch;
+    const int kept = MergeRois(c, config, periods, &rois, &scratch);
+    EXPECT_EQ(kept, std::min(cap, all)) << "cap " << cap;
+    EXPECT_EQ(scratch.left_out, std::max(0, all - cap)) << "cap " << cap;
+  }
+}
+
 TEST(RoiMerge, DeterministicUnderInputOrder) {
   std::mt19937 rng(42);
   std::uniform_real_distribution<double> xy(-3.0, 3.0), yaw(-kPi, kPi);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <set>
 #include <stdexcept>
 
@@ -448,6 +449,47 @@ TEST(SimulateScenario, ClutterNegativeHasNoRack) {
     }
     EXPECT_GT(clutter, 100);  // a room full of things
   }
+}
+
+// The worst case of the detector's cost: a grid of free-standing posts with the racks (only
+// they are truth) among them, which the robot approaches, into the target.
+TEST(SimulateScenario, ForestIsAGridOfPostsAroundTheRacks) {
+  ScenarioConfig config = Config("forest", 400, 3);
+  config.noise = NoiseModel{};
+  config.noise.range_sigma = config.noise.range_sigma_proportional = 0.0;
+  const auto frames = SimulateScenario(config);
+  ASSERT_EQ(frames.size(), 400u);
+  std::set<int> racks;
+  double nearest = 1e9;  // the sensor's closest approach to the target's centre
+  for (const SimFrame& f : frames) {
+    for (std::size_t t = 0; t < f.truth.size(); ++t) racks.insert(f.truth_rack_index[t]);
+    for (std::size_t t = 0; t < f.truth.size(); ++t) {
+      if (f.truth_rack_index[t] == 0)
+        nearest = std::min(nearest, std::hypot(f.truth[t].T_sensor_rack.x, f.truth[t].T_sensor_rack.y));
+    }
+  }
+  EXPECT_GE(racks.size(), 2u);
+  EXPECT_LE(racks.size(), 3u);
+  EXPECT_LT(nearest, 0.3) << "the robot drives in under the target";
+  // The posts: runs of two or more consecutive clutter returns within a leg's width (6 cm),
+  // standing free (the points before and after them 20 cm away or more; not a wall's).
+  const SimFrame& f = frames.front();
+  const Points2 points = ScanToPoints(f.scan);
+  const std::vector<int> objects = PointObjects(f.scan, f.beam_objects);
+  int posts = 0;
+  for (std::size_t i = 0; i < points.size();) {
+    std::size_t j = i;
+    while (j + 1 < points.size() && (points[j + 1] - points[j]).norm() < 0.03) ++j;
+    const bool clutter = std::all_of(objects.begin() + static_cast<long>(i),
+                                     objects.begin() + static_cast<long>(j) + 1,
+                                     [](int o) { return o == kBeamClutter; });
+    const bool apart = (i == 0 || (points[i - 1] - points[i]).norm() > 0.2) &&
+                       (j + 1 == points.size() || (points[j + 1] - points[j]).norm() > 0.2);
+    if (clutter && apart && j > i && (points[j] - points[i]).norm() <= 0.06) ++posts;
+    i = j + 1;
+  }
+  EXPECT_GT(posts, 40) << "free-standing posts in the first scan";
+  std::printf("[          ] %d posts in the first scan\n", posts);
 }
 
 // Things that look like racks, every kind of them in view, and real racks of both types

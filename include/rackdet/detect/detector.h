@@ -34,6 +34,13 @@ struct DetectionResult {
   std::vector<RoiOutcome> rois;       ///< every ROI the cascade judged
   int candidates = 0;  ///< 1st classifier candidates (all rack types)
   int accepted = 0;    ///< ROIs that passed the cascade
+  /// The caps that bound a scan's cost ('Embedded speed', worst case), where they bit: rack
+  /// types whose matcher returned its max_candidates (the cap then decided which local maxima
+  /// were kept; the search pruned below the worst kept one), and the ROIs the merge would have
+  /// formed beyond max_rois (left out). The cascade and the ICP run per ROI, so these two bound
+  /// every later stage.
+  int candidate_caps = 0;
+  int rois_left_out = 0;
   /// [ms] wall-clock time of each stage on the calling thread (the matcher's includes its
   /// wait for the pool).
   double raster_ms = 0, match_ms = 0, merge_ms = 0, cascade_ms = 0, icp_ms = 0;

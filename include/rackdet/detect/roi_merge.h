@@ -52,6 +52,8 @@ std::vector<Roi> MergeRois(const std::vector<Candidate>& candidates, const RoiMe
 struct RoiMergeScratch {
   std::vector<Candidate> sorted;  ///< the candidates best first
   std::vector<std::size_t> kept;  ///< the ROIs, as indices into sorted
+  std::vector<std::size_t> beyond;  ///< the ROIs max_rois left out, likewise
+  int left_out = 0;                 ///< their count, after a call
 };
 
 /// The same ROIs in (*rois)[0, n), n returned. Elements past n are spare: they keep their

@@ -117,7 +117,7 @@ int CountVisibleLegs(const std::vector<int>& beam_objects, int rack_index, int m
 std::vector<int> PointObjects(const Scan& scan, const std::vector<int>& beam_objects);
 
 /// The scenarios SimulateScenario knows: "dock-approach", "under-rack", "aisle",
-/// "clutter-negative", "docking-run", "look-alike".
+/// "clutter-negative", "docking-run", "look-alike", "forest".
 std::vector<std::string> ScenarioNames();
 
 /// A whole run. The world (racks, walls, clutter, people) is drawn once from the seed; the
@@ -151,6 +151,12 @@ std::vector<std::string> ScenarioNames();
 ///     middle at 0.4-0.7 m/s past a real rack; the first approach is to a look-alike. Dock
 ///     targets stand 1.3-3.2 m beside the lane, anything else anywhere. Only the real racks
 ///     are truth.
+///   forest: the worst case of a detector's cost: a grid of 200 free-standing posts of the
+///     racks' leg shapes and sizes (one of each type's legs; jittered +-5 cm, turned at
+///     random) at a pitch of 0.5-0.8 m, near the racks' leg spacings, so that four posts
+///     often stand where a rack's legs would, with 2-3 racks (the target and any types) among
+///     them in a room; the robot approaches the racks one after another as in dock-approach,
+///     along corridors kept clear. Only the racks are truth.
 struct ScenarioConfig {
   std::string scenario = "dock-approach";
   SensorSpec sensor;  ///< e.g. *SensorPreset("tim571")
