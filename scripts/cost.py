@@ -14,8 +14,12 @@ Counts, not times, so they are stable on a loaded machine. For each log:
   --replay-arg=--track; the tracker's calls of Detect included).
 
 Usage:
-  scripts/cost.sh [--build DIR] [--scans N] [--warmup W] [--no-allocs] [--no-stages]
+  scripts/cost.sh [--build DIR] [--scans N] [--warmup W] [--no-allocs] [--no-stages] [--per-scan]
                   [--max-detect-allocs A] [--max-tracker-allocs A] [--json FILE] [-- REPLAY_ARGS...] LOG...
+
+--per-scan also prints each scan's instructions (median, 95th percentile, maximum): callgrind
+dumps its counts after every Detector::Detect (Tracker::Process with --track), so a dump is
+one scan with its reading and writing; the worst case of data/scans/worst is measured so.
 
 --max-detect-allocs A exits 1 when any log's steady-state allocations per scan inside
 Detector::Detect exceed A (CI: 0); --max-tracker-allocs A the same for Tracker::Process. REPLAY_ARGS go to `rackdet replay` (e.g. --racks rack-a).
@@ -25,6 +29,7 @@ import gzip
 import json
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -94,6 +99,29 @@ def callgrind(replay, out):
     return total, stages
 
 
+def scan_counts(replay, out_dir):
+    """Instructions of each scan: callgrind dumps its counts after every call of the scan's
+    entry (Detector::Detect, or Tracker::Process with --track), so each dump holds one
+    scan's work with the reading and writing around it; the first (start-up) is dropped."""
+    entry = "rackdet::Tracker::Process*" if "--track" in replay else "rackdet::Detector::Detect*"
+    out = os.path.join(out_dir, "scan.out")
+    for name in os.listdir(out_dir):  # a previous log's dumps
+        if name.startswith("scan.out"):
+            os.remove(os.path.join(out_dir, name))
+    run(["valgrind", "--tool=callgrind", f"--dump-after={entry}", f"--callgrind-out-file={out}"]
+        + replay)
+    counts = []
+    k = 1
+    while os.path.exists(f"{out}.{k}"):
+        with open(f"{out}.{k}") as f:
+            for line in f:
+                if line.startswith("totals:") or line.startswith("summary:"):
+                    counts.append(int(line.split()[1]))
+                    break
+        k += 1
+    return counts[1:]
+
+
 def dhat(replay, out):
     run(["valgrind", "--tool=dhat", "--num-callers=64", f"--dhat-out-file={out}"] + replay)
     with open(out) as f:
@@ -115,6 +143,8 @@ def main():
     ap.add_argument("--warmup", type=int, default=10, help="scans before allocations are steady")
     ap.add_argument("--no-allocs", action="store_true", help="instructions only (faster)")
     ap.add_argument("--no-stages", action="store_true", help="no per-stage breakdown")
+    ap.add_argument("--per-scan", action="store_true",
+                    help="also each scan's instructions: median, 95th percentile and maximum")
     ap.add_argument("--max-detect-allocs", type=float, default=None,
                     help="exit 1 if steady allocations per scan inside Detect exceed this")
     ap.add_argument("--max-tracker-allocs", type=float, default=None,
@@ -153,6 +183,12 @@ def main():
                 "startup_instructions": i1 - per_scan,
                 "stages_per_scan": {k: (s_n[k] - s1[k]) / (n - 1) for k in s_n},
             }
+            if args.per_scan:
+                counts = sorted(scan_counts(replay(n), tmp))
+                if counts:
+                    row["per_scan"] = {"scans": len(counts), "median": statistics.median(counts),
+                                       "p95": counts[min(len(counts) - 1, int(0.95 * len(counts)))],
+                                       "max": counts[-1]}
             if not args.no_allocs:
                 a_w, d_w, t_w = dhat(replay(w + 1), os.path.join(tmp, "dh1.json"))
                 a_n, d_n, t_n = dhat(replay(n), os.path.join(tmp, "dhn.json"))
@@ -190,6 +226,10 @@ def print_row(row, args, first):
         line += (f" {row['allocs_per_scan']:>11.1f} {row['detect_allocs_per_scan']:>9.1f}"
                  f" {row['tracker_allocs_per_scan']:>10.1f}")
     print(line)
+    if "per_scan" in row:
+        p = row["per_scan"]
+        print(f"    per scan ({p['scans']} scans): median {p['median'] / 1e6:.2f}M, "
+              f"95th percentile {p['p95'] / 1e6:.2f}M, max {p['max'] / 1e6:.2f}M")
     if not args.no_stages:
         parts = [f"{k} {v / 1e6:.3f}M" for k, v in row["stages_per_scan"].items() if v]
         print("    stages per scan (inclusive): " + ", ".join(parts))

@@ -17,7 +17,8 @@
 # approach takes ~12 s: 180 TiM571 scans, 480 UST-10LX scans). Default
 # noise; ranges in 1 mm steps, written with 4 decimals. In docking/: one continuous
 # docking-run per rack and sensor (the staging pose to the lift pose, then 3 s standing
-# still; 50 Hz wheel odometry, the sensor 0.25 m ahead of the base), for the tracker.
+# still; 50 Hz wheel odometry, the sensor 0.25 m ahead of the base), for the tracker. In
+# worst/: the forest scene per sensor, for the worst-case cost (scripts/cost.sh --per-scan).
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -73,8 +74,14 @@ docking rack-a ust10lx 52
 docking rack-b tim571  53
 docking rack-b ust10lx 54
 
-ls -l "$out"/*.log.gz "$out"/docking/*.log.gz
-total=$(cat "$out"/*.log.gz "$out"/docking/*.log.gz | wc -c)
+# In worst/: the forest, 'Embedded speed''s worst case for the cost of a scan (a grid of 200
+# posts of the racks' leg shapes, racks among them); apart from the regression set's scenes.
+mkdir -p "$out/worst"
+sim forest rack-a tim571  100 71 "worst/forest-tim571.log.gz"
+sim forest rack-a ust10lx 100 72 "worst/forest-ust10lx.log.gz"
+
+ls -l "$out"/*.log.gz "$out"/docking/*.log.gz "$out"/worst/*.log.gz
+total=$(cat "$out"/*.log.gz "$out"/docking/*.log.gz "$out"/worst/*.log.gz | wc -c)
 echo "total: $total bytes in $out"
 if (( total > 14 * 1024 * 1024 )); then
   echo "make-regression-data: the data set is over 14 MB" >&2
