@@ -472,24 +472,30 @@ TEST(SimulateScenario, ForestIsAGridOfPostsAroundTheRacks) {
   EXPECT_LE(racks.size(), 3u);
   EXPECT_LT(nearest, 0.3) << "the robot drives in under the target";
   // The posts: runs of two or more consecutive clutter returns within a leg's width (6 cm),
-  // standing free (the points before and after them 20 cm away or more; not a wall's).
-  const SimFrame& f = frames.front();
-  const Points2 points = ScanToPoints(f.scan);
-  const std::vector<int> objects = PointObjects(f.scan, f.beam_objects);
-  int posts = 0;
-  for (std::size_t i = 0; i < points.size();) {
-    std::size_t j = i;
-    while (j + 1 < points.size() && (points[j + 1] - points[j]).norm() < 0.03) ++j;
-    const bool clutter = std::all_of(objects.begin() + static_cast<long>(i),
-                                     objects.begin() + static_cast<long>(j) + 1,
-                                     [](int o) { return o == kBeamClutter; });
-    const bool apart = (i == 0 || (points[i - 1] - points[i]).norm() > 0.2) &&
-                       (j + 1 == points.size() || (points[j + 1] - points[j]).norm() > 0.2);
-    if (clutter && apart && j > i && (points[j] - points[i]).norm() <= 0.06) ++posts;
-    i = j + 1;
-  }
-  EXPECT_GT(posts, 40) << "free-standing posts in the first scan";
-  std::printf("[          ] %d posts in the first scan\n", posts);
+  // standing free (the points before and after them 20 cm away or more; not a wall's). Where
+  // the robot looks across the grid, many of them in one scan.
+  const auto posts_in = [](const SimFrame& f) {
+    const Points2 points = ScanToPoints(f.scan);
+    const std::vector<int> objects = PointObjects(f.scan, f.beam_objects);
+    int posts = 0;
+    for (std::size_t i = 0; i < points.size();) {
+      std::size_t j = i;
+      while (j + 1 < points.size() && (points[j + 1] - points[j]).norm() < 0.03) ++j;
+      const bool clutter = std::all_of(objects.begin() + static_cast<long>(i),
+                                       objects.begin() + static_cast<long>(j) + 1,
+                                       [](int o) { return o == kBeamClutter; });
+      const bool apart = (i == 0 || (points[i - 1] - points[i]).norm() > 0.2) &&
+                         (j + 1 == points.size() || (points[j + 1] - points[j]).norm() > 0.2);
+      if (clutter && apart && j > i && (points[j] - points[i]).norm() <= 0.06) ++posts;
+      i = j + 1;
+    }
+    return posts;
+  };
+  int most = 0;
+  for (const SimFrame& f : frames) most = std::max(most, posts_in(f));
+  // (34-72 on seeds 1-12 here; the other scenes have at most 12: walls, clutter, racks.)
+  EXPECT_GE(most, 25) << "free-standing posts in one scan, at most";
+  std::printf("[          ] at most %d posts in a scan\n", most);
 }
 
 // Things that look like racks, every kind of them in view, and real racks of both types
