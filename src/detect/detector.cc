@@ -209,6 +209,7 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
   if (scratch.slots.size() < slots) scratch.slots.resize(slots);
   scratch.merge.sorted.reserve(candidates);
   scratch.merge.kept.reserve(candidates);
+  scratch.merge.beyond.reserve(candidates);
   for (Roi& roi : scratch.rois) roi.members.reserve(candidates);
   for (Hypothesis& h : scratch.hypotheses) h.legs.reserve(max_legs_);
   for (SlotScratch& s : scratch.slots) {
