@@ -301,6 +301,22 @@ const RackModel& FindRack(const ScenarioConfig& c, int* index) {
 
 // The target rack at the world origin (entry along +x, from -x), neighbours beside it, a
 // back wall, a side wall, another rack type or two, clutter and people around.
+// Whether an item at T (free within `radius` of its centre) and its approach corridor, 4.5 m
+// back along its -x axis, are free, the corridor's start inside the room [-hx, hx] x [-hy, hy].
+bool ApproachClear(const World& w, const Pose2& T, double radius, double hx, double hy) {
+  const Point2 start = T * Point2(-4.5, 0.0);
+  if (std::abs(start.x()) > hx - 0.5 || std::abs(start.y()) > hy - 0.5) return false;
+  bool free = IsFree(w, Point2(T.x, T.y), radius);
+  for (double d = 0.5; free && d <= 4.5; d += 0.5) free = IsFree(w, T * Point2(-d, 0.0), 0.9);
+  return free;
+}
+
+// Keeps the corridor of a head-on approach to the rack at T (footprint half length half_x)
+// clear of what is placed after it.
+void OccupyRackCorridor(World& w, const Pose2& T, double half_x) {
+  Occupy(w, T * Pose2(-2.7 - half_x / 2.0, 0.0, 0.0), 2.3 - half_x / 2.0 + 0.3, 1.0);
+}
+
 World DockWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
   int target = 0;
   const RackModel& model = FindRack(c, &target);
@@ -308,8 +324,7 @@ World DockWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
   const int n_types = static_cast<int>(c.racks.size());
   World w;
   PlaceRack(w, c.racks, target, Pose2(0.0, 0.0, 0.0));
-  // The approach corridor stays clear.
-  Occupy(w, Pose2(-2.7 - e.half_x / 2.0, 0.0, 0.0), 2.3 - e.half_x / 2.0 + 0.3, 1.0);
+  OccupyRackCorridor(w, Pose2(0.0, 0.0, 0.0), e.half_x);  // the approach corridor stays clear
   for (const double side : {1.0, -1.0}) {
     if (!Chance(rng, 0.65)) continue;
     const int m = Chance(rng, 0.7) ? target : UniformInt(rng, 0, n_types - 1);
@@ -450,12 +465,7 @@ World ClutterWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
     for (int attempt = 0; attempt < 60; ++attempt) {
       const Pose2 T(Uniform(rng, -hx + 1.0, hx - 1.0), Uniform(rng, -hy + 1.0, hy - 1.0),
                     Uniform(rng, -kPi, kPi));
-      // The table and its approach corridor (4.5 m back along -x) must be free and inside.
-      const Point2 start = T * Point2(-4.5, 0.0);
-      if (std::abs(start.x()) > hx - 0.5 || std::abs(start.y()) > hy - 0.5) continue;
-      bool free = IsFree(w, Point2(T.x, T.y), std::hypot(sx, sy) / 2.0 + 0.2);
-      for (double d = 0.5; free && d <= 4.5; d += 0.5) free = IsFree(w, T * Point2(-d, 0.0), 0.9);
-      if (!free) continue;
+      if (!ApproachClear(w, T, std::hypot(sx, sy) / 2.0 + 0.2, hx, hy)) continue;
       AddFourLegs(w, T, sx, sy, round, leg);
       Occupy(w, T, sx / 2.0 + leg, sy / 2.0 + leg);
       const Pose2 corridor = T * Pose2(-2.4 - sx / 4.0, 0.0, 0.0);
@@ -497,13 +507,9 @@ World ForestWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
     for (int attempt = 0; attempt < 100; ++attempt) {
       const Pose2 T(Uniform(rng, -hx + 1.5, hx - 1.5), Uniform(rng, -hy + 1.5, hy - 1.5),
                     Uniform(rng, -kPi, kPi));
-      const Point2 start = T * Point2(-4.5, 0.0);
-      if (std::abs(start.x()) > hx - 0.5 || std::abs(start.y()) > hy - 0.5) continue;
-      bool free = IsFree(w, Point2(T.x, T.y), std::hypot(e.half_x, e.half_y) + 0.3);
-      for (double d = 0.5; free && d <= 4.5; d += 0.5) free = IsFree(w, T * Point2(-d, 0.0), 0.9);
-      if (!free) continue;
+      if (!ApproachClear(w, T, std::hypot(e.half_x, e.half_y) + 0.3, hx, hy)) continue;
       PlaceRack(w, c.racks, m, T);
-      Occupy(w, T * Pose2(-2.7 - e.half_x / 2.0, 0.0, 0.0), 2.3 - e.half_x / 2.0 + 0.3, 1.0);
+      OccupyRackCorridor(w, T, e.half_x);
       w.tables.push_back(T);  // the approaches' targets
       w.table_half_x.push_back(e.half_x);
       break;
