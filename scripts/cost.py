@@ -23,6 +23,13 @@ one scan with its reading and writing; the worst case of data/scans/worst is mea
 
 --max-detect-allocs A exits 1 when any log's steady-state allocations per scan inside
 Detector::Detect exceed A (CI: 0); --max-tracker-allocs A the same for Tracker::Process. REPLAY_ARGS go to `rackdet replay` (e.g. --racks rack-a).
+
+--daemon counts the daemon's allocations instead (DHAT only): `rackdetd` replays the W + 1
+and N scan prefixes at rate=max with one detector thread and exit_on_end, no client
+connected, differenced the same way, and sorted by where they are made: the detection
+messages (encoding them), the periodic status and log lines (by the clock, not per scan),
+and everything else from scan in to message out (the target: 0). --max-daemon-allocs A exits
+1 when that last figure exceeds A.
 """
 import argparse
 import gzip
@@ -135,6 +142,71 @@ def dhat(replay, out):
     return total, inside, in_tracker
 
 
+DAEMON_CONFIG = """[input]
+uri = "replay:{log}?rate=max"
+exit_on_end = true
+[output]
+socket = "{socket}"
+[detector]
+models_dir = "{models}"
+threads = 1
+"""
+
+
+def daemon_dhat(rackdetd, config, out):
+    """The daemon's allocations: (total, messages, status and log lines, the rest)."""
+    run(["valgrind", "--tool=dhat", "--num-callers=64", f"--dhat-out-file={out}", rackdetd,
+         "--config", config])
+    with open(out) as f:
+        d = json.load(f)
+    frames = d["ftbl"]
+    message = {i for i, fr in enumerate(frames)
+               if re.search(r"rackdet::daemon::(Encode\w+(\[abi:cxx11\])?\(|ClientHub::Broadcast\()", fr)}
+    lines = {i for i, fr in enumerate(frames)
+             if re.search(r"rackdet::daemon::(DaemonStats::StatusLine|Logger::)", fr)}
+    total = sum(pp["tbk"] for pp in d["pps"])
+    in_message = sum(pp["tbk"] for pp in d["pps"] if any(f in message for f in pp["fs"]))
+    in_lines = sum(pp["tbk"] for pp in d["pps"]
+                   if any(f in lines for f in pp["fs"]) and not any(f in message for f in pp["fs"]))
+    return total, in_message, in_lines, total - in_message - in_lines
+
+
+def daemon_main(args):
+    rackdetd = os.path.join(args.build, "rackdetd")
+    if not os.access(rackdetd, os.X_OK):
+        sys.exit(f"cost: {rackdetd} not found (build first, or --build DIR)")
+    models = os.path.abspath(args.models)
+    failed = False
+    print(f"{'log':<34} {'scans':>5} {'allocs/scan':>11} {'messages':>9} {'log lines':>9} {'the rest':>9}")
+    with tempfile.TemporaryDirectory(prefix="rackdet-cost-") as tmp:
+        for log in args.logs:
+            lines = read_lines(log)
+            total_scans = sum(1 for l in lines if l.startswith("scan "))
+            n = total_scans if args.scans <= 0 else min(args.scans, total_scans)
+            w = min(args.warmup, n - 2)
+            if n < 3:
+                sys.exit(f"cost: {log} has fewer than 3 scans")
+            counts = {}
+            for k in (w + 1, n):
+                prefix = os.path.join(tmp, f"p{k}.scanlog")
+                write_prefix(lines, k, prefix)
+                config = os.path.join(tmp, f"c{k}.toml")
+                with open(config, "w") as f:
+                    f.write(DAEMON_CONFIG.format(log=prefix, socket=os.path.join(tmp, "d.sock"),
+                                                 models=models))
+                counts[k] = daemon_dhat(rackdetd, config, os.path.join(tmp, f"dh{k}.json"))
+            per = [(b - a) / (n - w - 1) for a, b in zip(counts[w + 1], counts[n])]
+            print(f"{os.path.basename(log):<34} {n:>5} {per[0]:>11.2f} {per[1]:>9.2f} {per[2]:>9.2f}"
+                  f" {per[3]:>9.2f}")
+            if args.max_daemon_allocs is not None and per[3] > args.max_daemon_allocs:
+                failed = True
+    if failed:
+        print(f"cost: the daemon's allocations per scan outside its messages and log lines above "
+              f"{args.max_daemon_allocs}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("logs", nargs="+", metavar="LOG")
@@ -151,7 +223,17 @@ def main():
                     help="exit 1 if steady allocations per scan inside Tracker::Process exceed this")
     ap.add_argument("--json", help="also write the figures as JSON")
     ap.add_argument("--replay-arg", action="append", default=[], help="extra argument for rackdet replay")
+    ap.add_argument("--daemon", action="store_true",
+                    help="count the daemon's allocations per scan (rackdetd replaying each log)")
+    ap.add_argument("--models", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                     "..", "models"),
+                    help="with --daemon: the models directory (default: the source tree's)")
+    ap.add_argument("--max-daemon-allocs", type=float, default=None,
+                    help="with --daemon: exit 1 if the allocations per scan outside the messages "
+                         "and log lines exceed this")
     args = ap.parse_args()
+    if args.daemon:
+        return daemon_main(args)
     rackdet = os.path.join(args.build, "rackdet")
     if not os.access(rackdet, os.X_OK):
         sys.exit(f"cost: {rackdet} not found (build first, or --build DIR)")

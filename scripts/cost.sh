@@ -3,5 +3,6 @@
 # scripts/cost.py for how start-up is removed and what is counted.
 #   scripts/cost.sh [--build DIR] [--scans N] [--warmup W] [--no-allocs] [--per-scan]
 #                   [--max-detect-allocs A] [--max-tracker-allocs A] LOG...
+#   scripts/cost.sh --daemon [--build DIR] [--scans N] [--max-daemon-allocs A] LOG...
 set -euo pipefail
 exec python3 "$(dirname "$0")/cost.py" "$@"

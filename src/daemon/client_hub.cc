@@ -204,10 +204,12 @@ void ClientHub::UpdateInterest(ClientConnection& c) {
   if (poller_.Modify(c.fd(), kTagClientBase + c.id(), events)) c.epoll_events = events;
 }
 
-void ClientHub::Broadcast(const std::string& message, unsigned type) {
-  const auto shared = std::make_shared<const std::string>(message);
+void ClientHub::Broadcast(std::string message, unsigned type) {
+  SharedMessage shared;
   for (auto& [id, c] : clients_) {
-    if (c->subscription & type) Send(*c, shared, /*droppable=*/true);
+    if (!(c->subscription & type)) continue;
+    if (!shared) shared = std::make_shared<const std::string>(std::move(message));
+    Send(*c, shared, /*droppable=*/true);
   }
 }
 

@@ -68,8 +68,9 @@ class ClientHub {
   // --- sending
   /// `droppable`: a broadcast, which a full queue may drop; replies and the hello are not.
   void Send(ClientConnection& client, SharedMessage message, bool droppable = false);
-  /// To every client subscribed to `type` (MessageType bits), droppable.
-  void Broadcast(const std::string& message, unsigned type);
+  /// To every client subscribed to `type` (MessageType bits), droppable. The message is
+  /// shared by their queues (moved in, not copied); with no such client it is dropped.
+  void Broadcast(std::string message, unsigned type);
 
   /// New queue and request-line limits for the connected clients too.
   void SetClientLimits(std::size_t queue_limit, std::size_t max_line_bytes);

@@ -64,8 +64,9 @@ void ScanPipeline::TakeScan(Scan&& scan) {
     return;
   }
   ScanJob job;
+  worker_->TakeSpareJob(&job);  // a finished scan's buffers, if any
   job.seq = stats_.scans_received;
-  job.scan = std::move(scan);
+  std::swap(job.scan, scan);  // the input gets those buffers back (SensorEvents::on_scan)
   job.hint = target_;
   job.target_generation = target_generation_;
   job.odometry.swap(odometry_);  // odometry_ is left empty: the job's was

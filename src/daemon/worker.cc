@@ -43,6 +43,7 @@ double MonotonicNow() {
 DetectionWorker::DetectionWorker(std::shared_ptr<ScanProcessor> processor) : processor_(std::move(processor)) {
   event_fd_ = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (event_fd_ < 0) throw std::runtime_error(std::string("eventfd: ") + std::strerror(errno));
+  spare_jobs_.reserve(kMaxSpareJobs);
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -63,10 +64,24 @@ bool DetectionWorker::Submit(ScanJob job) {
     std::lock_guard<std::mutex> lock(mutex_);
     replaced = pending_.has_value();
     PrependOdometry(replaced ? &pending_->odometry : &orphan_odometry_, &job.odometry);
+    if (replaced) KeepSpare(std::move(*pending_));
     pending_ = std::move(job);
   }
   cv_.notify_one();
   return replaced;
+}
+
+void DetectionWorker::KeepSpare(ScanJob&& job) {
+  if (spare_jobs_.size() >= kMaxSpareJobs) return;
+  job.odometry.clear();
+  spare_jobs_.push_back(std::move(job));
+}
+
+void DetectionWorker::TakeSpareJob(ScanJob* job) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (spare_jobs_.empty()) return;
+  *job = std::move(spare_jobs_.back());
+  spare_jobs_.pop_back();
 }
 
 bool DetectionWorker::CancelPending() {
@@ -75,6 +90,7 @@ bool DetectionWorker::CancelPending() {
   if (had) {
     PrependOdometry(&orphan_odometry_, &pending_->odometry);
     orphan_odometry_.swap(pending_->odometry);
+    KeepSpare(std::move(*pending_));
   }
   pending_.reset();
   return had;
@@ -182,6 +198,7 @@ void DetectionWorker::Run() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       done_.push_back(std::move(done));
+      KeepSpare(std::move(job));
       in_hand_ = false;
     }
     const std::uint64_t one = 1;

@@ -109,13 +109,20 @@ class DetectionWorker {
   /// reuses their buffers for later scans, so a scan allocates nothing in the worker once
   /// they have grown.
   void Recycle(std::vector<ScanDone>* done);
+  /// A finished or replaced scan's job into *job (its scan's and odometry's buffers, the
+  /// odometry cleared), if there is one; else *job is left as it is. The loop fills it for
+  /// the next Submit, so that handing a scan over allocates nothing once they have grown.
+  void TakeSpareJob(ScanJob* job);
   /// No scan waiting, none in hand, no result untaken.
   bool idle() const;
   /// A scan is in hand (being processed).
   bool busy() const;
 
  private:
+  static constexpr std::size_t kMaxSpareJobs = 2;  // one in hand, one waiting
   void Run();
+  /// Keeps a job's buffers for TakeSpareJob (at most kMaxSpareJobs). Under mutex_.
+  void KeepSpare(ScanJob&& job);
 
   int event_fd_ = -1;
   mutable std::mutex mutex_;
@@ -128,6 +135,7 @@ class DetectionWorker {
   bool in_hand_ = false;
   std::vector<ScanDone> done_;   // finished, in order
   std::vector<ScanDone> spare_;  // recycled, their buffers kept
+  std::vector<ScanJob> spare_jobs_;  // finished or replaced jobs, their buffers kept (<= 2)
   bool stop_ = false;
   std::thread thread_;  // last: started once everything above exists
 };

@@ -148,6 +148,7 @@ class NativeScanLog : public ScanSource {
   }
 
   std::optional<LogRecord> Next() override;
+  bool Next(LogRecord* record) override;
   std::vector<SensorSpec> sensors() const override { return {sensor_}; }
   const std::string& path() const override { return name_; }
   std::vector<std::string> header_comments() const override { return header_comments_; }
@@ -384,7 +385,8 @@ void NativeScanLog::ParseIntensity(std::string_view line, std::uint64_t number, 
                      std::to_string(rec->scan.stamp) + " (line " + std::to_string(rec->line) + ")");
   }
   const auto beams = static_cast<std::size_t>(sensor_.beam_count);
-  std::vector<float> values(beams);
+  std::vector<float>& values = rec->scan.intensities;
+  values.resize(beams);
   for (std::size_t i = 0; i < beams; ++i) {
     if (t.NextPlainDecimal(&values[i])) continue;
     const std::string_view tok = t.Next();
@@ -402,7 +404,6 @@ void NativeScanLog::ParseIntensity(std::string_view line, std::uint64_t number, 
     Fail(number, "expected " + std::to_string(beams) + " intensities after the stamp, got " +
                      std::to_string(beams + extra));
   }
-  rec->scan.intensities = std::move(values);
 }
 
 void NativeScanLog::ParseOdom(std::string_view line, std::uint64_t number, LogRecord* rec) {
@@ -445,12 +446,21 @@ void NativeScanLog::FailMisplaced(std::string_view keyword, std::uint64_t number
 }
 
 std::optional<LogRecord> NativeScanLog::Next() {
-  std::uint64_t number = 0;
   LogRecord rec;
+  if (!Next(&rec)) return std::nullopt;
+  return rec;
+}
+
+bool NativeScanLog::Next(LogRecord* record) {
+  std::uint64_t number = 0;
+  LogRecord& rec = *record;
+  rec.truth.clear();
+  rec.odom.clear();
+  rec.scan.intensities.clear();
   // The odom lines before the scan line belong to this record; those after the last scan
   // line of the file reach no record.
   while (true) {
-    if (!NextContentLine(&line_, &number)) return std::nullopt;
+    if (!NextContentLine(&line_, &number)) return false;
     Tokens t(line_);
     const std::string_view keyword = t.Next();
     if (keyword == "scan") break;
@@ -479,7 +489,7 @@ std::optional<LogRecord> NativeScanLog::Next() {
       break;
     }
   }
-  return rec;
+  return true;
 }
 
 // --- Writing -------------------------------------------------------------------------------

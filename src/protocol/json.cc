@@ -159,32 +159,45 @@ void JsonWriter::Separate() {
     after_key_ = false;
     return;
   }
-  if (!first_.empty()) {
-    if (!first_.back()) out_ += ',';
-    first_.back() = false;
+  if (depth_ == 0) return;
+  if (depth_ <= kInlineDepth) {
+    const std::uint64_t bit = std::uint64_t{1} << (depth_ - 1);
+    if (!(first_bits_ & bit)) out_ += ',';
+    first_bits_ &= ~bit;
+  } else {
+    if (!deeper_.back()) out_ += ',';
+    deeper_.back() = false;
   }
 }
 
-JsonWriter& JsonWriter::BeginObject() {
+void JsonWriter::Open(char c) {
   Separate();
-  out_ += '{';
-  first_.push_back(true);
+  out_ += c;
+  ++depth_;
+  if (depth_ <= kInlineDepth) first_bits_ |= std::uint64_t{1} << (depth_ - 1);
+  else deeper_.push_back(true);
+}
+
+void JsonWriter::Close(char c) {
+  out_ += c;
+  if (depth_ > kInlineDepth) deeper_.pop_back();
+  if (depth_ > 0) --depth_;
+}
+
+JsonWriter& JsonWriter::BeginObject() {
+  Open('{');
   return *this;
 }
 JsonWriter& JsonWriter::EndObject() {
-  out_ += '}';
-  first_.pop_back();
+  Close('}');
   return *this;
 }
 JsonWriter& JsonWriter::BeginArray() {
-  Separate();
-  out_ += '[';
-  first_.push_back(true);
+  Open('[');
   return *this;
 }
 JsonWriter& JsonWriter::EndArray() {
-  out_ += ']';
-  first_.pop_back();
+  Close(']');
   return *this;
 }
 JsonWriter& JsonWriter::Key(std::string_view key) {

@@ -106,6 +106,10 @@ void WriteTrackEntry(JsonWriter& w, const Track& t, const Pose2* T_base_sensor) 
 
 std::string EncodeDetection(const DetectionMessage& m) {
   JsonWriter w;
+  // Room for the fields of each detection and track (under 1 KB each): one buffer.
+  const std::size_t detections = m.result ? m.result->detections.size() : 0;
+  const std::size_t tracks = m.tracks ? m.tracks->size() : 0;
+  w.Reserve(512 + 1024 * detections + 1024 * tracks);
   w.BeginObject();
   w.Key("type").String("detection");
   w.Key("seq").Uint(m.seq);

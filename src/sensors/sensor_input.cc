@@ -473,7 +473,7 @@ class ReplayInput final : public SensorInput {
     started_ = true;
     timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
     if (timer_fd_ < 0) throw std::runtime_error("timerfd_create: " + ErrnoText(errno));
-    pending_ = Read();
+    has_pending_ = Read(&pending_);
     due_ = now;
     if (events_.on_connection) events_.on_connection(true, "replaying " + Describe());
     Pump(now);
@@ -513,13 +513,14 @@ class ReplayInput final : public SensorInput {
 
   std::unique_ptr<ScanSource> Open() const { return OpenAnyScanSource(path_); }
 
-  // The next record, or nullopt at the end (a malformed record ends the pass, reported).
-  std::optional<LogRecord> Read() {
+  // The next record into *record, reusing its buffers; false at the end (a malformed
+  // record ends the pass, reported).
+  bool Read(LogRecord* record) {
     try {
-      return source_->Next();
+      return source_->Next(record);
     } catch (const std::exception& e) {
       if (events_.on_input_error) events_.on_input_error(e.what());
-      return std::nullopt;
+      return false;
     }
   }
 
@@ -527,25 +528,27 @@ class ReplayInput final : public SensorInput {
     if (ended_ || !started_) return;
     if (now - due_ > kMaxBehindS) due_ = now;  // the loop was held up: no burst of old scans
     for (int i = 0; i < kMaxScansPerCall && !ended_ && now >= due_; ++i) {
-      if (!pending_) {
+      if (!has_pending_) {
         if (!Rewind()) return;
         continue;
       }
       // At rate=max the consumer sets the pace: its next OnTick resumes. No timer is armed
       // meanwhile (the scan is due already, the timer would fire at once, again and again).
       if (rate_ == kMaxRate && events_.ready_for_scan && !events_.ready_for_scan()) return;
-      LogRecord current = std::move(*pending_);
-      pending_ = Read();
+      // The two records trade places, buffers and all: the next is read into the one
+      // delivered last, whose scan buffers the consumer handed back (SensorEvents::on_scan).
+      std::swap(current_, pending_);
+      has_pending_ = Read(&pending_);
       ++delivered_in_pass_;
-      beams_ = current.scan.ranges.size();
-      if (pending_) {
-        const double gap = std::clamp(pending_->scan.stamp - current.scan.stamp, 0.0, kMaxGapS);
+      beams_ = current_.scan.ranges.size();
+      if (has_pending_) {
+        const double gap = std::clamp(pending_.scan.stamp - current_.scan.stamp, 0.0, kMaxGapS);
         due_ += gap / rate_;
       } else {
-        last_period_ = ScanPeriod(current);
+        last_period_ = ScanPeriod(current_);
         due_ += last_period_ / rate_;
       }
-      if (events_.on_scan) events_.on_scan(std::move(current.scan));
+      if (events_.on_scan) events_.on_scan(std::move(current_.scan));
     }
     Arm();
   }
@@ -569,8 +572,8 @@ class ReplayInput final : public SensorInput {
       return Rewind();
     }
     delivered_in_pass_ = 0;
-    pending_ = Read();
-    if (pending_ && events_.on_restart) events_.on_restart();
+    has_pending_ = Read(&pending_);
+    if (has_pending_ && events_.on_restart) events_.on_restart();
     return true;
   }
 
@@ -602,7 +605,9 @@ class ReplayInput final : public SensorInput {
   double rate_;
   bool loop_;
   std::unique_ptr<ScanSource> source_;
-  std::optional<LogRecord> pending_;
+  LogRecord pending_;   // the next record to deliver, when has_pending_
+  bool has_pending_ = false;
+  LogRecord current_;   // the record being delivered (its buffers are reused)
   int timer_fd_ = -1;
   bool started_ = false;
   bool ended_ = false;

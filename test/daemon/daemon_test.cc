@@ -992,5 +992,36 @@ TEST_F(DaemonTest, BadStartupConfigExitsWithConfigCode) {
   EXPECT_NE(ReadFile(log_).find(":2:10: output.socket: expected a string"), std::string::npos) << ReadFile(log_);
 }
 
+TEST(DetectionWorkerTest, AFinishedScansBuffersComeBackForTheNextOne) {
+  // The loop fills a spare job (TakeSpareJob) for each scan and the input gets the buffers
+  // it held in exchange, so that a scan allocates nothing on its way to the detector.
+  daemon::DetectionWorker worker(std::make_shared<testing::FakeProcessor>(
+      std::vector<std::string>{"rack-a"}, /*delay_ms=*/0, /*copies=*/1));
+  daemon::ScanJob none;
+  worker.TakeSpareJob(&none);
+  EXPECT_TRUE(none.scan.ranges.empty()) << "no scan has finished yet";
+  daemon::ScanJob job;
+  job.seq = 1;
+  job.scan = testing::FakeScan(0);
+  job.odometry.push_back(OdomSample{});
+  const float* ranges = job.scan.ranges.data();
+  worker.Submit(std::move(job));
+  std::vector<daemon::ScanDone> done;
+  for (int i = 0; i < 500 && done.empty(); ++i) {
+    worker.TakeResults(&done);
+    if (done.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ASSERT_EQ(done.size(), 1u);
+  EXPECT_EQ(done[0].seq, 1u);
+  ASSERT_EQ(done[0].result.detections.size(), 1u);
+  daemon::ScanJob spare;
+  worker.TakeSpareJob(&spare);
+  EXPECT_EQ(spare.scan.ranges.data(), ranges) << "the finished scan's own buffer";
+  EXPECT_TRUE(spare.odometry.empty()) << "its odometry was the tracker's, once";
+  daemon::ScanJob again;
+  worker.TakeSpareJob(&again);
+  EXPECT_TRUE(again.scan.ranges.empty()) << "a spare is handed out once";
+}
+
 }  // namespace
 }  // namespace rackdet

@@ -154,6 +154,46 @@ TEST(ScanLogTest, RoundTripPlain) {
   ExpectSameRecording(s, rec, *src);
 }
 
+TEST(ScanLogTest, ReadingIntoOneRecordGivesWhatNextGivesAndKeepsItsBuffers) {
+  // Next(LogRecord*) fills the same record again (the daemon's replay reads this way, so
+  // that a scan allocates nothing): the same records as Next(), nothing left over from the
+  // record before (intensities and truth come and go), the ranges in the same buffer.
+  const SensorSpec s = TestSensor(29);
+  const Recording rec = MakeRecording(s, 20, 11);
+  const std::string path = TempPath("into_one_record.log");
+  WriteRecording(path, s, rec);
+  auto fresh = OpenScanLog(path);
+  auto reused = OpenScanLog(path);
+  LogRecord r;
+  const float* buffer = nullptr;
+  int with_intensities = 0, without = 0;
+  for (std::size_t k = 0; k < rec.scans.size(); ++k) {
+    const auto expected = fresh->Next();
+    ASSERT_TRUE(expected.has_value());
+    ASSERT_TRUE(reused->Next(&r)) << "scan " << k;
+    EXPECT_EQ(r.sensor, expected->sensor);
+    EXPECT_EQ(r.line, expected->line);
+    EXPECT_EQ(r.scan.stamp, expected->scan.stamp);
+    ASSERT_EQ(r.scan.ranges.size(), expected->scan.ranges.size());
+    EXPECT_EQ(0, std::memcmp(r.scan.ranges.data(), expected->scan.ranges.data(),
+                             r.scan.ranges.size() * sizeof(float)))
+        << "scan " << k;
+    EXPECT_EQ(r.scan.intensities, expected->scan.intensities) << "scan " << k;
+    (r.scan.intensities.empty() ? without : with_intensities) += 1;
+    ASSERT_EQ(r.truth.size(), expected->truth.size()) << "scan " << k;
+    for (std::size_t j = 0; j < r.truth.size(); ++j) {
+      EXPECT_EQ(r.truth[j].rack, expected->truth[j].rack);
+      EXPECT_EQ(r.truth[j].T_sensor_rack.x, expected->truth[j].T_sensor_rack.x);
+    }
+    if (k == 0) buffer = r.scan.ranges.data();
+    EXPECT_EQ(r.scan.ranges.data(), buffer) << "scan " << k << ": the ranges were reallocated";
+  }
+  EXPECT_GT(with_intensities, 0);
+  EXPECT_GT(without, 0);
+  EXPECT_FALSE(reused->Next(&r));
+  EXPECT_FALSE(fresh->Next().has_value());
+}
+
 TEST(ScanLogTest, RewritingWhatWasReadGivesTheSameBytes) {
   // Exact to the written precision: a second write of the read data changes nothing.
   const SensorSpec s = TestSensor(21);

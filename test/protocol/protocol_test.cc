@@ -137,6 +137,29 @@ TEST(JsonTest, WriterEscapesAndSeparates) {
   EXPECT_EQ(v.Find("s")->as_string(), "a\"b\\c\n\x01");
 }
 
+TEST(JsonTest, WriterSeparatesAtAnyDepth) {
+  // The writer keeps its first 64 levels in a word and the deeper ones in a list: both
+  // separate their elements, and the levels around them are left as they were.
+  for (const int depth : {1, 63, 64, 65, 100}) {
+    JsonWriter w;
+    w.Reserve(16);
+    std::string expected;
+    for (int d = 0; d < depth; ++d) {
+      w.BeginArray().Int(d);
+      expected += "[" + std::to_string(d) + ",";
+    }
+    w.Int(-1);
+    expected += "-1";
+    for (int d = 0; d < depth; ++d) {
+      w.EndArray();
+      if (d + 1 < depth) w.Bool(true);
+      expected += d + 1 < depth ? "],true" : "]";
+    }
+    EXPECT_EQ(w.str(), expected) << "depth " << depth;
+    EXPECT_TRUE(ParseJson(w.str(), 128).value.has_value()) << "depth " << depth;
+  }
+}
+
 TEST(JsonTest, WriterReplacesIllFormedUtf8) {
   struct Case {
     const char* in;

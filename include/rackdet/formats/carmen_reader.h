@@ -69,6 +69,7 @@ class CarmenReader : public ScanSource {
   CarmenReader(const CarmenReader&) = delete;
   CarmenReader& operator=(const CarmenReader&) = delete;
 
+  using ScanSource::Next;
   std::optional<LogRecord> Next() override;
   /// The record types met so far (those in the first detect_records laser records are
   /// known from construction).

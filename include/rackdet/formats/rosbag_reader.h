@@ -82,6 +82,7 @@ class RosbagReader : public ScanSource {
   RosbagReader(const RosbagReader&) = delete;
   RosbagReader& operator=(const RosbagReader&) = delete;
 
+  using ScanSource::Next;
   std::optional<LogRecord> Next() override;
   /// Through the index: every selected topic, known from construction (geometry from each
   /// topic's first message). Sequential: the topics met so far.

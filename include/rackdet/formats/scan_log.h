@@ -62,6 +62,16 @@ class ScanSource {
  public:
   virtual ~ScanSource() = default;
   virtual std::optional<LogRecord> Next() = 0;
+  /// The same into *record, whose buffers (the ranges, the truth and odometry lists) are
+  /// reused: false at the end (*record is then unspecified). A stream read this way
+  /// allocates nothing per scan once they have grown (the native log; the other formats
+  /// fill it from Next()).
+  virtual bool Next(LogRecord* record) {
+    std::optional<LogRecord> next = Next();
+    if (!next) return false;
+    *record = std::move(*next);
+    return true;
+  }
   /// Sensors seen so far (the native format declares its one sensor up front).
   virtual std::vector<SensorSpec> sensors() const = 0;
   virtual std::uint64_t skipped() const { return 0; }

@@ -88,14 +88,24 @@ class JsonWriter {
   /// Writes a parsed value back out (e.g. a request's "id").
   JsonWriter& Value(const JsonValue& v);
 
+  /// Room for `bytes` of output: a writer of a message of about known size then allocates
+  /// once (nesting up to 64 deep takes no memory of its own).
+  void Reserve(std::size_t bytes) { out_.reserve(bytes); }
   const std::string& str() const { return out_; }
   std::string Take() { return std::move(out_); }
 
  private:
+  static constexpr int kInlineDepth = 64;
   void Separate();
+  void Open(char c);
+  void Close(char c);
 
   std::string out_;
-  std::vector<bool> first_;  ///< per open container: no element written yet
+  /// Per open container, whether no element is written in it yet: bit d - 1 for the
+  /// container at depth d <= 64, deeper_ beyond.
+  std::uint64_t first_bits_ = 0;
+  int depth_ = 0;
+  std::vector<bool> deeper_;
   bool after_key_ = false;
 };
 

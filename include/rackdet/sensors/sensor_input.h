@@ -25,6 +25,9 @@ struct SensorEvents {
   /// the first beam, late by at most the smallest transport delay. No TM exchange is made.
   /// Beams without a distance keep their raw code (Hokuyo error codes below DMIN, SICK 0)
   /// in metres, below range_min, so Scan::IsValid rejects them.
+  /// The consumer may leave other buffers in `scan` (those of a scan it has finished, by
+  /// swapping): an input that decodes into the same Scan again (replay does) then reads
+  /// without allocating.
   std::function<void(Scan&& scan)> on_scan;
   /// Connected (true) or lost (false), with a human-readable reason. Live inputs report
   /// true once per session, when its first scan is decoded (a sensor that accepts the TCP
