@@ -10,7 +10,10 @@ namespace rackdet {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kMaxArc = kPi / 2.0;  // [rad] the widest arc run (tan_half <= 1 below)
+// [rad] the widest arc run: under 180 degrees, so that its sweep is the short way between
+// its ends and a query's angle is inside it when x > 0 and |y| <= x tan_half (VisitArc).
+// A round leg's visible half is then one run, not two or more of 90 degrees.
+constexpr double kMaxArc = kPi * (170.0 / 180.0);
 constexpr double kSafety = 0.8;  // the window conditions hold with 25 % to spare (rounding, AtanUnit)
 constexpr double kSlack = 1e-9;        // [m] bounds are widened by this (rounding)
 constexpr double kMaxCells = 1 << 22;  // a larger grid coarsens its cells
@@ -20,6 +23,14 @@ inline double AtanUnit(double z) {
   const double z2 = z * z;
   return z *
          (0.9998660 + z2 * (-0.3302995 + z2 * (0.1801410 + z2 * (-0.0851330 + z2 * 0.0208351))));
+}
+
+// atan(y / x) for x > 0, |error| < 1e-5 rad: beyond 45 degrees by atan(z) = +-pi/2 -
+// atan(1 / z).
+inline double AtanRatio(double y, double x) {
+  if (std::abs(y) <= x) return AtanUnit(y / x);
+  const double a = 0.5 * kPi - AtanUnit(x / std::abs(y));
+  return y > 0.0 ? a : -a;
 }
 
 // The sine of the turn from step a to step b, or 2 for a turn of 90 degrees or more.
@@ -154,12 +165,14 @@ bool NearestGrid2::FitLine(int first, int count, Run* run) const {
   return false;
 }
 
-// An arc run: samples at equal angular steps d on a circle of radius rho, extent <= 90 deg.
+// An arc run: samples at equal angular steps d on a circle of radius rho, extent <= 170 deg
+// (kMaxArc).
 // For a query at distance D >= rho / 2 from the centre, d^2 = D^2 + rho^2 - 2 D rho cos(angle
 // to the sample): a sample outside the window k +- w of the nearest-by-angle index k is
 // farther in angle by (w + 1/2) d against d / 2, so its ideal d^2 exceeds the best one by
 // at least 4 D rho sin((w + 1) d / 2) sin(w d / 2) >= 2 rho^2 sin(...) sin(...); the same
-// argument as FitLine's bounds eps. When the query's angle falls outside the arc, the
+// argument as FitLine's bounds eps. (The window also holds nearer the centre, down to the D
+// where the first bound stops exceeding 4 eps (R + eps): near_centre2.) When the query's angle falls outside the arc, the
 // windows at both ends are compared (the angle grows from each end towards the middle).
 bool NearestGrid2::FitArc(int first, int count, Run* run) const {
   const auto at = [&](int j) -> const Point2& {
@@ -201,7 +214,15 @@ bool NearestGrid2::FitArc(int first, int count, Run* run) const {
       run->ax = std::cos(mid), run->ay = std::sin(mid);
       run->scale = 1.0 / a;
       run->turn = step > 0.0 ? 1.0 : -1.0;
-      run->near_centre2 = 0.25 * rho * rho;
+      // The window holds for queries at D >= d_min from the centre, where the bound
+      // D rho sin((w + 1) a / 2) sin(w a / 2) (4 D rho ... / 4) still exceeds eps (R + eps)
+      // with the margin; nearer (and never nearer than a thousandth of the radius, where
+      // the query's angle is rounding) every sample is compared. d_min < rho / 2 for every
+      // run accepted here; with the samples on their ideal circle (eps ~ 0) it is tiny.
+      const double d_min =
+          lhs / (kSafety * rho * std::sin((w + 1) * a / 2.0) * std::sin(w * a / 2.0));
+      const double near = std::min(0.5 * rho, std::max(d_min, 1e-3 * rho));
+      run->near_centre2 = near * near;
       run->tan_half = std::tan(0.5 * std::abs(total));
       return true;
     }
@@ -218,7 +239,7 @@ void NearestGrid2::VisitArc(const Run& run, const Point2& q, double* best2, int*
   const double x = vx * run.ax + vy * run.ay;
   const double y = run.turn * (vy * run.ax - vx * run.ay);
   if (x > 0.0 && std::abs(y) <= x * run.tan_half) {
-    const double t = AtanUnit(y / x) * run.scale + 0.5 * (run.count - 1);
+    const double t = AtanRatio(y, x) * run.scale + 0.5 * (run.count - 1);
     Compare(run, WindowStart(run, t), q, best2, best_index);
   } else {
     Compare(run, 0, q, best2, best_index);

@@ -139,6 +139,49 @@ TEST(NearestGrid2, ViewsAreCutIntoRuns) {
   }
 }
 
+TEST(NearestGrid2, QueriesNearAnArcsCentreMatchBruteForce) {
+  // A round leg's visible half (160 degrees, a sample a millimetre) is one arc run. Its
+  // window is proven down to a distance from the centre that grows with the samples'
+  // deviation from the ideal circle; nearer, every sample is compared. Queries from 10 nm to
+  // 3 cm from the centre, at every angle, on exact and on perturbed samples.
+  std::mt19937 rng(7);
+  // (1-3 um is what a .refs file's rounding leaves: arc runs with a wide near-centre zone;
+  // 0.2 mm breaks them into single points.)
+  for (const double noise : {0.0, 1e-6, 3e-6, 2e-4}) {
+    std::uniform_real_distribution<double> jitter(-noise, noise);
+    const double radius = 0.02, extent = DegToRad(160.0);
+    const int n = static_cast<int>(extent * radius / 0.001) + 1;
+    const Point2 centre(0.3, -0.2);
+    Points2 points;
+    for (int j = 0; j < n; ++j) {
+      const double a = -0.5 * extent + extent * j / (n - 1);
+      points.push_back(centre + radius * Point2(std::cos(a), std::sin(a)) +
+                       Point2(jitter(rng), jitter(rng)));
+    }
+    const NearestGrid2 grid(points, 0.15);
+    if (noise == 0.0) {
+      EXPECT_EQ(grid.arc_runs(), 1);
+      EXPECT_EQ(grid.single_points(), 0);
+    } else if (noise < 1e-5) {
+      EXPECT_GE(grid.arc_runs(), 1) << "noise " << noise;
+    }
+    std::uniform_real_distribution<double> angle(-kPi, kPi);
+    for (int k = 0; k <= 120; ++k) {
+      const double d = 1e-8 * std::pow(3e6, k / 120.0);  // 1e-8 .. 0.03 m
+      for (int i = 0; i < 24; ++i) {
+        const double a = angle(rng);
+        const Point2 q = centre + d * Point2(std::cos(a), std::sin(a));
+        const KdTree2::Neighbor expected = BruteForce(points, q);
+        const KdTree2::Neighbor actual = grid.Nearest(q);
+        ASSERT_TRUE(actual.found()) << "noise " << noise << " d " << d;
+        ASSERT_EQ(actual.squared_distance, expected.squared_distance)
+            << "noise " << noise << " d " << d << " angle " << a << " index " << actual.index
+            << " expected " << expected.index;
+      }
+    }
+  }
+}
+
 TEST(NearestGrid2, RandomCloudsMatchBruteForceAndTheKdTree) {
   // No structure: every point is its own run, the grid still answers exactly.
   std::mt19937 rng(42);

@@ -9,9 +9,10 @@
 // points are cut, in their given order, into runs whose nearest sample is computed directly:
 //   - a line run: samples p0 + j v (a leg face, a panel): project, round, and compare the
 //     samples within a proven window of the rounded index;
-//   - an arc run: samples at equal angular steps on a circle, at most 90 degrees of it (a
+//   - an arc run: samples at equal angular steps on a circle, at most 170 degrees of it (a
 //     round leg): the query's angle about the centre gives the index the same way; a query
-//     within half a radius of the centre compares every sample of the run;
+//     very near the centre, where the samples' deviations could hide the nearest, compares
+//     them all;
 //   - a single point: anything else (an irregular cloud still works, only slower).
 // A run is accepted only if its samples lie close enough to the ideal line or arc that the
 // window provably holds its nearest sample (FitLine, FitArc in nearest_grid.cc). A coarse
@@ -73,7 +74,8 @@ class NearestGrid2 {
     // Line: sample j ideally at (ox, oy) + j (ax, ay); scale = 1 / |(ax, ay)|^2.
     // Arc: centre (ox, oy), (ax, ay) the unit direction of its middle, sample j ideally at
     // angle turn * (j - (count - 1) / 2) / scale from it (turn = +1 counter-clockwise, -1
-    // clockwise), near_centre2 = (radius / 2)^2, tan_half = tan(half its extent).
+    // clockwise), near_centre2: below it from the centre every sample is compared (at most
+    // (radius / 2)^2, see FitArc), tan_half = tan(half its extent).
     double ox = 0.0, oy = 0.0, ax = 0.0, ay = 0.0;
     double scale = 0.0;
     double turn = 1.0;
