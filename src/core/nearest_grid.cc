@@ -16,6 +16,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kMaxArc = kPi * (170.0 / 180.0);
 constexpr double kSafety = 0.8;  // the window conditions hold with 25 % to spare (rounding, AtanUnit)
 constexpr double kSlack = 1e-9;        // [m] bounds are widened by this (rounding)
+constexpr int kWideWindow = 8;  // an arc's window for queries nearer its centre (FitArc)
 constexpr double kMaxCells = 1 << 22;  // a larger grid coarsens its cells
 
 // atan on [-1, 1], |error| < 1e-5 rad (Abramowitz & Stegun 4.4.49); the arc window absorbs it.
@@ -223,6 +224,15 @@ bool NearestGrid2::FitArc(int first, int count, Run* run) const {
           lhs / (kSafety * rho * std::sin((w + 1) * a / 2.0) * std::sin(w * a / 2.0));
       const double near = std::min(0.5 * rho, std::max(d_min, 1e-3 * rho));
       run->near_centre2 = near * near;
+      // Nearer, the same bound for the wide window kWideWindow holds down to its own d_min
+      // (while its angles stay within 180 degrees); nearer still, every sample.
+      run->inner2 = run->near_centre2;
+      if ((kWideWindow + 0.5) * a <= kPi && 2 * kWideWindow + 1 < count) {
+        const double wide_min = lhs / (kSafety * rho * std::sin((kWideWindow + 1) * a / 2.0) *
+                                       std::sin(kWideWindow * a / 2.0));
+        const double inner = std::min(near, std::max(wide_min, 1e-3 * rho));
+        run->inner2 = inner * inner;
+      }
       run->tan_half = std::tan(0.5 * std::abs(total));
       return true;
     }
@@ -232,13 +242,31 @@ bool NearestGrid2::FitArc(int first, int count, Run* run) const {
 
 void NearestGrid2::VisitArc(const Run& run, const Point2& q, double* best2, int* best_index) const {
   const double vx = q.x() - run.ox, vy = q.y() - run.oy;
-  if (vx * vx + vy * vy < run.near_centre2) {
-    for (int j = 0; j < run.count; ++j) Consider(run.first + j, q, best2, best_index);
-    return;
-  }
+  const double d2 = vx * vx + vy * vy;
   const double x = vx * run.ax + vy * run.ay;
   const double y = run.turn * (vy * run.ax - vx * run.ay);
-  if (x > 0.0 && std::abs(y) <= x * run.tan_half) {
+  const bool inside = x > 0.0 && std::abs(y) <= x * run.tan_half;
+  if (d2 < run.near_centre2) {
+    if (d2 < run.inner2) {
+      for (int j = 0; j < run.count; ++j) Consider(run.first + j, q, best2, best_index);
+      return;
+    }
+    // The wide window (FitArc): 2 kWideWindow + 1 samples, fewer than the run's.
+    constexpr int span = 2 * kWideWindow + 1;
+    const int last = run.count - span;
+    auto wide = [&](int start) {
+      for (int j = 0; j < span; ++j) Consider(run.first + start + j, q, best2, best_index);
+    };
+    if (inside) {
+      const double c = AtanRatio(y, x) * run.scale + 0.5 * (run.count - 1) - kWideWindow;
+      wide(static_cast<int>((c < 0.0 ? 0.0 : (c > last ? last : c)) + 0.5));
+    } else {
+      wide(0);
+      wide(last);
+    }
+    return;
+  }
+  if (inside) {
     const double t = AtanRatio(y, x) * run.scale + 0.5 * (run.count - 1);
     Compare(run, WindowStart(run, t), q, best2, best_index);
   } else {

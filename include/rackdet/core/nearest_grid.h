@@ -80,6 +80,7 @@ class NearestGrid2 {
     double scale = 0.0;
     double turn = 1.0;
     double near_centre2 = 0.0;
+    double inner2 = 0.0;  // nearer than near_centre2: the wide window down to this, then all
     double tan_half = 0.0;
   };
 
