@@ -66,6 +66,16 @@ def read_lines(path):
         return f.readlines()
 
 
+def scan_counts_of(log, args):
+    """The log's lines, the scans counted (N: --scans, at most the log's) and the warm-up W."""
+    lines = read_lines(log)
+    total_scans = sum(1 for l in lines if l.startswith("scan "))
+    n = total_scans if args.scans <= 0 else min(args.scans, total_scans)
+    if n < 3:
+        sys.exit(f"cost: {log} has fewer than 3 scans")
+    return lines, n, min(args.warmup, n - 2)
+
+
 def write_prefix(lines, scans, path):
     """The header and the first `scans` scans (with the lines that follow each) of a log."""
     seen = 0
@@ -180,12 +190,7 @@ def daemon_main(args):
     print(f"{'log':<34} {'scans':>5} {'allocs/scan':>11} {'messages':>9} {'log lines':>9} {'the rest':>9}")
     with tempfile.TemporaryDirectory(prefix="rackdet-cost-") as tmp:
         for log in args.logs:
-            lines = read_lines(log)
-            total_scans = sum(1 for l in lines if l.startswith("scan "))
-            n = total_scans if args.scans <= 0 else min(args.scans, total_scans)
-            w = min(args.warmup, n - 2)
-            if n < 3:
-                sys.exit(f"cost: {log} has fewer than 3 scans")
+            lines, n, w = scan_counts_of(log, args)
             counts = {}
             for k in (w + 1, n):
                 prefix = os.path.join(tmp, f"p{k}.scanlog")
@@ -242,12 +247,7 @@ def main():
     failed = False
     with tempfile.TemporaryDirectory(prefix="rackdet-cost-") as tmp:
         for log in args.logs:
-            lines = read_lines(log)
-            total_scans = sum(1 for l in lines if l.startswith("scan "))
-            n = total_scans if args.scans <= 0 else min(args.scans, total_scans)
-            w = min(args.warmup, n - 2)
-            if n < 3:
-                sys.exit(f"cost: {log} has fewer than 3 scans")
+            lines, n, w = scan_counts_of(log, args)
             paths = {}
             for k in sorted({1, w + 1, n}):
                 paths[k] = os.path.join(tmp, f"p{k}.scanlog")
