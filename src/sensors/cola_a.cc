@@ -22,7 +22,7 @@ std::string Hex(std::uint32_t v) {
 // Reads the tokens in order; the first failure is kept and later reads return 0.
 class TokenReader {
  public:
-  explicit TokenReader(std::vector<std::string_view> tokens) : tokens_(std::move(tokens)) {}
+  explicit TokenReader(const std::vector<std::string_view>& tokens) : tokens_(tokens) {}
 
   bool ok() const { return error_.empty(); }
   const std::string& error() const { return error_; }
@@ -65,19 +65,28 @@ class TokenReader {
   }
 
  private:
-  std::vector<std::string_view> tokens_;
+  const std::vector<std::string_view>& tokens_;
   std::size_t pos_ = 0;
   std::string error_;
 };
 
+// Into *out's channels where it has them (their buffers reused); *out ends with the
+// channels read.
 void ReadChannels(TokenReader& in, std::uint32_t count, std::vector<Channel>* out) {
+  std::size_t used = 0;
+  struct Trim {  // whatever way the reading ends
+    std::vector<Channel>* out;
+    const std::size_t* used;
+    ~Trim() { out->resize(*used); }
+  } trim{out, &used};
   if (count > kMaxChannels) {
     in.Fail("channel count", std::to_string(count) + " channels");
     return;
   }
   for (std::uint32_t c = 0; c < count && in.ok(); ++c) {
-    Channel ch;
-    ch.name = std::string(in.Word("channel name"));
+    if (used == out->size()) out->emplace_back();
+    Channel& ch = (*out)[used];
+    ch.name.assign(in.Word("channel name"));
     ch.scale = FloatFromBits(in.Number("scale factor"));
     ch.offset = FloatFromBits(in.Number("scale offset"));
     ch.start_angle = static_cast<std::int32_t>(in.Number("start angle"));
@@ -91,7 +100,7 @@ void ReadChannels(TokenReader& in, std::uint32_t count, std::vector<Channel>* ou
     }
     ch.values.resize(n);
     for (std::uint32_t i = 0; i < n; ++i) ch.values[i] = in.Number("channel value");
-    out->push_back(std::move(ch));
+    ++used;
   }
 }
 
@@ -127,20 +136,39 @@ std::string Frame(std::string_view body) {
 
 std::vector<std::string_view> Tokenize(std::string_view body) {
   std::vector<std::string_view> tokens;
+  Tokenize(body, &tokens);
+  return tokens;
+}
+
+void Tokenize(std::string_view body, std::vector<std::string_view>* tokens) {
+  tokens->clear();
   std::size_t i = 0;
   while (i < body.size()) {
     while (i < body.size() && body[i] == ' ') ++i;
     const std::size_t start = i;
     while (i < body.size() && body[i] != ' ') ++i;
-    if (i > start) tokens.push_back(body.substr(start, i - start));
+    if (i > start) tokens->push_back(body.substr(start, i - start));
   }
-  return tokens;
 }
 
 // ---- TelegramParser
 
 FrameResult TelegramParser::Feed(std::string_view bytes) {
   FrameResult out;
+  Feed(bytes, &out);
+  return out;
+}
+
+void TelegramParser::Recycle(FrameResult* done) {
+  for (std::string& t : done->telegrams) {
+    if (spare_.size() < kMaxSpare) spare_.push_back(std::move(t));
+  }
+  done->telegrams.clear();
+  done->errors.clear();
+}
+
+void TelegramParser::Feed(std::string_view bytes, FrameResult* result) {
+  FrameResult& out = *result;
   auto report_garbage = [&] {
     if (garbage_ > 0) out.errors.push_back(std::to_string(garbage_) + " bytes outside a telegram");
     garbage_ = 0;
@@ -160,6 +188,11 @@ FrameResult TelegramParser::Feed(std::string_view bytes) {
                              " bytes dropped");
       } else {
         out.telegrams.push_back(std::move(body_));
+        body_ = std::string();
+        if (!spare_.empty()) {  // a recycled body's buffer
+          body_.swap(spare_.back());
+          spare_.pop_back();
+        }
       }
       body_.clear();
       in_telegram_ = false;
@@ -175,7 +208,6 @@ FrameResult TelegramParser::Feed(std::string_view bytes) {
     }
   }
   report_garbage();
-  return out;
 }
 
 void TelegramParser::Reset() {
@@ -198,13 +230,23 @@ const Channel* ScanData::Find(std::string_view name) const {
 
 DecodeResult<ScanData> DecodeScanData(std::string_view body) {
   using R = DecodeResult<ScanData>;
-  TokenReader in(Tokenize(body));
   ScanData d;
-  d.type = std::string(in.Word("command type"));
+  std::vector<std::string_view> tokens;
+  std::string error = DecodeScanData(body, &d, &tokens);
+  if (!error.empty()) return R::Fail(std::move(error));
+  return R::Ok(std::move(d));
+}
+
+std::string DecodeScanData(std::string_view body, ScanData* out,
+                           std::vector<std::string_view>* tokens) {
+  Tokenize(body, tokens);
+  TokenReader in(*tokens);
+  ScanData& d = *out;
+  d.type.assign(in.Word("command type"));
   const std::string_view name = in.Word("command name");
-  if (!in.ok()) return R::Fail(in.error());
+  if (!in.ok()) return in.error();
   if ((d.type != "sSN" && d.type != "sRA") || name != "LMDscandata") {
-    return R::Fail("not an LMDscandata scan: '" + d.type + " " + std::string(name) + "'");
+    return "not an LMDscandata scan: '" + d.type + " " + std::string(name) + "'";
   }
   d.version = in.Number("version");
   d.device_number = in.Number("device number");
@@ -230,15 +272,25 @@ DecodeResult<ScanData> DecodeScanData(std::string_view body) {
   // Some firmware ends the telegram after the 16-bit channels.
   if (in.ok() && in.remaining() > 0)
     ReadChannels(in, in.Number("8-bit channel count"), &d.channels8);
-  if (!in.ok()) return R::Fail(in.error());
-  return R::Ok(std::move(d));
+  else
+    d.channels8.clear();
+  if (!in.ok()) return in.error();
+  return {};
 }
 
 DecodeResult<Scan> ToScan(const ScanData& data, const ScanOptions& options) {
-  const Channel* dist = data.Find("DIST1");
-  if (dist == nullptr) return DecodeResult<Scan>::Fail("no DIST1 channel");
-  if (dist->values.empty()) return DecodeResult<Scan>::Fail("DIST1 has no values");
   Scan scan;
+  std::string error = ToScan(data, options, &scan);
+  if (!error.empty()) return DecodeResult<Scan>::Fail(std::move(error));
+  return DecodeResult<Scan>::Ok(std::move(scan));
+}
+
+std::string ToScan(const ScanData& data, const ScanOptions& options, Scan* out) {
+  const Channel* dist = data.Find("DIST1");
+  if (dist == nullptr) return "no DIST1 channel";
+  if (dist->values.empty()) return "DIST1 has no values";
+  Scan& scan = *out;
+  scan.stamp = 0.0;
   // SICK's 0 deg is the sensor's right side, REP-103's is ahead: subtract 90 deg.
   scan.angle_min = DegToRad(dist->start_angle * 1e-4) - kPi / 2.0;
   scan.angle_increment = DegToRad(dist->angle_step * 1e-4);
@@ -256,8 +308,10 @@ DecodeResult<Scan> ToScan(const ScanData& data, const ScanOptions& options) {
       scan.intensities[i] =
           static_cast<float>(rssi->values[i] * static_cast<double>(rssi->scale) + rssi->offset);
     }
+  } else {
+    scan.intensities.clear();
   }
-  return DecodeResult<Scan>::Ok(std::move(scan));
+  return {};
 }
 
 std::string EncodeScanData(const ScanData& d) {

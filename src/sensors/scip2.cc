@@ -74,6 +74,11 @@ std::string EncodeValue(std::uint32_t value, int width) {
 
 ParseResult ReplyParser::Feed(std::string_view bytes) {
   ParseResult out;
+  Feed(bytes, &out);
+  return out;
+}
+
+void ReplyParser::Feed(std::string_view bytes, ParseResult* out) {
   while (!bytes.empty()) {
     const std::size_t lf = bytes.find('\n');
     const std::string_view piece = bytes.substr(0, lf);
@@ -95,11 +100,27 @@ ParseResult ReplyParser::Feed(std::string_view bytes) {
       ++line_count_;  // a (bad) line of the reply it sits in
       continue;
     }
-    std::string line;
-    line.swap(partial_);
-    OnLine(line, &out);
+    OnLine(partial_, out);  // copied out of partial_ where kept: its buffer stays
+    partial_.clear();
   }
-  return out;
+}
+
+void ReplyParser::Recycle(ParseResult* done) {
+  for (Reply& r : done->replies) spare_.push_back(std::move(r));
+  done->replies.clear();
+  done->errors.clear();
+}
+
+void ReplyParser::StartReply() {
+  if (!spare_.empty()) {
+    current_ = std::move(spare_.back());
+    spare_.pop_back();
+  }
+  current_.echo.clear();
+  current_.status.clear();
+  data_lines_ = 0;
+  line_count_ = 0;
+  error_.clear();
 }
 
 void ReplyParser::OnLine(std::string_view line, ParseResult* out) {
@@ -119,46 +140,48 @@ void ReplyParser::OnLine(std::string_view line, ParseResult* out) {
     return;
   }
   if (line_count_ == 1) {
-    current_.echo = std::string(line);
+    current_.echo.assign(line);
   } else if (line_count_ == 2) {
     if (line.size() != 3 || Checksum(line.substr(0, 2)) != line[2]) {
       error_ = "bad status line '" + std::string(line) + "'";
       return;
     }
-    current_.status = std::string(line.substr(0, 2));
+    current_.status.assign(line.substr(0, 2));
   } else {
     if (!LineChecksumOk(line)) {
       error_ = "checksum error in line " + std::to_string(line_count_);
       return;
     }
-    current_.lines.emplace_back(line.substr(0, line.size() - 1));
+    // Into a line kept from a recycled reply where there is one.
+    const std::string_view data = line.substr(0, line.size() - 1);
+    if (data_lines_ < current_.lines.size()) current_.lines[data_lines_].assign(data);
+    else current_.lines.emplace_back(data);
+    ++data_lines_;
   }
 }
 
 void ReplyParser::EndReply(ParseResult* out) {
   if (error_.empty() && line_count_ < 2) error_ = "reply without a status line";
   if (error_.empty()) {
+    current_.lines.resize(data_lines_);
     out->replies.push_back(std::move(current_));
+    current_ = Reply{};
   } else {
     const std::string echo = current_.echo.substr(0, 24);
     out->errors.push_back("dropped reply '" + echo + "': " + error_);
   }
-  current_ = Reply{};
-  line_count_ = 0;
-  error_.clear();
+  StartReply();
 }
 
 void ReplyParser::Reset() {
   partial_.clear();
   skipping_ = false;
-  current_ = Reply{};
-  line_count_ = 0;
-  error_.clear();
+  StartReply();
 }
 
 std::size_t ReplyParser::buffered() const {
   std::size_t n = partial_.size() + current_.echo.size();
-  for (const auto& l : current_.lines) n += l.size();
+  for (std::size_t i = 0; i < data_lines_; ++i) n += current_.lines[i].size();
   return n;
 }
 
@@ -218,46 +241,82 @@ DecodeResult<SensorParameters> ParseParameters(const Reply& reply) {
 
 DecodeResult<Measurement> DecodeMeasurement(const Reply& reply) {
   using R = DecodeResult<Measurement>;
+  Measurement m;
+  std::string error = DecodeMeasurement(reply, &m);
+  if (!error.empty()) return R::Fail(std::move(error));
+  return R::Ok(std::move(m));
+}
+
+std::string DecodeMeasurement(const Reply& reply, Measurement* out) {
   const std::string_view echo = reply.echo;
   const bool md = echo.rfind("MD", 0) == 0;
   const bool gd = echo.rfind("GD", 0) == 0;
-  if (!md && !gd) return R::Fail("not an MD/GD reply: '" + reply.echo + "'");
+  if (!md && !gd) return "not an MD/GD reply: '" + reply.echo + "'";
   if (reply.status != (md ? "99" : "00"))
-    return R::Fail(std::string(echo.substr(0, 2)) + " status " + reply.status);
+    return std::string(echo.substr(0, 2)) + " status " + reply.status;
   // GD: start(4) end(4) cluster(2); MD adds skip(1) and remaining count(2).
-  Measurement m;
+  Measurement& m = *out;
+  m.cluster = 1;
+  m.remaining = 0;
   const std::size_t need = md ? 15 : 12;
   if (echo.size() < need || !ParseInt(echo.substr(2, 4), &m.start_step) ||
       !ParseInt(echo.substr(6, 4), &m.end_step) || !ParseInt(echo.substr(10, 2), &m.cluster) ||
       (md && !ParseInt(echo.substr(13, 2), &m.remaining))) {
-    return R::Fail("malformed echo '" + reply.echo + "'");
+    return "malformed echo '" + reply.echo + "'";
   }
   if (m.cluster == 0) m.cluster = 1;  // SCIP treats cluster 00 as 1
-  if (m.end_step < m.start_step)
-    return R::Fail("end step before start step in '" + reply.echo + "'");
-  if (reply.lines.empty() || reply.lines[0].size() != 4) return R::Fail("missing timestamp line");
+  if (m.end_step < m.start_step) return "end step before start step in '" + reply.echo + "'";
+  if (reply.lines.empty() || reply.lines[0].size() != 4) return "missing timestamp line";
   const auto stamp = DecodeValue(reply.lines[0]);
-  if (!stamp) return R::Fail("timestamp: " + stamp.error);
+  if (!stamp) return "timestamp: " + stamp.error;
   m.timestamp = *stamp.value;
 
-  std::string data;
-  for (std::size_t i = 1; i < reply.lines.size(); ++i) data += reply.lines[i];
+  // The data lines are one string of 3-character values cut every 64 characters: a value
+  // may straddle two lines (read through a 3-character carry, not a joined copy).
+  std::size_t chars = 0;
+  for (std::size_t i = 1; i < reply.lines.size(); ++i) chars += reply.lines[i].size();
   const std::size_t count = static_cast<std::size_t>((m.end_step - m.start_step) / m.cluster + 1);
-  if (data.size() != 3 * count) {
-    return R::Fail("expected " + std::to_string(count) + " ranges (" + std::to_string(3 * count) +
-                   " characters), got " + std::to_string(data.size()) + " characters");
+  if (chars != 3 * count) {
+    return "expected " + std::to_string(count) + " ranges (" + std::to_string(3 * count) +
+           " characters), got " + std::to_string(chars) + " characters";
   }
   m.ranges.resize(count);
-  for (std::size_t i = 0; i < count; ++i) {
-    const auto v = DecodeValue(std::string_view(data).substr(3 * i, 3));
-    if (!v) return R::Fail("range " + std::to_string(i) + ": " + v.error);
-    m.ranges[i] = *v.value;
+  char carry[3];
+  std::size_t held = 0, value = 0;
+  for (std::size_t i = 1; i < reply.lines.size(); ++i) {
+    std::string_view line = reply.lines[i];
+    while (!line.empty()) {
+      std::string_view chunk;
+      if (held == 0 && line.size() >= 3) {
+        chunk = line.substr(0, 3);
+        line.remove_prefix(3);
+      } else {
+        while (held < 3 && !line.empty()) {
+          carry[held++] = line.front();
+          line.remove_prefix(1);
+        }
+        if (held < 3) break;  // the value goes on in the next line
+        chunk = std::string_view(carry, 3);
+        held = 0;
+      }
+      const auto v = DecodeValue(chunk);
+      if (!v) return "range " + std::to_string(value) + ": " + v.error;
+      m.ranges[value++] = *v.value;
+    }
   }
-  return R::Ok(std::move(m));
+  return {};
 }
 
 Scan ToScan(const Measurement& m, const SensorParameters& p) {
   Scan scan;
+  ToScan(m, p, &scan);
+  return scan;
+}
+
+void ToScan(const Measurement& m, const SensorParameters& p, Scan* out) {
+  Scan& scan = *out;
+  scan.stamp = 0.0;
+  scan.intensities.clear();
   const double step = 2.0 * kPi / static_cast<double>(p.ares);
   // A cluster's value stands for its steps together: place the beam at their centre.
   scan.angle_min = p.StepAngle(m.start_step) + 0.5 * static_cast<double>(m.cluster - 1) * step;
@@ -268,7 +327,6 @@ Scan ToScan(const Measurement& m, const SensorParameters& p) {
   for (std::size_t i = 0; i < m.ranges.size(); ++i) {
     scan.ranges[i] = static_cast<float>(static_cast<double>(m.ranges[i]) * 1e-3);
   }
-  return scan;
 }
 
 // ---- Encoders

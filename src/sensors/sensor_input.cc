@@ -310,12 +310,15 @@ class Scip2Input final : public TcpSensorInput {
   }
 
   void OnBytes(std::string_view bytes, double now) override {
-    scip2::ParseResult parsed = parser_.Feed(bytes);
-    for (const auto& e : parsed.errors) InputError(e);
-    for (scip2::Reply& reply : parsed.replies) {
-      if (!connected()) return;
+    // Into buffers kept from reply to reply (ReplyParser::Recycle): a scan's way from the
+    // socket to the consumer allocates nothing once they have grown.
+    parser_.Feed(bytes, &parsed_);
+    for (const auto& e : parsed_.errors) InputError(e);
+    for (scip2::Reply& reply : parsed_.replies) {
+      if (!connected()) break;
       OnReply(reply, now);
     }
+    parser_.Recycle(&parsed_);
   }
 
   void OnReply(const scip2::Reply& reply, double now) {
@@ -369,14 +372,16 @@ class Scip2Input final : public TcpSensorInput {
   }
 
   void OnScanReply(const scip2::Reply& reply, double now) {
-    auto m = scip2::DecodeMeasurement(reply);
-    if (!m) return InputError(m.error);
-    Scan scan = scip2::ToScan(*m.value, params_);
-    const double sweep = static_cast<double>(m.value->end_step - m.value->start_step + 1) /
-                         params_.ares * params_.scan_period();
-    scan.stamp = FirstBeamStamp(clock_, m.value->timestamp, now, sweep);
-    beams_ = scan.ranges.size();
-    Deliver(std::move(scan), now);
+    if (const std::string error = scip2::DecodeMeasurement(reply, &measurement_); !error.empty())
+      return InputError(error);
+    const scip2::Measurement& m = measurement_;
+    // scan_ holds the buffers the consumer handed back for the last one (SensorEvents).
+    scip2::ToScan(m, params_, &scan_);
+    const double sweep = static_cast<double>(m.end_step - m.start_step + 1) / params_.ares *
+                         params_.scan_period();
+    scan_.stamp = FirstBeamStamp(clock_, m.timestamp, now, sweep);
+    beams_ = scan_.ranges.size();
+    Deliver(std::move(scan_), now);
   }
 
   std::string DescribeDevice() const override {
@@ -389,6 +394,9 @@ class Scip2Input final : public TcpSensorInput {
   }
 
   scip2::ReplyParser parser_;
+  scip2::ParseResult parsed_;      // this chunk's replies, recycled after each
+  scip2::Measurement measurement_;  // the last scan's, its buffer reused
+  Scan scan_;                       // the scan delivered next (see OnScanReply)
   SensorClock clock_;
   Step step_ = Step::kQuit;
   std::vector<std::pair<std::string, std::string>> version_;
@@ -413,33 +421,37 @@ class ColaAInput final : public TcpSensorInput {
   }
 
   void OnBytes(std::string_view bytes, double now) override {
-    cola_a::FrameResult framed = parser_.Feed(bytes);
-    for (const auto& e : framed.errors) InputError(e);
-    for (const std::string& body : framed.telegrams) {
-      if (!connected()) return;
+    // Into buffers kept from telegram to telegram (TelegramParser::Recycle, and the members
+    // below): a scan's way from the socket to the consumer allocates nothing once they
+    // have grown.
+    parser_.Feed(bytes, &framed_);
+    for (const auto& e : framed_.errors) InputError(e);
+    for (const std::string& body : framed_.telegrams) {
+      if (!connected()) break;
       OnTelegram(body, now);
     }
+    parser_.Recycle(&framed_);
   }
 
   void OnTelegram(const std::string& body, double now) {
-    const auto tokens = cola_a::Tokenize(body);
-    if (tokens.empty()) return InputError("empty telegram");
-    if (tokens[0] == "sFA") return Lose("sensor error '" + body.substr(0, 40) + "'", now);
-    if (tokens.size() >= 2 && tokens[1] == "LMDscandata" &&
-        (tokens[0] == "sSN" || tokens[0] == "sRA")) {
-      auto data = cola_a::DecodeScanData(body);
-      if (!data) return InputError(data.error);
-      auto scan = cola_a::ToScan(*data.value);
-      if (!scan) return InputError(scan.error);
+    cola_a::Tokenize(body, &tokens_);
+    if (tokens_.empty()) return InputError("empty telegram");
+    if (tokens_[0] == "sFA") return Lose("sensor error '" + body.substr(0, 40) + "'", now);
+    if (tokens_.size() >= 2 && tokens_[1] == "LMDscandata" &&
+        (tokens_[0] == "sSN" || tokens_[0] == "sRA")) {
+      if (std::string e = cola_a::DecodeScanData(body, &data_, &tokens_); !e.empty())
+        return InputError(e);
+      // scan_ holds the buffers the consumer handed back for the last one (SensorEvents).
+      if (std::string e = cola_a::ToScan(data_, {}, &scan_); !e.empty()) return InputError(e);
       double sweep = 0.0;
-      if (data.value->scan_frequency > 0) {
+      if (data_.scan_frequency > 0) {
         const double fov_deg =
-            static_cast<double>(scan.value->ranges.size()) * RadToDeg(scan.value->angle_increment);
-        sweep = fov_deg / 360.0 / (data.value->scan_frequency * 1e-2);
+            static_cast<double>(scan_.ranges.size()) * RadToDeg(scan_.angle_increment);
+        sweep = fov_deg / 360.0 / (data_.scan_frequency * 1e-2);
       }
-      scan.value->stamp = FirstBeamStamp(clock_, data.value->time_since_startup_us, now, sweep);
-      beams_ = scan.value->ranges.size();
-      Deliver(std::move(*scan.value), now);
+      scan_.stamp = FirstBeamStamp(clock_, data_.time_since_startup_us, now, sweep);
+      beams_ = scan_.ranges.size();
+      Deliver(std::move(scan_), now);
       return;
     }
     // sEA LMDscandata 1 (the acknowledgement) and anything else the sensor volunteers.
@@ -450,6 +462,10 @@ class ColaAInput final : public TcpSensorInput {
   }
 
   cola_a::TelegramParser parser_;
+  cola_a::FrameResult framed_;             // this chunk's telegrams, recycled after each
+  std::vector<std::string_view> tokens_;  // of the telegram at hand
+  cola_a::ScanData data_;                 // the last scan's, its channels reused
+  Scan scan_;                             // the scan delivered next (see OnTelegram)
   SensorClock clock_;
   std::size_t beams_ = 0;
 };

@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -34,12 +35,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   scip2::ReplyParser whole(options);
   const scip2::ParseResult all = whole.Feed(bytes);
 
+  // In pieces as the sensor driver feeds them: into one result, recycled after each piece.
   scip2::ReplyParser pieces(options);
   std::vector<scip2::Reply> replies;
+  scip2::ParseResult r;
   for (std::size_t pos = 0; pos < size;) {
     const std::size_t n = std::min<std::size_t>(size - pos, static_cast<std::size_t>(data[pos] % 37) + 1);
-    scip2::ParseResult r = pieces.Feed(bytes.substr(pos, n));
-    for (auto& reply : r.replies) replies.push_back(std::move(reply));
+    pieces.Feed(bytes.substr(pos, n), &r);
+    for (const auto& reply : r.replies) replies.push_back(reply);
+    pieces.Recycle(&r);
     pos += n;
   }
   if (replies.size() != all.replies.size()) rackdet::fuzz::Finding("scip2: reply count depends on the pieces");
@@ -50,10 +54,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   std::optional<scip2::SensorParameters> params;
   volatile double sink = 0.0;
+  scip2::Measurement reused;  // decoded into again and again, as the driver does
   for (const scip2::Reply& reply : all.replies) {
     for (const auto& [key, value] : scip2::ParseFields(reply)) sink = sink + static_cast<double>(key.size() + value.size());
     if (auto p = scip2::ParseParameters(reply)) params = *p.value;
     const auto m = scip2::DecodeMeasurement(reply);
+    const std::string error = scip2::DecodeMeasurement(reply, &reused);
+    if (error != m.error || (m && (reused.ranges != m.value->ranges ||
+                                   reused.timestamp != m.value->timestamp)))
+      rackdet::fuzz::Finding("scip2: decoding into a used measurement differs");
     if (m && params) {
       const rackdet::Scan scan = scip2::ToScan(*m.value, *params);
       for (float r : scan.ranges) sink = sink + static_cast<double>(r);

@@ -192,6 +192,61 @@ TEST(ColaATest, EncoderRoundTripsThroughTheDecoder) {
   }
 }
 
+TEST(ColaATest, RecycledTelegramsDecodeTheSameIntoTheSameBuffers) {
+  // The live input frames into one FrameResult, decodes into one ScanData and Scan, and
+  // recycles: each scan decodes as a fresh parser and decoder see it (with and without an
+  // RSSI channel, so that the 8-bit channels come and go), and after the first the ranges
+  // are the same buffer (nothing allocated per scan).
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> range(0.05f, 25.0f);
+  cola_a::TelegramParser parser;
+  cola_a::FrameResult framed;
+  std::vector<std::string_view> tokens;
+  cola_a::ScanData data;
+  Scan scan;
+  const float* first_ranges = nullptr;
+  for (int k = 0; k < 6; ++k) {
+    Scan in;
+    in.angle_min = DegToRad(-135.0);
+    in.angle_increment = DegToRad(0.3333);
+    in.range_min = 0.05;
+    in.range_max = 25.0;
+    in.ranges.resize(811);
+    for (float& r : in.ranges) r = range(rng);
+    if (k % 2 == 0) {
+      in.intensities.resize(811);
+      for (float& v : in.intensities) v = static_cast<float>(rng() % 256);
+    }
+    cola_a::ScanData d = cola_a::ScanDataFromScan(in);
+    d.scan_counter = static_cast<std::uint32_t>(k);
+    const std::string bytes = "x" + cola_a::Frame(cola_a::EncodeScanData(d));
+    parser.Feed(std::string_view(bytes).substr(0, 1234), &framed);
+    parser.Feed(std::string_view(bytes).substr(1234), &framed);
+    ASSERT_EQ(framed.telegrams.size(), 1u) << "scan " << k;
+    ASSERT_EQ(framed.errors.size(), 1u) << "the byte before the telegram";
+    const std::string& body = framed.telegrams.front();
+    EXPECT_EQ(body, cola_a::EncodeScanData(d));
+    ASSERT_EQ(cola_a::DecodeScanData(body, &data, &tokens), "") << "scan " << k;
+    const auto fresh = cola_a::DecodeScanData(body);
+    ASSERT_TRUE(fresh);
+    EXPECT_EQ(data.scan_counter, static_cast<std::uint32_t>(k));
+    EXPECT_EQ(data.channels16.size(), fresh.value->channels16.size());
+    EXPECT_EQ(data.channels8.size(), fresh.value->channels8.size()) << "scan " << k;
+    ASSERT_EQ(cola_a::ToScan(data, {}, &scan), "");
+    const auto expected = cola_a::ToScan(*fresh.value);
+    ASSERT_TRUE(expected);
+    EXPECT_EQ(scan.ranges, expected.value->ranges) << "scan " << k;
+    EXPECT_EQ(scan.intensities, expected.value->intensities) << "scan " << k;
+    EXPECT_EQ(scan.angle_min, expected.value->angle_min);
+    if (k == 1) first_ranges = scan.ranges.data();
+    if (k > 1) {
+      EXPECT_EQ(scan.ranges.data(), first_ranges) << "scan " << k << ": the ranges were reallocated";
+    }
+    parser.Recycle(&framed);
+    EXPECT_TRUE(framed.telegrams.empty());
+  }
+}
+
 TEST(ColaATest, ScaledDistancesUseScaleAndOffset) {
   cola_a::ScanData d;
   cola_a::Channel dist;

@@ -203,6 +203,59 @@ TEST(Scip2Test, MeasurementEncoderRoundTripsThroughTheDecoder) {
   EXPECT_EQ(m.value->remaining, 0);
 }
 
+TEST(Scip2Test, RecycledRepliesDecodeTheSameIntoTheSameBuffers) {
+  // The live input feeds into one ParseResult, decodes into one Measurement and Scan, and
+  // recycles: each scan decodes as a fresh parser and decoder see it, and after the first
+  // the lines, ranges and scan are the same buffers (nothing allocated per scan). The scans
+  // differ in their values and in where a value straddles two lines (1081 and 1080 beams).
+  std::mt19937 rng(5);
+  scip2::SensorParameters p;
+  p.dmin = 20, p.dmax = 30000, p.ares = 1440, p.amin = 0, p.amax = 1080, p.afrt = 540;
+  p.scan_rpm = 2400;
+  scip2::ReplyParser parser;
+  scip2::ParseResult parsed;
+  scip2::Measurement m;
+  Scan scan;
+  // Two replies take turns: one being filled while the other is read.
+  const char* lines_of[2] = {nullptr, nullptr};
+  const float* first_ranges = nullptr;
+  for (int k = 0; k < 6; ++k) {
+    const int end = k % 2 ? 1079 : 1080;
+    std::vector<std::uint32_t> ranges(static_cast<std::size_t>(end + 1));
+    for (auto& r : ranges) r = rng() % 262144;
+    const std::string echo = "MD0000" + std::to_string(end) + "01000";
+    const std::string bytes =
+        scip2::EncodeMeasurementReply(echo, "99", 1000u + static_cast<std::uint32_t>(k), ranges);
+    // In two pieces, cut inside a data line.
+    parser.Feed(std::string_view(bytes).substr(0, 777), &parsed);
+    parser.Feed(std::string_view(bytes).substr(777), &parsed);
+    ASSERT_TRUE(parsed.errors.empty()) << parsed.errors.front();
+    ASSERT_EQ(parsed.replies.size(), 1u);
+    const scip2::Reply& reply = parsed.replies.front();
+    const scip2::Reply fresh = ParseOne(bytes);
+    EXPECT_EQ(reply.echo, fresh.echo);
+    EXPECT_EQ(reply.status, fresh.status);
+    EXPECT_EQ(reply.lines, fresh.lines) << "scan " << k;
+    ASSERT_EQ(scip2::DecodeMeasurement(reply, &m), "") << "scan " << k;
+    EXPECT_EQ(m.ranges, ranges) << "scan " << k;
+    EXPECT_EQ(m.timestamp, 1000u + static_cast<std::uint32_t>(k));
+    scip2::ToScan(m, p, &scan);
+    const Scan expected = scip2::ToScan(*scip2::DecodeMeasurement(fresh).value, p);
+    EXPECT_EQ(scan.ranges, expected.ranges);
+    EXPECT_EQ(scan.angle_min, expected.angle_min);
+    EXPECT_EQ(scan.angle_increment, expected.angle_increment);
+    if (k == 1 || k == 2) lines_of[k - 1] = reply.lines[1].data();
+    if (k == 2) first_ranges = scan.ranges.data();
+    if (k > 2) {
+      EXPECT_EQ(reply.lines[1].data(), lines_of[(k - 1) % 2])
+          << "scan " << k << ": a line was reallocated";
+      EXPECT_EQ(scan.ranges.data(), first_ranges) << "scan " << k << ": the ranges were reallocated";
+    }
+    parser.Recycle(&parsed);
+    EXPECT_TRUE(parsed.replies.empty());
+  }
+}
+
 TEST(Scip2Test, ParametersRoundTripAndMatchASpec) {
   SensorSpec ust;
   ust.name = "UST-10LX";

@@ -42,6 +42,8 @@ constexpr char kEtx = '\x03';
 std::string Frame(std::string_view body);
 /// The body's tokens (runs of non-space characters).
 std::vector<std::string_view> Tokenize(std::string_view body);
+/// The same into *tokens (cleared first, its capacity kept).
+void Tokenize(std::string_view body, std::vector<std::string_view>* tokens);
 
 /// What a chunk of bytes completed.
 struct FrameResult {
@@ -62,6 +64,13 @@ class TelegramParser {
   explicit TelegramParser(const Options& options) : options_(options) {}
 
   FrameResult Feed(std::string_view bytes);
+  /// The same, appended to *out (the caller clears it, or hands it to Recycle). Fed this
+  /// way, its results recycled, a stream allocates nothing per telegram once the buffers
+  /// have grown (error messages apart).
+  void Feed(std::string_view bytes, FrameResult* out);
+  /// Takes back the telegrams of *done, whose buffers hold the next ones; *done is left
+  /// empty, its capacity kept.
+  void Recycle(FrameResult* done);
   void Reset();
   std::size_t buffered() const { return body_.size(); }
 
@@ -71,6 +80,8 @@ class TelegramParser {
   bool overlong_ = false;
   std::string body_;
   std::size_t garbage_ = 0;  // bytes outside telegrams not yet reported
+  static constexpr std::size_t kMaxSpare = 4;
+  std::vector<std::string> spare_;  // recycled telegram buffers
 };
 
 /// One channel of an LMDscandata telegram.
@@ -105,6 +116,10 @@ struct ScanData {
 
 /// Decodes an `sSN`/`sRA LMDscandata` body; fails naming the field that is missing or bad.
 DecodeResult<ScanData> DecodeScanData(std::string_view body);
+/// The same into *out, its channels' buffers reused (`tokens`: working memory): the empty
+/// string, or why it failed (*out is then unspecified).
+std::string DecodeScanData(std::string_view body, ScanData* out,
+                           std::vector<std::string_view>* tokens);
 
 struct ScanOptions {
   double range_min = 0.05;  ///< [m] the telegram does not say; TiM5xx/LMS1xx 0.05 m
@@ -115,6 +130,8 @@ struct ScanOptions {
 /// DIST1 as a scan (metres), RSSI1 as intensities when it has as many values; stamp 0.
 /// Fails without a DIST1 channel.
 DecodeResult<Scan> ToScan(const ScanData& data, const ScanOptions& options = {});
+/// The same into *out (its buffers reused): the empty string, or why it failed.
+std::string ToScan(const ScanData& data, const ScanOptions& options, Scan* out);
 
 /// An LMDscandata body (no STX/ETX) in the layout DecodeScanData reads.
 std::string EncodeScanData(const ScanData& data);

@@ -70,6 +70,13 @@ class ReplyParser {
   explicit ReplyParser(const Options& options) : options_(options) {}
 
   ParseResult Feed(std::string_view bytes);
+  /// The same, appended to *out (the caller clears it, or hands it to Recycle). A stream
+  /// fed this way, its results recycled, allocates nothing per reply once the buffers have
+  /// grown to a reply's size (error messages apart).
+  void Feed(std::string_view bytes, ParseResult* out);
+  /// Takes back the replies of *done, whose buffers (the echo, the status, the lines) serve
+  /// the next ones; *done is left empty, its capacity kept.
+  void Recycle(ParseResult* done);
   /// Forgets any partial reply (a new connection).
   void Reset();
   /// Bytes held: the partial line and the reply being assembled.
@@ -78,13 +85,16 @@ class ReplyParser {
  private:
   void OnLine(std::string_view line, ParseResult* out);
   void EndReply(ParseResult* out);
+  void StartReply();  // current_ from a recycled reply, if any, emptied
 
   Options options_;
   std::string partial_;    // bytes after the last LF
   bool skipping_ = false;  // inside an overlong line: drop bytes until LF
-  Reply current_;
+  Reply current_;          // its first data_lines_ lines are this reply's (the rest: spare)
+  std::size_t data_lines_ = 0;
   std::size_t line_count_ = 0;  // lines of the current reply so far
   std::string error_;           // the current reply is corrupt: why
+  std::vector<Reply> spare_;    // recycled replies
 };
 
 /// The PP reply: beam geometry and ranges.
@@ -122,11 +132,15 @@ struct Measurement {
 /// Decodes an MD/GD reply carrying data (status "99" for MD, "00" for GD). Fails on another
 /// command, an error status, or a value count that does not match the requested steps.
 DecodeResult<Measurement> DecodeMeasurement(const Reply& reply);
+/// The same into *out (its ranges' buffer reused): the empty string, or why it failed.
+std::string DecodeMeasurement(const Reply& reply, Measurement* out);
 
 /// The measurement as a scan in the sensor frame; stamp is left 0 (the caller maps the
 /// sensor clock). angle_min is the first requested step's angle (the centre of the first
 /// cluster), angle_increment = cluster * 2*pi / ARES, ranges in metres, raw.
 Scan ToScan(const Measurement& m, const SensorParameters& p);
+/// The same into *out (its ranges' buffer reused; stamp 0, no intensities).
+void ToScan(const Measurement& m, const SensorParameters& p, Scan* out);
 
 // ---- Commands (host side).
 
