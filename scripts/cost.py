@@ -29,7 +29,9 @@ and N scan prefixes at rate=max with one detector thread and exit_on_end, no cli
 connected, differenced the same way, and sorted by where they are made: the detection
 messages (encoding them), the periodic status and log lines (by the clock, not per scan),
 and everything else from scan in to message out (the target: 0). --max-daemon-allocs A exits
-1 when that last figure exceeds A.
+1 when that last figure exceeds A. With --live PROTO the daemon reads the log from `rackdet
+emulate` over SCIP 2.0 or CoLa-A instead (at 20 Hz, looping), in two runs of --live-seconds
+differenced by the scans it received (the "scans" column).
 """
 import argparse
 import gzip
@@ -40,6 +42,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 
 # Inclusive cost of these functions is reported per scan. Regexes over callgrind's
 # demangled names; the first matching function of each stage counts (the stage's entry).
@@ -167,6 +170,11 @@ def daemon_dhat(rackdetd, config, out):
     """The daemon's allocations: (total, messages, status and log lines, the rest)."""
     run(["valgrind", "--tool=dhat", "--num-callers=64", f"--dhat-out-file={out}", rackdetd,
          "--config", config])
+    return daemon_dhat_counts(out)
+
+
+def daemon_dhat_counts(out):
+    """daemon_dhat's counts from a DHAT output file."""
     with open(out) as f:
         d = json.load(f)
     frames = d["ftbl"]
@@ -181,6 +189,45 @@ def daemon_dhat(rackdetd, config, out):
     return total, in_message, in_lines, total - in_message - in_lines
 
 
+LIVE_CONFIG = """[input]
+uri = "{protocol}://127.0.0.1:{port}"
+[output]
+socket = "{socket}"
+[detector]
+models_dir = "{models}"
+threads = 1
+"""
+
+
+def live_run(rackdet, rackdetd, log, protocol, seconds, tmp, models, out):
+    """rackdetd under DHAT for `seconds` on `rackdet emulate` serving the log at 20 Hz:
+    (daemon_dhat's counts, the scans the daemon received)."""
+    emulate = subprocess.Popen([rackdet, "emulate", "--protocol", protocol, "--log", log,
+                                "--port", "0", "--rate", "20", "--loop"],
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        m = re.search(r"127\.0\.0\.1:(\d+)", emulate.stdout.readline())
+        if not m:
+            sys.exit("cost: rackdet emulate did not say its port")
+        config = os.path.join(tmp, "live.toml")
+        with open(config, "w") as f:
+            f.write(LIVE_CONFIG.format(protocol=protocol, port=m.group(1),
+                                       socket=os.path.join(tmp, "d.sock"), models=models))
+        daemon = subprocess.Popen(["valgrind", "--tool=dhat", "--num-callers=64",
+                                   f"--dhat-out-file={out}", rackdetd, "--config", config],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        time.sleep(seconds)
+        daemon.terminate()
+        _, err = daemon.communicate()
+    finally:
+        emulate.terminate()
+        emulate.wait()
+    m = re.search(r"stopped \(SIGTERM\): scans (\d+)", err)
+    if not m:
+        sys.exit(f"cost: rackdetd did not report its scans:\n{err[-2000:]}")
+    return daemon_dhat_counts(out), int(m.group(1))
+
+
 def daemon_main(args):
     rackdetd = os.path.join(args.build, "rackdetd")
     if not os.access(rackdetd, os.X_OK):
@@ -190,6 +237,20 @@ def daemon_main(args):
     print(f"{'log':<34} {'scans':>5} {'allocs/scan':>11} {'messages':>9} {'log lines':>9} {'the rest':>9}")
     with tempfile.TemporaryDirectory(prefix="rackdet-cost-") as tmp:
         for log in args.logs:
+            if args.live:
+                rackdet = os.path.join(args.build, "rackdet")
+                short, n1 = live_run(rackdet, rackdetd, log, args.live, args.live_seconds[0], tmp,
+                                     models, os.path.join(tmp, "live1.json"))
+                long_, n2 = live_run(rackdet, rackdetd, log, args.live, args.live_seconds[1], tmp,
+                                     models, os.path.join(tmp, "live2.json"))
+                if n2 <= n1:
+                    sys.exit(f"cost: the longer live run received no more scans ({n1}, {n2})")
+                per = [(b - a) / (n2 - n1) for a, b in zip(short, long_)]
+                print(f"{os.path.basename(log) + ' (' + args.live + ')':<34} {n2 - n1:>5}"
+                      f" {per[0]:>11.2f} {per[1]:>9.2f} {per[2]:>9.2f} {per[3]:>9.2f}")
+                if args.max_daemon_allocs is not None and per[3] > args.max_daemon_allocs:
+                    failed = True
+                continue
             lines, n, w = scan_counts_of(log, args)
             counts = {}
             for k in (w + 1, n):
@@ -236,6 +297,12 @@ def main():
     ap.add_argument("--max-daemon-allocs", type=float, default=None,
                     help="with --daemon: exit 1 if the allocations per scan outside the messages "
                          "and log lines exceed this")
+    ap.add_argument("--live", choices=["scip2", "cola-a"],
+                    help="with --daemon: the log served live by `rackdet emulate` over this "
+                         "protocol at 20 Hz, two runs (--live-seconds) differenced by the scans "
+                         "received")
+    ap.add_argument("--live-seconds", type=float, nargs=2, default=[12.0, 30.0],
+                    metavar=("SHORT", "LONG"), help="with --live: the two runs' lengths [s]")
     args = ap.parse_args()
     if args.daemon:
         return daemon_main(args)
