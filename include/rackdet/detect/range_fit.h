@@ -46,9 +46,10 @@ struct RangeFitConfig {
   RangeNoise noise;  ///< the sensor's (the defaults: the simulator's, about a TiM571's)
   /// [rad] beams meeting the surface more obliquely than this are not fitted: at a round
   /// leg's very silhouette the range is not smooth in the pose. Measured on data/scans and
-  /// on seed offset 300 (README, "Pose accuracy"): 85 deg rather than 75 lowers every band's
-  /// RMSE by up to 5 % and rack-b's bias along the line of sight by 0.04-0.05 mm (60 deg:
-  /// worse in both); the beams between carry information the fit had left unused.
+  /// on seed offset 300 (README, "Pose accuracy"): 85 deg rather than 75 lowers the bands'
+  /// RMSE by up to 5 % (one component rose, by 0.01 mm) and rack-b's bias along the line of
+  /// sight by 0.04-0.05 mm (60 deg: worse in both); the beams between carry information the
+  /// fit had left unused.
   double max_incidence = DegToRad(85.0);
   double edge_margin = 0.002;  ///< [m] a hit this close to a square leg's corner: not fitted
   double gate = 4.0;           ///< [sigmas] a range further than this from the prediction: not the leg's
