@@ -173,8 +173,9 @@ bool NearestGrid2::FitLine(int first, int count, Run* run) const {
 // farther in angle by (w + 1/2) d against d / 2, so its ideal d^2 exceeds the best one by
 // at least 4 D rho sin((w + 1) d / 2) sin(w d / 2) >= 2 rho^2 sin(...) sin(...); the same
 // argument as FitLine's bounds eps. (The window also holds nearer the centre, down to the D
-// where the first bound stops exceeding 4 eps (R + eps): near_centre2.) When the query's angle falls outside the arc, the
-// windows at both ends are compared (the angle grows from each end towards the middle).
+// where the first bound stops exceeding 4 eps (R + eps): near_centre2.) When the query's
+// angle falls outside the arc, the windows at both ends are compared (the angle grows from
+// each end towards the middle).
 bool NearestGrid2::FitArc(int first, int count, Run* run) const {
   const auto at = [&](int j) -> const Point2& {
     return points_[static_cast<std::size_t>(first + j)];
@@ -206,8 +207,17 @@ bool NearestGrid2::FitArc(int first, int count, Run* run) const {
   }
   const double lhs = eps * (max_distance_ + eps);
   const double a = std::abs(step);
+  // Window w holds for queries at D from the centre while lhs < D * per_distance(w).
+  const auto per_distance = [&](int w) {
+    return kSafety * rho * std::sin((w + 1) * a / 2.0) * std::sin(w * a / 2.0);
+  };
+  // The D below which window w is not proven (never below a thousandth of the radius, where
+  // the query's angle is rounding), at most `cap`.
+  const auto below = [&](int w, double cap) {
+    return std::min(cap, std::max(lhs / per_distance(w), 1e-3 * rho));
+  };
   for (int w = 1; w <= 2; ++w) {
-    if (lhs < kSafety * rho * rho * std::sin((w + 1) * a / 2.0) * std::sin(w * a / 2.0) / 2.0) {
+    if (lhs < per_distance(w) * rho / 2.0) {
       const double mid = theta0 + 0.5 * total;
       run->kind = Run::kArc;
       SetWindow(first, count, w, run);
@@ -215,22 +225,17 @@ bool NearestGrid2::FitArc(int first, int count, Run* run) const {
       run->ax = std::cos(mid), run->ay = std::sin(mid);
       run->scale = 1.0 / a;
       run->turn = step > 0.0 ? 1.0 : -1.0;
-      // The window holds for queries at D >= d_min from the centre, where the bound
+      // The window holds for queries at D >= near from the centre, where the bound
       // D rho sin((w + 1) a / 2) sin(w a / 2) (4 D rho ... / 4) still exceeds eps (R + eps)
-      // with the margin; nearer (and never nearer than a thousandth of the radius, where
-      // the query's angle is rounding) every sample is compared. d_min < rho / 2 for every
-      // run accepted here; with the samples on their ideal circle (eps ~ 0) it is tiny.
-      const double d_min =
-          lhs / (kSafety * rho * std::sin((w + 1) * a / 2.0) * std::sin(w * a / 2.0));
-      const double near = std::min(0.5 * rho, std::max(d_min, 1e-3 * rho));
+      // with the margin; near < rho / 2 for every run accepted here, and with the samples
+      // on their ideal circle (eps ~ 0) it is tiny. Nearer, the wide window kWideWindow
+      // holds down to its own bound (while its angles stay within 180 degrees); nearer
+      // still, every sample is compared.
+      const double near = below(w, 0.5 * rho);
       run->near_centre2 = near * near;
-      // Nearer, the same bound for the wide window kWideWindow holds down to its own d_min
-      // (while its angles stay within 180 degrees); nearer still, every sample.
       run->inner2 = run->near_centre2;
       if ((kWideWindow + 0.5) * a <= kPi && 2 * kWideWindow + 1 < count) {
-        const double wide_min = lhs / (kSafety * rho * std::sin((kWideWindow + 1) * a / 2.0) *
-                                       std::sin(kWideWindow * a / 2.0));
-        const double inner = std::min(near, std::max(wide_min, 1e-3 * rho));
+        const double inner = below(kWideWindow, near);
         run->inner2 = inner * inner;
       }
       run->tan_half = std::tan(0.5 * std::abs(total));
@@ -254,15 +259,12 @@ void NearestGrid2::VisitArc(const Run& run, const Point2& q, double* best2, int*
     // The wide window (FitArc): 2 kWideWindow + 1 samples, fewer than the run's.
     constexpr int span = 2 * kWideWindow + 1;
     const int last = run.count - span;
-    auto wide = [&](int start) {
-      for (int j = 0; j < span; ++j) Consider(run.first + start + j, q, best2, best_index);
-    };
     if (inside) {
-      const double c = AtanRatio(y, x) * run.scale + 0.5 * (run.count - 1) - kWideWindow;
-      wide(static_cast<int>((c < 0.0 ? 0.0 : (c > last ? last : c)) + 0.5));
+      const double t = AtanRatio(y, x) * run.scale + 0.5 * (run.count - 1);
+      CompareSpan(run, ClampedStart(t - kWideWindow, last), span, q, best2, best_index);
     } else {
-      wide(0);
-      wide(last);
+      CompareSpan(run, 0, span, q, best2, best_index);
+      CompareSpan(run, last, span, q, best2, best_index);
     }
     return;
   }

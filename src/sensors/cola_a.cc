@@ -70,18 +70,12 @@ class TokenReader {
   std::string error_;
 };
 
-// Into *out's channels where it has them (their buffers reused); *out ends with the
-// channels read.
-void ReadChannels(TokenReader& in, std::uint32_t count, std::vector<Channel>* out) {
+// Reads the channels into *out's first ones (their buffers reused): how many were read whole.
+std::size_t ReadChannelsInto(TokenReader& in, std::uint32_t count, std::vector<Channel>* out) {
   std::size_t used = 0;
-  struct Trim {  // whatever way the reading ends
-    std::vector<Channel>* out;
-    const std::size_t* used;
-    ~Trim() { out->resize(*used); }
-  } trim{out, &used};
   if (count > kMaxChannels) {
     in.Fail("channel count", std::to_string(count) + " channels");
-    return;
+    return used;
   }
   for (std::uint32_t c = 0; c < count && in.ok(); ++c) {
     if (used == out->size()) out->emplace_back();
@@ -92,16 +86,22 @@ void ReadChannels(TokenReader& in, std::uint32_t count, std::vector<Channel>* ou
     ch.start_angle = static_cast<std::int32_t>(in.Number("start angle"));
     ch.angle_step = in.Number("angular step");
     const std::uint32_t n = in.Number("value count");
-    if (!in.ok()) return;
+    if (!in.ok()) return used;
     if (n > kMaxChannelValues || n > in.remaining()) {
       in.Fail("value count",
               std::to_string(n) + " values, " + std::to_string(in.remaining()) + " tokens left");
-      return;
+      return used;
     }
     ch.values.resize(n);
     for (std::uint32_t i = 0; i < n; ++i) ch.values[i] = in.Number("channel value");
     ++used;
   }
+  return used;
+}
+
+// *out becomes the channels read.
+void ReadChannels(TokenReader& in, std::uint32_t count, std::vector<Channel>* out) {
+  out->resize(ReadChannelsInto(in, count, out));
 }
 
 void AppendChannel(const Channel& ch, std::string* out) {

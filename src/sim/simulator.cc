@@ -299,8 +299,6 @@ const RackModel& FindRack(const ScenarioConfig& c, int* index) {
                               "' is not among the rack models given");
 }
 
-// The target rack at the world origin (entry along +x, from -x), neighbours beside it, a
-// back wall, a side wall, another rack type or two, clutter and people around.
 // Whether an item at T (free within `radius` of its centre) and its approach corridor, 4.5 m
 // back along its -x axis, are free, the corridor's start inside the room [-hx, hx] x [-hy, hy].
 bool ApproachClear(const World& w, const Pose2& T, double radius, double hx, double hy) {
@@ -317,6 +315,8 @@ void OccupyRackCorridor(World& w, const Pose2& T, double half_x) {
   Occupy(w, T * Pose2(-2.7 - half_x / 2.0, 0.0, 0.0), 2.3 - half_x / 2.0 + 0.3, 1.0);
 }
 
+// The target rack at the world origin (entry along +x, from -x), neighbours beside it, a
+// back wall, a side wall, another rack type or two, clutter and people around.
 World DockWorld(const ScenarioConfig& c, std::mt19937_64& rng) {
   int target = 0;
   const RackModel& model = FindRack(c, &target);

@@ -94,8 +94,17 @@ class NearestGrid2 {
   void VisitArc(const Run& run, const Point2& q, double* best2, int* best_index) const;
   /// The same for the run's `span` samples from `start`.
   void Compare(const Run& run, int start, const Point2& q, double* best2, int* best_index) const;
+  /// The same for `span` samples from `start`.
+  void CompareSpan(const Run& run, int start, int span, const Point2& q, double* best2,
+                   int* best_index) const {
+    for (int j = 0; j < span; ++j) Consider(run.first + start + j, q, best2, best_index);
+  }
   void Consider(int index, const Point2& q, double* best2, int* best_index) const;
   static int WindowStart(const Run& run, double t);
+  /// c clamped to [0, last], rounded: a window's first sample.
+  static int ClampedStart(double c, double last) {
+    return static_cast<int>((c < 0.0 ? 0.0 : (c > last ? last : c)) + 0.5);
+  }
   int Count(Run::Kind kind) const;
 
   Points2 points_;
@@ -129,8 +138,7 @@ inline void NearestGrid2::Consider(int index, const Point2& q, double* best2,
 
 // The first of the `span` samples compared around index t (rounded): see Run::span.
 inline int NearestGrid2::WindowStart(const Run& run, double t) {
-  const double c = t - run.shift;
-  return static_cast<int>((c < 0.0 ? 0.0 : (c > run.last_start ? run.last_start : c)) + 0.5);
+  return ClampedStart(t - run.shift, run.last_start);
 }
 
 inline void NearestGrid2::Compare(const Run& run, int start, const Point2& q, double* best2,
@@ -150,7 +158,7 @@ inline void NearestGrid2::Compare(const Run& run, int start, const Point2& q, do
     Consider(first + 4, q, best2, best_index);
     return;
   }
-  for (int j = 0; j < run.span; ++j) Consider(first + j, q, best2, best_index);
+  CompareSpan(run, start, run.span, q, best2, best_index);
 }
 
 inline void NearestGrid2::VisitLine(const Run& run, const Point2& q, double* best2,
