@@ -173,6 +173,7 @@ std::vector<DetectorParam> MakeParams() {
       Param("range_fit", "max_shift", "m", RACKDET_FIELD(double, range_fit.max_shift), In(0, 1)),
       Param("range_fit", "max_rotation", "rad", RACKDET_FIELD(double, range_fit.max_rotation),
             In(0, 1)),
+      Param("range_fit", "bias_correction", RACKDET_FIELD(bool, range_fit.bias_correction)),
       // BeamVerifierConfig (the beams' evidence, after the range fit)
       Param("verifier", "enabled", RACKDET_FIELD(bool, verifier.enabled)),
       Param("verifier", "reject", RACKDET_FIELD(bool, verifier.reject)),

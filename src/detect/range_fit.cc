@@ -4,12 +4,14 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 namespace rackdet {
 namespace {
 
 constexpr double kHuge = 1e300;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // A symmetric 3x3 sum of w J J^T, its upper triangle: half the work of a full one in the
 // fit's inner loop.
@@ -193,6 +195,102 @@ void Finish(const Normal& normal, RangeFitResult* result) {
   result->covariance = inflation * fisher.solve(Eigen::Matrix3d::Identity());
 }
 
+// The maximum-likelihood pose's bias to second order in the noise (Box, "Bias in nonlinear
+// estimation", JRSS B 1971). Where a beam's range h_i is curved in the pose, the scatter of
+// the estimate (covariance C) raises the range it predicts on average by
+// e_i = tr(C H_i) / 2 (H_i the range's Hessian), and a fit held to unbiased ranges settles
+// where those excesses are undone: the bias is minus the Gauss-Newton step that would fit
+// ranges longer by e_i. A round leg's range is convex across its ray (the circle's depth
+// profile), so its racks are placed towards the sensor, by more the fewer beams a leg gets
+// (data/scans: rack-b -0.47 mm at 1-2 m, -1.1 mm at 2-3 m on the TiM571).
+//   - e_i from sigma points, the pose moved by +-l_k for the columns l_k of C's Cholesky
+//     factor: e_i = sum_k (h_i(pose + l_k) + h_i(pose - l_k) - 2 h_i(pose)) / 2, exact for a
+//     quadratic h_i and an average of the curvature over the estimate's scatter (which the
+//     Hessian at one point is not, near a silhouette).
+//   - Each leg's beams get the mean of their excesses: a uniform excess moves the leg along
+//     its line of sight, which is the bias; what varies from beam to beam depends on where
+//     the beams fall across the leg at the estimate, not at the truth, and left in it would
+//     move the pose sideways by noise (measured: mean 0, sd 0.3-0.8 mm at 1-3 m).
+//   - The step b = W^-1 sum_i w_i grad h_i e_i / sigma_i^2 (W the fit's weighted normal
+//     matrix, passed beams included: they hold the pose but have no excess, their cost being
+//     zero on one side).
+// Measured (test RoundLegsSecondOrderBiasIsCorrected and README, "Pose accuracy"): with
+// something behind the rack to return the beams that pass its legs, as in a building, it
+// takes rack-b's bias from -0.7...-1.1 mm to within +-0.4 mm at 1.5-3.2 m, and data/scans' from
+// -0.74 to +0.01 mm, with the RMSE the same. With nothing behind it (the passing beams return no
+// echo, so nothing holds the legs across their rays), the estimate's scatter is wide enough
+// for the second-order term to overstate the bias, by about twice at 2-3 m: there the
+// correction turns -1.3 mm into about +1 mm.
+// Returns b; s.placed is left at `pose`. Allocation-free (the scratch's lists are reserved).
+Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const Pose2& pose,
+                                const Normal& normal, const Eigen::Matrix3d& covariance,
+                                const RangeFitConfig& config, RangeFitScratch& s) {
+  const Eigen::LLT<Eigen::Matrix3d> llt(covariance);
+  if (llt.info() != Eigen::Success) return Eigen::Vector3d::Zero();
+  const Eigen::Matrix3d L = llt.matrixL();
+  const auto range_of = [&s](const RangeFitScratch::Tie& tie) {
+    const RayOnRack hit =
+        s.placed.CastAt(s.dirs[static_cast<std::size_t>(tie.beam)], tie.leg, tie.face);
+    return hit.on_leg() ? hit.range : kNaN;  // a face turned away: no excess
+  };
+  s.excess.assign(s.ties.size(), 0.0);
+  s.placed.Place(rack, pose);
+  for (std::size_t t = 0; t < s.ties.size(); ++t) {
+    if (s.ties[t].face != RangeFitScratch::kPassed) s.excess[t] = -6.0 * range_of(s.ties[t]);
+  }
+  for (int k = 0; k < 3; ++k) {
+    for (const double sign : {1.0, -1.0}) {
+      const Eigen::Vector3d l = sign * L.col(k);
+      s.placed.Place(rack, Pose2(pose.x + l(0), pose.y + l(1), WrapAngle(pose.yaw + l(2))));
+      for (std::size_t t = 0; t < s.ties.size(); ++t) {
+        if (s.ties[t].face != RangeFitScratch::kPassed) s.excess[t] += range_of(s.ties[t]);
+      }
+    }
+  }
+  // The sums over the six sigma points less six times the range: twice e_i. Each leg's mean.
+  const std::size_t legs = rack.legs.size();
+  s.leg_excess.assign(legs, 0.0);
+  s.leg_beams.assign(legs, 0);
+  for (std::size_t t = 0; t < s.ties.size(); ++t) {
+    const auto leg = static_cast<std::size_t>(s.ties[t].leg);
+    if (s.ties[t].face == RangeFitScratch::kPassed || !std::isfinite(s.excess[t])) continue;
+    s.leg_excess[leg] += 0.5 * s.excess[t];
+    ++s.leg_beams[leg];
+  }
+  s.placed.Place(rack, pose);
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  for (std::size_t t = 0; t < s.ties.size(); ++t) {
+    const RangeFitScratch::Tie& tie = s.ties[t];
+    if (tie.face == RangeFitScratch::kPassed || !std::isfinite(s.excess[t])) continue;
+    const auto k = static_cast<std::size_t>(tie.beam);
+    const RayOnRack hit = s.placed.CastAt(s.dirs[k], tie.leg, tie.face);
+    const double sigma = config.noise.Sigma(hit.range);
+    const double u =
+        (static_cast<double>(scan.ranges[static_cast<std::size_t>(s.beams[k])]) - hit.range) /
+        sigma;
+    double w = 0.0;
+    Rho(u, config, &w);
+    const auto leg = static_cast<std::size_t>(tie.leg);
+    const double e = s.leg_excess[leg] / s.leg_beams[leg];
+    rhs += (w * e / (sigma * sigma)) * hit.gradient;
+  }
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(normal.weighted.Full());
+  const Eigen::Vector3d b = ldlt.solve(rhs);
+  if (ldlt.info() != Eigen::Success || !b.allFinite()) return Eigen::Vector3d::Zero();
+  return b;
+}
+
+// Whether the sensor (the sensor frame's origin) stands within the rack's legs' bounding box.
+bool SensorUnderRack(const RackModel& rack, const Pose2& T_sensor_rack) {
+  const Point2 p = T_sensor_rack.Inverse() * Point2(0.0, 0.0);
+  double x0 = kHuge, x1 = -kHuge, y0 = kHuge, y1 = -kHuge;
+  for (const RackLeg& leg : rack.legs) {
+    x0 = std::min(x0, leg.center.x()), x1 = std::max(x1, leg.center.x());
+    y0 = std::min(y0, leg.center.y()), y1 = std::max(y1, leg.center.y());
+  }
+  return p.x() > x0 && p.x() < x1 && p.y() > y0 && p.y() < y1;
+}
+
 }  // namespace
 
 void RangeFitScratch::Reserve(std::size_t beams_per_scan, std::size_t legs, std::size_t panels) {
@@ -201,6 +299,9 @@ void RangeFitScratch::Reserve(std::size_t beams_per_scan, std::size_t legs, std:
   dirs.reserve(beams_per_scan);
   ties.reserve(beams_per_scan);
   previous.reserve(beams_per_scan);
+  excess.reserve(beams_per_scan);
+  leg_excess.reserve(legs);
+  leg_beams.reserve(legs);
 }
 
 RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T_sensor_rack_start,
@@ -286,7 +387,24 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
   }
 
   Finish(normal, &result);
-  if (result.applied) result.T_sensor_rack = pose;
+  if (!result.applied) return result;
+  // The second-order bias (SecondOrderBias), corrected along the line of sight to the rack:
+  // its yaw and its part across that line are what the legs' excesses leave of the beams'
+  // scatter (measured on data/scans, keeping them raised the RMSE of yaw at 1-3 m and of
+  // the lateral error). From under the rack the legs stand all round the sensor and no line
+  // of sight to the rack is defined: no correction.
+  const double distance = std::hypot(pose.x, pose.y);
+  if (config.bias_correction && distance > 0.0 && !SensorUnderRack(rack, pose)) {
+    s.placed.Place(rack, pose);
+    Select(scan, s, config);  // the ties at the solution, and their normal equations
+    const Normal at_pose = Accumulate(scan, s, config);
+    const Eigen::Vector3d b =
+        SecondOrderBias(rack, scan, pose, at_pose, result.covariance, config, s);
+    const double ux = pose.x / distance, uy = pose.y / distance;
+    const double along = b(0) * ux + b(1) * uy;
+    pose = Pose2(pose.x + along * ux, pose.y + along * uy, pose.yaw);
+  }
+  result.T_sensor_rack = pose;
   return result;
 }
 

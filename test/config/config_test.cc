@@ -423,6 +423,7 @@ min_beams = 8
 min_legs = 3
 max_shift = 0.03
 max_rotation = 0.04
+bias_correction = false
 [detector.verifier]
 enabled = false
 reject = false

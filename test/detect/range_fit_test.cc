@@ -149,7 +149,8 @@ TEST(BeamModelTest, LegReachIsTheClearanceAcrossTheRay) {
 // Monte Carlo over seeded scans of the simulator (its whole noise model: Gaussian ranges,
 // angle jitter, dropouts, spurious returns, mixed pixels, 1 mm steps), the rack `distance`
 // ahead (+-0.3 m lateral, +-20 deg), the fit started 3 mm / 3 mrad off the truth; beside it
-// the point fit to the leg surfaces (FitLegs, no ICP prior) from the same start.
+// the point fit to the leg surfaces (FitLegs, no ICP prior) from the same start. With `wall`,
+// a wall 1.5 m behind the rack returns the beams that pass its legs.
 struct Figures {
   Eigen::Vector3d rmse = Eigen::Vector3d::Zero();
   Eigen::Vector3d crb = Eigen::Vector3d::Zero();       // sqrt of the mean bound variance
@@ -161,12 +162,13 @@ struct Figures {
 };
 
 Figures MonteCarlo(const RackModel& rack, const std::string& sensor_name, double distance,
-                   double sigma, int trials) {
+                   double sigma, int trials, bool bias_correction = true, bool wall = false) {
   const SensorSpec sensor = *SensorPreset(sensor_name);
   NoiseModel noise;
   noise.range_sigma = sigma;
   RangeFitConfig config;
   config.noise = RangeNoise{sigma, noise.range_sigma_proportional};
+  config.bias_correction = bias_correction;
   LegFitConfig point_fit;
   point_fit.round_leg_prior = 0.0;
   std::mt19937_64 rng(5);
@@ -178,6 +180,7 @@ Figures MonteCarlo(const RackModel& rack, const std::string& sensor_name, double
     const Pose2 truth(distance, 0.3 * u(rng), DegToRad(20.0) * u(rng));
     RaycastScene scene;
     scene.AddRackParts(rack, truth, 0);
+    if (wall) scene.AddSegment(Point2(distance + 1.5, -5.0), Point2(distance + 1.5, 5.0));
     const Scan scan = SimulateScan(sensor, scene, Pose2(), noise, rng, 0.0);
     const RackCrb crb = ScanCrb({{&rack, truth}}, scan, config.noise)[0];
     const Pose2 start(truth.x + 0.003 * u(rng), truth.y + 0.003 * u(rng),
@@ -205,23 +208,28 @@ Figures MonteCarlo(const RackModel& rack, const std::string& sensor_name, double
     f.leg_fit_bias /= f.fitted;
   }
   const Eigen::Vector3d r = f.Ratio();
-  std::printf("%s %s %.1f m, sigma %.0f mm: fitted %d of %d, RMSE / CRB %.2f %.2f %.2f, "
+  std::printf("%s %s %.1f m, sigma %.0f mm%s: fitted %d of %d, RMSE / CRB %.2f %.2f %.2f, "
               "bias along the line of sight %.2f mm (point fit %.2f mm)\n",
-              rack.name.c_str(), sensor_name.c_str(), distance, sigma * 1e3, f.fitted, f.trials,
+              rack.name.c_str(), sensor_name.c_str(), distance, sigma * 1e3,
+              bias_correction ? "" : " (no bias correction)", f.fitted, f.trials,
               r(0), r(1), r(2), f.bias_los * 1e3, f.leg_fit_bias * 1e3);
   return f;
 }
 
-// Without noise the fit lands on the truth, from a start 5 mm / 5 mrad off.
+// Without noise the maximum likelihood lands on the truth, from a start 5 mm / 5 mrad off.
+// (The bias correction is left out: it answers the noise the model expects, which these scans
+// do not have.)
 TEST(RangeFitTest, NoiseFreeScansGiveTheTruth) {
   const SensorSpec sensor = *SensorPreset("tim571");
+  RangeFitConfig config;
+  config.bias_correction = false;
   for (const RackModel& rack : {SquareRack(), RoundRack()}) {
     for (const Pose2& truth : {Pose2(1.5, 0.2, DegToRad(12.0)), Pose2(2.4, -0.3, DegToRad(-18.0))}) {
       RaycastScene scene;
       scene.AddRackParts(rack, truth, 0);
       const Scan scan = SimulateScanExact(sensor, scene, Pose2());
       const Pose2 start(truth.x + 0.005, truth.y - 0.004, truth.yaw + 0.005);
-      const RangeFitResult fit = FitRanges(rack, scan, start);
+      const RangeFitResult fit = FitRanges(rack, scan, start, config);
       ASSERT_TRUE(fit.applied) << rack.name;
       EXPECT_NEAR(fit.T_sensor_rack.x, truth.x, 1e-4) << rack.name;
       EXPECT_NEAR(fit.T_sensor_rack.y, truth.y, 1e-4) << rack.name;
@@ -254,6 +262,27 @@ TEST(RangeFitTest, RoundLegsNearTheBoundWithoutThePointFitsBias) {
     for (int k = 0; k < 3; ++k) EXPECT_LE(f.Ratio()(k), 1.5) << "component " << k;
     EXPECT_LT(std::abs(f.bias_los), 0.5 * std::abs(f.leg_fit_bias));
     EXPECT_LT(std::abs(f.bias_los), 0.001);
+  }
+}
+
+// Round legs further away, 3-5 beams a leg, with a wall behind them as in a building: the
+// plain maximum likelihood places the rack towards the sensor (the circle's depth profile is
+// convex across the ray), and the second-order correction (range_fit.cc, SecondOrderBias)
+// takes that bias to within the 0.5 mm without raising the RMSE. The same scans with
+// and without it. (With nothing behind the rack to return the beams that pass its legs, the
+// correction overshoots at this range: see SecondOrderBias.)
+TEST(RangeFitTest, RoundLegsSecondOrderBiasIsCorrected) {
+  for (const char* sensor : {"tim571", "ust10lx"}) {
+    const Figures plain = MonteCarlo(RoundRack(), sensor, 2.6, 0.010, 400, false, true);
+    const Figures corrected = MonteCarlo(RoundRack(), sensor, 2.6, 0.010, 400, true, true);
+    ASSERT_GE(plain.fitted, 380) << sensor;
+    ASSERT_EQ(corrected.fitted, plain.fitted) << sensor;
+    EXPECT_LT(plain.bias_los, -0.0005) << sensor;  // what there is to correct
+    EXPECT_LT(std::abs(corrected.bias_los), 0.0005) << sensor;
+    EXPECT_LT(std::abs(corrected.bias_los), 0.5 * std::abs(plain.bias_los)) << sensor;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_LE(corrected.rmse(k), 1.02 * plain.rmse(k)) << sensor << " component " << k;
+    }
   }
 }
 

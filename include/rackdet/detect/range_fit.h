@@ -70,6 +70,8 @@ struct RangeFitConfig {
   /// within millimetres of it): the start stands.
   double max_shift = 0.02;
   double max_rotation = 0.03;
+  /// Correct the estimate for its second-order bias (range_fit.cc, SecondOrderBias).
+  bool bias_correction = true;
 };
 
 struct RangeFitResult {
@@ -96,6 +98,9 @@ struct RangeFitScratch {
   };
   static constexpr std::int16_t kPassed = -2;
   std::vector<Tie> ties, previous;  ///< this round's beams on legs, and the last round's
+  std::vector<double> excess;       ///< per tie, the bias correction's range excess [m]
+  std::vector<double> leg_excess;   ///< per leg, their sum [m]
+  std::vector<int> leg_beams;       ///< per leg, how many
   void Reserve(std::size_t beams_per_scan, std::size_t legs, std::size_t panels);
 };
 
