@@ -66,10 +66,13 @@ struct RangeFitConfig {
   double cost_tolerance = 1e-4;
   int min_beams = 6;             ///< fewer beams on the legs: the leg fit's pose stands
   int min_legs = 2;              ///< legs with a fitted beam, at least
-  /// [m], [rad] a fit moving further than this from its start is not a polish (the start is
-  /// within millimetres of it): the start stands.
-  double max_shift = 0.02;
-  double max_rotation = 0.03;
+  /// [m], [rad] a fit moving further than this from its start is not a polish: the start
+  /// stands. The leg fit's own limits (leg_fit.h): its pose is within millimetres of the
+  /// truth mostly, but on round legs from under the rack up to about 2 cm off, which the
+  /// ranges correct (measured on seed offset 300: 2 cm and 0.03 rad refused two such fits
+  /// that would have moved 21 mm, and the cell's x stood at 1.66x the bound for them).
+  double max_shift = 0.04;
+  double max_rotation = 0.05;
   /// Correct the estimate for its second-order bias (range_fit.cc, SecondOrderBias).
   bool bias_correction = true;
 };
