@@ -147,7 +147,11 @@ TemplateMatcher::TemplateMatcher(const RackModel& rack, int rack_index,
     if (clear && !duplicate && config.free_penalty > 0.0) free.push_back(f);
   }
 
-  const int headings = std::max(1, static_cast<int>(std::lround(yaw_period_ / config.heading_step)));
+  const double heading_count = std::round(yaw_period_ / config.heading_step);
+  if (!(heading_count <= 65535.0)) {  // the search keeps a heading in 16 bits
+    throw std::invalid_argument("TemplateMatcher: heading_step gives more than 65535 headings");
+  }
+  const int headings = std::max(1, static_cast<int>(heading_count));
   bank_.resize(static_cast<std::size_t>(headings));
   for (int k = 0; k < headings; ++k) {
     HeadingTemplate& h = bank_[static_cast<std::size_t>(k)];

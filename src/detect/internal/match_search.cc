@@ -25,6 +25,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 #include "detect/internal/byte_order.h"
 #include "detect/internal/template_matcher_internal.h"
@@ -34,6 +35,9 @@ namespace rackdet::internal {
 namespace {
 
 constexpr int kBlock = HitGrids::kBlock;
+// Blocks a chunk's lists hold before they grow (8 bytes each): a larger image or bank than
+// the default's may grow them once, in a scan that needs more.
+constexpr std::size_t kReservedBlocks = std::size_t{1} << 17;
 constexpr double kNoCandidate = -std::numeric_limits<double>::infinity();
 
 inline std::uint64_t Load8(const std::uint8_t* p) {
@@ -157,8 +161,9 @@ void ScanCoarse(const CoarseScan& scan, Found found) {
 
 class ChunkSearch {
  public:
+  /// `headings`: how many this chunk will Collect.
   ChunkSearch(const TemplateMatcher& m, const BinaryImage& image, const SearchWindow& window,
-              const MatchScratch& scratch, MatchChunk* s)
+              const MatchScratch& scratch, int headings, MatchChunk* s)
       : m_(m),
         config_(m.config()),
         image_(image),
@@ -175,6 +180,21 @@ class ChunkSearch {
     // Its bound: grown once, not scan after scan as the count of candidates varies.
     s_.best.reserve(static_cast<std::size_t>(std::max(0, config_.max_candidates)));
     s_.blocks.clear();
+    // The other lists at their bounds for this image and window, so that a scan with more
+    // blocks or scored cells than the ones before allocates nothing either: every block of
+    // every heading (up to kReservedBlocks: the default 152-cell image's 361 blocks times 90
+    // headings are 32 490, 260 kB a list), each cell once per heading, each raw cell once per
+    // call.
+    const std::size_t blocks = std::min<std::size_t>(
+        kReservedBlocks,
+        static_cast<std::size_t>((window.col_max - window.col_min) / kBlock + 1) *
+            static_cast<std::size_t>((window.row_max - window.row_min) / kBlock + 1) *
+            static_cast<std::size_t>(std::max(0, headings)));
+    s_.blocks.reserve(blocks);
+    s_.sorted.reserve(blocks);
+    s_.hub_start.reserve(static_cast<std::size_t>(kMaxTemplatePoints) + 2);
+    s_.touched.reserve(cells);
+    s_.window_touched.reserve(raw_cells);
   }
 
   void Collect(int k);
@@ -266,7 +286,7 @@ void ChunkSearch::Collect(int k) {
   if (last_collected_ >= 0 && needed_ == last_needed_ && SameCells(last_collected_, k)) {
     for (std::size_t i = last_begin_; i < begin; ++i) {
       MatchChunk::Block b = s_.blocks[i];
-      b.heading = k;
+      b.heading = static_cast<std::uint16_t>(k);
       s_.blocks.push_back(b);
     }
     last_collected_ = k;
@@ -301,8 +321,9 @@ void ChunkSearch::AddBlocks(int k, int band, int group, std::uint64_t sums, unsi
   std::memcpy(hubs, &sums, sizeof(hubs));
   for (int lane = 0; lane < 8; ++lane) {
     if ((mask >> lane) & 1u) {
-      s_.blocks.push_back({hubs[lane], k, window_.col_min + kBlock * (8 * group + lane),
-                           window_.row_min + kBlock * band});
+      s_.blocks.push_back({hubs[lane], static_cast<std::uint16_t>(k),
+                           static_cast<std::int16_t>(window_.col_min + kBlock * (8 * group + lane)),
+                           static_cast<std::int16_t>(window_.row_min + kBlock * band)});
     }
   }
 }
@@ -310,7 +331,7 @@ void ChunkSearch::AddBlocks(int k, int band, int group, std::uint64_t sums, unsi
 void ChunkSearch::Search() {
   // Best bound first (a stable counting sort keeps the headings in order within a hub).
   int max_hub = 0;
-  for (const MatchChunk::Block& b : s_.blocks) max_hub = std::max(max_hub, b.hub);
+  for (const MatchChunk::Block& b : s_.blocks) max_hub = std::max(max_hub, int{b.hub});
   s_.hub_start.assign(static_cast<std::size_t>(max_hub) + 2, 0);
   for (const MatchChunk::Block& b : s_.blocks)
     ++s_.hub_start[static_cast<std::size_t>(max_hub - b.hub) + 1];
@@ -521,6 +542,11 @@ void BranchAndBoundMatch(const TemplateMatcher& m, const BinaryImage& image, Thr
                          std::vector<Candidate>* out) {
   const SearchWindow window = MakeSearchWindow(image, hint);
   if (window.empty() || m.config().max_candidates <= 0) return;
+  // A block's origin is kept in 16 bits (MatchChunk::Block).
+  if (image.width > std::numeric_limits<std::int16_t>::max() ||
+      image.height > std::numeric_limits<std::int16_t>::max()) {
+    throw std::invalid_argument("TemplateMatcher: images of at most 32767 cells across");
+  }
   const int reach = m.reach();
   scratch->grids.Prepare(image, m.config().hit_tolerance_cells, window.col_min - reach,
                          window.row_min - reach, window.col_max + reach, window.row_max + reach);
@@ -534,7 +560,7 @@ void BranchAndBoundMatch(const TemplateMatcher& m, const BinaryImage& image, Thr
   // Each chunk writes only its own MatchChunk; its heap is a superset of its headings'
   // share of the result, so the result never depends on the chunking.
   auto run = [&](int chunk) {
-    ChunkSearch search(m, image, window, *scratch,
+    ChunkSearch search(m, image, window, *scratch, (headings - chunk + chunks - 1) / chunks,
                        &scratch->chunks[static_cast<std::size_t>(chunk)]);
     for (int i = chunk; i < headings; i += chunks)
       search.Collect(scratch->headings[static_cast<std::size_t>(i)]);

@@ -19,10 +19,10 @@ namespace internal {
 /// The working memory of one chunk of headings (k = chunk, chunk + chunks, ...).
 struct MatchChunk {
   /// 8 x 8 origins of one heading whose bound passed the threshold.
-  struct Block {
-    int hub = 0;  ///< upper bound of the hits of its origins
-    int heading = 0;
-    int col = 0, row = 0;  ///< [cells] its first origin
+  struct Block {  // 8 bytes: images are at most 4096 cells across, banks 3600 headings
+    std::uint8_t hub = 0;  ///< upper bound of the hits of its origins (at most 255 points)
+    std::uint16_t heading = 0;
+    std::int16_t col = 0, row = 0;  ///< [cells] its first origin
   };
   std::vector<std::ptrdiff_t> coarse_offsets;  ///< of the heading bounded, in the coarse grid
   std::vector<Block> blocks, sorted;           ///< found; by hub, the highest first
