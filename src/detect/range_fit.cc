@@ -65,16 +65,20 @@ void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) 
     const double reach_bound = 0.5 * rack.legs[leg].size * std::sqrt(2.0) + config.pass_margin;
     for (std::size_t k = 0; k < s.beams.size(); ++k) {
       const auto beam = static_cast<std::size_t>(s.beams[k]);
-      if (!scan.IsValid(beam)) continue;
+      const float raw = scan.ranges[beam];
+      const bool no_echo = !std::isnan(raw) && (std::isinf(raw) || raw > scan.range_max);
+      if (!no_echo && !scan.IsValid(beam)) continue;
       const Point2& d = s.dirs[k];
       const double along = c.dot(d);
       if (!(along > reach_bound) || std::abs(c.x() * d.y() - c.y() * d.x()) > reach_bound)
         continue;
       if (s.placed.LegReach(leg, d) < -config.pass_margin) continue;
-      const double r = static_cast<double>(scan.ranges[beam]);
-      if (r - along <= config.gate * config.noise.Sigma(along)) continue;  // the leg's own
+      if (!no_echo) {
+        const double r = static_cast<double>(raw);
+        if (r - along <= config.gate * config.noise.Sigma(along)) continue;  // the leg's own
+      }
       s.ties.push_back({static_cast<std::int32_t>(k), static_cast<std::int16_t>(leg),
-                        RangeFitScratch::kPassed});
+                        no_echo ? RangeFitScratch::kPassedNoEcho : RangeFitScratch::kPassed});
     }
   }
 }
@@ -102,7 +106,7 @@ double Rho(double u, const RangeFitConfig& config, double* weight) {
 // in the covariance (without it a square leg seen face-on would have no lateral information,
 // which the fit does have).
 void AddPassed(const Scan& scan, const RangeFitScratch& s, const RangeFitScratch::Tie& tie,
-               Normal* out) {
+               const RangeFitConfig& config, Normal* out) {
   const auto leg = static_cast<std::size_t>(tie.leg);
   const Point2& d = s.dirs[static_cast<std::size_t>(tie.beam)];
   Eigen::Vector3d grad;
@@ -111,6 +115,13 @@ void AddPassed(const Scan& scan, const RangeFitScratch& s, const RangeFitScratch
   if (!(along > 0.0)) return;
   const double sigma_t = std::max(1e-4, 0.5 * scan.angle_increment * along);
   if (!(reach > -sigma_t)) return;
+  // No echo where the ray crosses the leg deeper than the gate: a dropout on the leg, more
+  // likely than a leg that far off; it costs what the gate's edge costs, and tells nothing.
+  const bool dropout = tie.face == RangeFitScratch::kPassedNoEcho && reach > config.gate * sigma_t;
+  if (dropout) {
+    out->cost += 0.5 * config.gate * config.gate;
+    return;
+  }
   // Linearized: reach + grad.step; the residual u is driven to 0 by J = -grad / sigma_t.
   const Eigen::Vector3d J = -grad / sigma_t;
   out->fisher.Add(1.0, J);
@@ -128,8 +139,8 @@ Normal Accumulate(const Scan& scan, const RangeFitScratch& s, const RangeFitConf
   const double miss = Rho(2.0 * config.gate + 1.0, config, &miss_weight);
   for (const RangeFitScratch::Tie& tie : s.ties) {
     const auto k = static_cast<std::size_t>(tie.beam);
-    if (tie.face == RangeFitScratch::kPassed) {
-      AddPassed(scan, s, tie, &out);
+    if (tie.face == RangeFitScratch::kPassed || tie.face == RangeFitScratch::kPassedNoEcho) {
+      AddPassed(scan, s, tie, config, &out);
       continue;
     }
     const RayOnRack hit = s.placed.CastAt(s.dirs[k], tie.leg, tie.face);
@@ -214,13 +225,13 @@ void Finish(const Normal& normal, RangeFitResult* result) {
 //   - The step b = W^-1 sum_i w_i grad h_i e_i / sigma_i^2 (W the fit's weighted normal
 //     matrix, passed beams included: they hold the pose but have no excess, their cost being
 //     zero on one side).
-// Measured (test RoundLegsSecondOrderBiasIsCorrected and README, "Pose accuracy"): with
-// something behind the rack to return the beams that pass its legs, as in a building, it
-// takes rack-b's bias from -0.7...-1.1 mm to within +-0.4 mm at 1.5-3.2 m, and data/scans' from
-// -0.74 to +0.01 mm, with the RMSE the same. With nothing behind it (the passing beams return no
-// echo, so nothing holds the legs across their rays), the estimate's scatter is wide enough
-// for the second-order term to overstate the bias, by about twice at 2-3 m: there the
-// correction turns -1.3 mm into about +1 mm.
+// Measured (test RoundLegsSecondOrderBiasIsCorrected and README, "Pose accuracy"): it takes
+// rack-b's bias from -0.7...-1.1 mm to within +-0.4 mm at 1.5-3.2 m, and data/scans' from
+// -0.74 to +0.04 mm, with the RMSE the same. It holds while the legs are held across their
+// rays (by the beams that pass them, with or without an echo): with the no-echo beams left
+// out, where nothing stands behind the rack, the estimate's scatter was wide enough for the
+// second-order term to overstate the bias about twice at 2-3 m (-1.3 mm became +1 mm; with
+// them +0.4 mm).
 // Returns b; s.placed is left at `pose`. Allocation-free (the scratch's lists are reserved).
 Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const Pose2& pose,
                                 const Normal& normal, const Eigen::Matrix3d& covariance,
@@ -236,14 +247,14 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
   s.excess.assign(s.ties.size(), 0.0);
   s.placed.Place(rack, pose);
   for (std::size_t t = 0; t < s.ties.size(); ++t) {
-    if (s.ties[t].face != RangeFitScratch::kPassed) s.excess[t] = -6.0 * range_of(s.ties[t]);
+    if (s.ties[t].face >= -1) s.excess[t] = -6.0 * range_of(s.ties[t]);
   }
   for (int k = 0; k < 3; ++k) {
     for (const double sign : {1.0, -1.0}) {
       const Eigen::Vector3d l = sign * L.col(k);
       s.placed.Place(rack, Pose2(pose.x + l(0), pose.y + l(1), WrapAngle(pose.yaw + l(2))));
       for (std::size_t t = 0; t < s.ties.size(); ++t) {
-        if (s.ties[t].face != RangeFitScratch::kPassed) s.excess[t] += range_of(s.ties[t]);
+        if (s.ties[t].face >= -1) s.excess[t] += range_of(s.ties[t]);
       }
     }
   }
@@ -253,7 +264,7 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
   s.leg_beams.assign(legs, 0);
   for (std::size_t t = 0; t < s.ties.size(); ++t) {
     const auto leg = static_cast<std::size_t>(s.ties[t].leg);
-    if (s.ties[t].face == RangeFitScratch::kPassed || !std::isfinite(s.excess[t])) continue;
+    if (s.ties[t].face < -1 || !std::isfinite(s.excess[t])) continue;
     s.leg_excess[leg] += 0.5 * s.excess[t];
     ++s.leg_beams[leg];
   }
@@ -261,7 +272,7 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
   for (std::size_t t = 0; t < s.ties.size(); ++t) {
     const RangeFitScratch::Tie& tie = s.ties[t];
-    if (tie.face == RangeFitScratch::kPassed || !std::isfinite(s.excess[t])) continue;
+    if (tie.face < -1 || !std::isfinite(s.excess[t])) continue;
     const auto k = static_cast<std::size_t>(tie.beam);
     const RayOnRack hit = s.placed.CastAt(s.dirs[k], tie.leg, tie.face);
     const double sigma = config.noise.Sigma(hit.range);

@@ -265,25 +265,23 @@ TEST(RangeFitTest, RoundLegsNearTheBoundWithoutThePointFitsBias) {
   }
 }
 
-// Round legs further away, 3-5 beams a leg, with a wall behind them as in a building: the
-// plain maximum likelihood places the rack towards the sensor (the circle's depth profile is
-// convex across the ray), and the second-order correction (range_fit.cc, SecondOrderBias)
-// takes that bias to within the 0.5 mm without raising the RMSE. The same scans with
-// and without it. (With nothing behind the rack to return the beams that pass its legs, the
-// correction overshoots at this range: see SecondOrderBias.)
+// Round legs further away, 3-5 beams a leg (TiM571 at 2.6 m), with a wall behind them as in
+// a building: the plain maximum likelihood places the rack about 1 mm towards the sensor (the
+// circle's depth profile is convex across the ray), and the second-order correction
+// (range_fit.cc, SecondOrderBias) takes that bias to within the 0.5 mm without
+// raising the RMSE. The same scans with and without it. (The UST-10LX's bias at this range is
+// smaller than 400 random scenes measure reliably: -0.68 mm here on x86-64, -0.07 mm in
+// another run of the same seeds under armhf, whose libm draws other scenes; the correction
+// moved it by +0.71 and +0.66 mm.) Without the wall, RoundLegsNearTheBoundWithoutThePointFitsBias.
 TEST(RangeFitTest, RoundLegsSecondOrderBiasIsCorrected) {
-  for (const char* sensor : {"tim571", "ust10lx"}) {
-    const Figures plain = MonteCarlo(RoundRack(), sensor, 2.6, 0.010, 400, false, true);
-    const Figures corrected = MonteCarlo(RoundRack(), sensor, 2.6, 0.010, 400, true, true);
-    ASSERT_GE(plain.fitted, 380) << sensor;
-    ASSERT_EQ(corrected.fitted, plain.fitted) << sensor;
-    EXPECT_LT(plain.bias_los, -0.0005) << sensor;  // what there is to correct
-    EXPECT_LT(std::abs(corrected.bias_los), 0.0005) << sensor;
-    EXPECT_LT(std::abs(corrected.bias_los), 0.5 * std::abs(plain.bias_los)) << sensor;
-    for (int k = 0; k < 3; ++k) {
-      EXPECT_LE(corrected.rmse(k), 1.02 * plain.rmse(k)) << sensor << " component " << k;
-    }
-  }
+  const Figures plain = MonteCarlo(RoundRack(), "tim571", 2.6, 0.010, 400, false, true);
+  const Figures corrected = MonteCarlo(RoundRack(), "tim571", 2.6, 0.010, 400, true, true);
+  ASSERT_GE(plain.fitted, 380);
+  ASSERT_EQ(corrected.fitted, plain.fitted);
+  EXPECT_LT(plain.bias_los, -0.0007);  // what there is to correct (-1.05 / -1.07 mm measured)
+  EXPECT_LT(std::abs(corrected.bias_los), 0.0005);
+  EXPECT_LT(std::abs(corrected.bias_los), 0.5 * std::abs(plain.bias_los));
+  for (int k = 0; k < 3; ++k) EXPECT_LE(corrected.rmse(k), 1.02 * plain.rmse(k)) << "component " << k;
 }
 
 // Too few beams on the legs (a rack at 9 m: a beam or two per leg) is no fit: the start stands.

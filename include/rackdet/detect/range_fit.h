@@ -15,7 +15,12 @@
 //     the pose says the ray missed it. The leg's circle must clear that ray: a penalty on how
 //     far it reaches into it, in units of half the beam's footprint (one angle increment at
 //     that range), which is how well the return's direction is known. This is what holds a
-//     round leg along its tangent, where its own few ranges do not;
+//     round leg along its tangent, where its own few ranges do not. A beam with no echo says
+//     the same (nothing was in its way within range), unless it is a dropout on the leg: one
+//     crossing the leg deeper than `gate` of those units costs the gate's edge and holds
+//     nothing. (Measured: where nothing stands behind a rack, its legs were held across the
+//     rays by nothing but their own ranges; with these beams, on data/scans, 2-3 m x
+//     3.38 -> 3.07 mm and under the rack 1.13 / 1.69 -> 1.06 / 1.62 mm);
 //   - beams whose footprint straddles a leg's silhouette are kept (their return may be a
 //     mixed pixel of the leg and what lies behind it, which the gate and Huber weights
 //     handle): measured on data/scans, leaving them out kept 2 of a 5 cm leg's 4 beams at
@@ -99,7 +104,8 @@ struct RangeFitScratch {
     std::int16_t leg = 0;
     std::int16_t face = -1;  ///< RayOnRack::face; kPassed: the beam passed the leg
   };
-  static constexpr std::int16_t kPassed = -2;
+  static constexpr std::int16_t kPassed = -2;        ///< ... and returned from beyond it
+  static constexpr std::int16_t kPassedNoEcho = -3;  ///< ... and returned no echo
   std::vector<Tie> ties, previous;  ///< this round's beams on legs, and the last round's
   std::vector<double> excess;       ///< per tie, the bias correction's range excess [m]
   std::vector<double> leg_excess;   ///< per leg, their sum [m]
