@@ -47,7 +47,7 @@ void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) 
   const double cos_max = std::cos(config.max_incidence);
   for (std::size_t k = 0; k < s.beams.size(); ++k) {
     const auto beam = static_cast<std::size_t>(s.beams[k]);
-    if (!scan.IsValid(beam)) continue;  // no echo or invalid: no range to fit
+    if (s.echo[k] != RangeFitScratch::kEcho) continue;  // no echo or invalid: no range to fit
     const RayOnRack hit = s.placed.Cast(s.dirs[k]);
     if (!hit.on_leg() || hit.cos_incidence < cos_max || hit.edge_distance < config.edge_margin)
       continue;
@@ -64,17 +64,15 @@ void Select(const Scan& scan, RangeFitScratch& s, const RangeFitConfig& config) 
     const Point2& c = s.placed.leg_center(leg);
     const double reach_bound = 0.5 * rack.legs[leg].size * std::sqrt(2.0) + config.pass_margin;
     for (std::size_t k = 0; k < s.beams.size(); ++k) {
-      const auto beam = static_cast<std::size_t>(s.beams[k]);
-      const float raw = scan.ranges[beam];
-      const bool no_echo = !std::isnan(raw) && (std::isinf(raw) || raw > scan.range_max);
-      if (!no_echo && !scan.IsValid(beam)) continue;
+      if (s.echo[k] == RangeFitScratch::kInvalid) continue;
+      const bool no_echo = s.echo[k] == RangeFitScratch::kNoEcho;
       const Point2& d = s.dirs[k];
       const double along = c.dot(d);
       if (!(along > reach_bound) || std::abs(c.x() * d.y() - c.y() * d.x()) > reach_bound)
         continue;
       if (s.placed.LegReach(leg, d) < -config.pass_margin) continue;
       if (!no_echo) {
-        const double r = static_cast<double>(raw);
+        const double r = static_cast<double>(scan.ranges[static_cast<std::size_t>(s.beams[k])]);
         if (r - along <= config.gate * config.noise.Sigma(along)) continue;  // the leg's own
       }
       s.ties.push_back({static_cast<std::int32_t>(k), static_cast<std::int16_t>(leg),
@@ -187,6 +185,14 @@ void PrepareBeams(const RackModel& rack, const Scan& scan, const Pose2& start,
   s.beams.clear();
   s.placed.BeamsNearLegs(scan, config.max_shift, &s.beams);
   BeamDirections(scan, s.beams, &s.dirs);
+  s.echo.clear();
+  for (const int beam : s.beams) {
+    const auto i = static_cast<std::size_t>(beam);
+    const float r = scan.ranges[i];
+    s.echo.push_back(scan.IsValid(i)                                     ? RangeFitScratch::kEcho
+                     : !std::isnan(r) && (std::isinf(r) || r > scan.range_max) ? RangeFitScratch::kNoEcho
+                                                                         : RangeFitScratch::kInvalid);
+  }
 }
 
 // The result's covariance, beams and residual from the normal equations at the solution:
@@ -308,6 +314,7 @@ void RangeFitScratch::Reserve(std::size_t beams_per_scan, std::size_t legs, std:
   placed.Reserve(legs, panels);
   beams.reserve(beams_per_scan);
   dirs.reserve(beams_per_scan);
+  echo.reserve(beams_per_scan);
   ties.reserve(beams_per_scan);
   previous.reserve(beams_per_scan);
   excess.reserve(beams_per_scan);
@@ -337,10 +344,14 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
   Normal normal;
   bool converged = false;
   s.previous.clear();
+  bool ties_at_pose = false;  // s.ties are Select's at `pose`, and `normal` is over them
   for (int round = 0; round < config.max_rounds; ++round) {
     s.placed.Place(rack, pose);
     Select(scan, s, config);
-    if (round > 0 && SameTies(s.ties, s.previous)) break;
+    if (round > 0 && SameTies(s.ties, s.previous)) {
+      ties_at_pose = true;
+      break;
+    }
     // Levenberg-Marquardt on the robust cost (a step that raises it is refused and the
     // damping raised): the cost of a round leg's few beams is not quadratic at 10 mm noise.
     converged = false;
@@ -407,8 +418,10 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
   const double distance = std::hypot(pose.x, pose.y);
   if (config.bias_correction && distance > 0.0 && !SensorUnderRack(rack, pose)) {
     s.placed.Place(rack, pose);
-    Select(scan, s, config);  // the ties at the solution, and their normal equations
-    const Normal at_pose = Accumulate(scan, s, config);
+    // The ties at the solution, and their normal equations (those of the last round when it
+    // ended on the same ties).
+    if (!ties_at_pose) Select(scan, s, config);
+    const Normal at_pose = ties_at_pose ? normal : Accumulate(scan, s, config);
     const Eigen::Vector3d b =
         SecondOrderBias(rack, scan, pose, at_pose, result.covariance, config, s);
     const double ux = pose.x / distance, uy = pose.y / distance;

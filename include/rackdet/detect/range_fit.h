@@ -99,6 +99,8 @@ struct RangeFitScratch {
   PlacedRackModel placed;
   std::vector<int> beams;       ///< candidate beams (near a leg at the start)
   Points2 dirs;                 ///< their unit directions, sensor frame
+  enum Echo : std::uint8_t { kEcho, kNoEcho, kInvalid };
+  std::vector<Echo> echo;       ///< what each returned: a range, no echo, or an invalid one
   struct Tie {
     std::int32_t beam = 0;  ///< index into `beams`
     std::int16_t leg = 0;
