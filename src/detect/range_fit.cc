@@ -250,17 +250,19 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
         s.placed.CastAt(s.dirs[static_cast<std::size_t>(tie.beam)], tie.leg, tie.face);
     return hit.on_leg() ? hit.range : kNaN;  // a face turned away: no excess
   };
-  s.excess.assign(s.ties.size(), 0.0);
+  // A round leg's ties (face -1); none from square legs (HasRoundLeg) or passed beams.
+  const auto on_round_leg = [&s](std::size_t t) { return s.ties[t].face == -1; };
+  s.excess.assign(s.ties.size(), kNaN);
   s.placed.Place(rack, pose);
   for (std::size_t t = 0; t < s.ties.size(); ++t) {
-    if (s.ties[t].face >= -1) s.excess[t] = -6.0 * range_of(s.ties[t]);
+    if (on_round_leg(t)) s.excess[t] = -6.0 * range_of(s.ties[t]);
   }
   for (int k = 0; k < 3; ++k) {
     for (const double sign : {1.0, -1.0}) {
       const Eigen::Vector3d l = sign * L.col(k);
       s.placed.Place(rack, Pose2(pose.x + l(0), pose.y + l(1), WrapAngle(pose.yaw + l(2))));
       for (std::size_t t = 0; t < s.ties.size(); ++t) {
-        if (s.ties[t].face >= -1) s.excess[t] += range_of(s.ties[t]);
+        if (on_round_leg(t)) s.excess[t] += range_of(s.ties[t]);
       }
     }
   }
@@ -295,6 +297,16 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
   const Eigen::Vector3d b = ldlt.solve(rhs);
   if (ldlt.info() != Eigen::Success || !b.allFinite()) return Eigen::Vector3d::Zero();
   return b;
+}
+
+// Whether any leg is round: a flat face's range is linear in the rack's position and nearly
+// so in its yaw (its second derivative there is the lever arm times the face's slant, and
+// the yaw's variance some 1e-5 rad^2: micrometres), so square legs have no excess to correct.
+bool HasRoundLeg(const RackModel& rack) {
+  for (const RackLeg& leg : rack.legs) {
+    if (leg.shape == RackLeg::Shape::kRound) return true;
+  }
+  return false;
 }
 
 // Whether the sensor (the sensor frame's origin) stands within the rack's legs' bounding box.
@@ -416,7 +428,8 @@ RangeFitResult FitRanges(const RackModel& rack, const Scan& scan, const Pose2& T
   // the lateral error). From under the rack the legs stand all round the sensor and no line
   // of sight to the rack is defined: no correction.
   const double distance = std::hypot(pose.x, pose.y);
-  if (config.bias_correction && distance > 0.0 && !SensorUnderRack(rack, pose)) {
+  if (config.bias_correction && distance > 0.0 && HasRoundLeg(rack) &&
+      !SensorUnderRack(rack, pose)) {
     s.placed.Place(rack, pose);
     // The ties at the solution, and their normal equations (those of the last round when it
     // ended on the same ties).
