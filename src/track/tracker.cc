@@ -256,8 +256,16 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
   // further off than the fit may move (max_shift) is refused, and the legs' fit below takes
   // over; so it does after coasting, and for a set_target prior's first measurement (that
   // prior is known only to within the target's radius).
+  // The tracker's measurements leave out the range fit's second-order bias correction: what
+  // it adds varies slowly with where the beams fall on the legs as the robot moves, so the
+  // filter cannot average it, while the bias it removes (about 0.5 mm) is the smaller error.
+  // Measured (`rackdet eval --track`): docking runs approach x / y 2.03 / 1.71 -> 2.01 / 1.70
+  // mm and final 1.08 / 0.82 -> 1.06 / 0.81 without it, seed offset 100 approach x 2.00 ->
+  // 1.82 mm (yaw 0.111 -> 0.117 deg); under the rack and standing still the same.
+  RangeFitConfig rf = dc.range_fit;
+  rf.bias_correction = false;
   if (dc.range_fit.enabled && track.state == TrackState::kTracking && f.first_gate == 0.0) {
-    const RangeFitResult fit = FitRanges(model, scan, predicted, dc.range_fit, &m.range_fit);
+    const RangeFitResult fit = FitRanges(model, scan, predicted, rf, &m.range_fit);
     if (fit.applied && fit.legs >= 2 && legs_agree(fit.T_sensor_rack)) {
       LegPoseFit direct;
       direct.T_sensor_rack = fit.T_sensor_rack;
@@ -274,7 +282,7 @@ bool Tracker::Measure(std::size_t i, const Scan& scan, ThreadPool& pool,
     z = FitRackToLegs(model, m.beams.points, predicted, 2, gate_xy, gate_yaw,
                       config_.measurement_sigma, &m.leg_pose);
     if (z && !legs_agree(z->T_sensor_rack)) z.reset();
-    if (z) RefineByRanges(model, scan, dc.range_fit, &m.range_fit, &*z);
+    if (z) RefineByRanges(model, scan, rf, &m.range_fit, &*z);
   }
   bool from_detection = false;
   if (!z) {
