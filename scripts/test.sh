@@ -26,7 +26,7 @@ done
 # DHAT, not a time, so it is stable on a loaded machine. 25 scans of one log, about a minute.
 echo "=== steady-state allocations in Detector::Detect (must be 0)"
 bash scripts/cost.sh --build build/host-release --scans 25 --no-stages --max-detect-allocs 0 \
-  data/scans/dock-approach-rack-a-tim571.log.gz
+  data/scans/dock-approach-rack-a-tim571.log.gz data/scans/look-alike-tim571.log.gz
 echo "=== steady-state allocations in Tracker::Process (must be 0)"
 bash scripts/cost.sh --build build/host-release --scans 25 --no-stages --max-tracker-allocs 0 \
   --replay-arg=--track data/scans/docking/docking-run-rack-a-tim571.log.gz
