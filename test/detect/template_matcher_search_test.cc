@@ -278,15 +278,16 @@ TEST(TemplateMatcherSearch, NoAllocationOnceWarm) {
   }
 }
 
-// Every scan of data/scans rasterised as the detector does, both rack types, without and
-// with a window around the logged truth: the same candidates as the dense search, and, on
-// every 100th scan, as the exhaustive one.
+// Every scan of data/scans (its docking runs and the worst-case forests too) rasterised as
+// the detector does, both rack types, without and with a window around the logged truth: the
+// same candidates as the dense search, and, on every 100th scan (every 10th of a forest,
+// where the bounds prune least), as the exhaustive one.
 TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::path(RACKDET_SOURCE_DIR) / "data" / "scans";
   std::vector<fs::path> logs;
   if (fs::is_directory(dir)) {
-    for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
+    for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {
       if (e.path().string().size() > 7 &&
           e.path().string().substr(e.path().string().size() - 7) == ".log.gz") {
         logs.push_back(e.path());
@@ -307,6 +308,7 @@ TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
   if (const char* env = std::getenv("RACKDET_TEST_SCAN_STRIDE")) stride = std::max(1, std::atoi(env));
   std::int64_t scans = 0, candidates = 0, windowed = 0, exhaustive = 0;
   for (const fs::path& log : logs) {
+    const int exhaustive_every = log.parent_path().filename() == "worst" ? 10 : 100;
     std::unique_ptr<ScanSource> source = OpenScanLog(log.string());
     int index = 0;
     while (std::optional<LogRecord> record = source->Next()) {
@@ -315,7 +317,8 @@ TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
         continue;
       }
       const BinaryImage image = Rasterize(ScanToPoints(record->scan), config.raster);
-      const std::string what = log.filename().string() + " scan " + std::to_string(index);
+      const std::string what =
+          fs::relative(log, dir).string() + " scan " + std::to_string(index);
       for (const TemplateMatcher& m : matchers) {
         const std::vector<Candidate> fast = m.Match(image, pool);
         const std::vector<Candidate> dense = m.MatchDense(image, pool);
@@ -323,7 +326,7 @@ TEST(TemplateMatcherSearch, EqualsDenseOnEveryRecordedScan) {
         ASSERT_TRUE(SameCandidates(fast, dense, &why))
             << what << " rack " << m.rack_index() << ": " << why;
         candidates += static_cast<std::int64_t>(fast.size());
-        if (index % (100 * stride) == 0) {
+        if (index % (exhaustive_every * stride) == 0) {
           ASSERT_TRUE(SameCandidates(dense, m.MatchExhaustive(image), &why))
               << what << ", exhaustive: " << why;
           ++exhaustive;
