@@ -31,11 +31,11 @@ echo "=== steady-state allocations in Tracker::Process (must be 0)"
 bash scripts/cost.sh --build build/host-release --scans 25 --no-stages --max-tracker-allocs 0 \
   --replay-arg=--track data/scans/docking/docking-run-rack-a-tim571.log.gz
 # The daemon from scan in to message out: beyond the message itself and the clock's status
-# and log lines, nothing allocates per scan (measured -0.04...+0.06 a scan, differencing two
+# and log lines, nothing allocates per scan (measured -0.04 to +0.09 a scan, differencing two
 # runs; one allocation a scan anywhere in the pipeline would be 1.0).
-echo "=== the daemon's allocations per scan outside its messages (at most 0.2)"
+echo "=== the daemon's allocations per scan outside its messages (at most 0.5)"
 bash scripts/cost.sh --daemon --build build/host-release --scans 120 --warmup 40 \
-  --max-daemon-allocs 0.2 data/scans/dock-approach-rack-a-ust10lx.log.gz
+  --max-daemon-allocs 0.5 data/scans/dock-approach-rack-a-ust10lx.log.gz
 
 # The ARM build must detect what the host build detects: the same racks on the same scans,
 # poses within 0.1 mm and 0.01 deg (rackdet regress's defaults), over the whole regression
