@@ -137,7 +137,7 @@ Normal Accumulate(const Scan& scan, const RangeFitScratch& s, const RangeFitConf
   const double miss = Rho(2.0 * config.gate + 1.0, config, &miss_weight);
   for (const RangeFitScratch::Tie& tie : s.ties) {
     const auto k = static_cast<std::size_t>(tie.beam);
-    if (tie.face == RangeFitScratch::kPassed || tie.face == RangeFitScratch::kPassedNoEcho) {
+    if (tie.passed()) {
       AddPassed(scan, s, tie, config, &out);
       continue;
     }
@@ -189,9 +189,10 @@ void PrepareBeams(const RackModel& rack, const Scan& scan, const Pose2& start,
   for (const int beam : s.beams) {
     const auto i = static_cast<std::size_t>(beam);
     const float r = scan.ranges[i];
-    s.echo.push_back(scan.IsValid(i)                                     ? RangeFitScratch::kEcho
-                     : !std::isnan(r) && (std::isinf(r) || r > scan.range_max) ? RangeFitScratch::kNoEcho
-                                                                         : RangeFitScratch::kInvalid);
+    const bool no_echo = !std::isnan(r) && (std::isinf(r) || r > scan.range_max);
+    s.echo.push_back(scan.IsValid(i) ? RangeFitScratch::kEcho
+                     : no_echo       ? RangeFitScratch::kNoEcho
+                                     : RangeFitScratch::kInvalid);
   }
 }
 
@@ -250,7 +251,8 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
         s.placed.CastAt(s.dirs[static_cast<std::size_t>(tie.beam)], tie.leg, tie.face);
     return hit.on_leg() ? hit.range : kNaN;  // a face turned away: no excess
   };
-  // A round leg's ties (face -1); none from square legs (HasRoundLeg) or passed beams.
+  // A round leg's ties (face -1) get an excess; square legs (HasRoundLeg) and passed beams
+  // keep NaN, which the sums below skip.
   const auto on_round_leg = [&s](std::size_t t) { return s.ties[t].face == -1; };
   s.excess.assign(s.ties.size(), kNaN);
   s.placed.Place(rack, pose);
@@ -272,15 +274,15 @@ Eigen::Vector3d SecondOrderBias(const RackModel& rack, const Scan& scan, const P
   s.leg_beams.assign(legs, 0);
   for (std::size_t t = 0; t < s.ties.size(); ++t) {
     const auto leg = static_cast<std::size_t>(s.ties[t].leg);
-    if (s.ties[t].face < -1 || !std::isfinite(s.excess[t])) continue;
+    if (!std::isfinite(s.excess[t])) continue;
     s.leg_excess[leg] += 0.5 * s.excess[t];
     ++s.leg_beams[leg];
   }
   s.placed.Place(rack, pose);
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
   for (std::size_t t = 0; t < s.ties.size(); ++t) {
+    if (!std::isfinite(s.excess[t])) continue;
     const RangeFitScratch::Tie& tie = s.ties[t];
-    if (tie.face < -1 || !std::isfinite(s.excess[t])) continue;
     const auto k = static_cast<std::size_t>(tie.beam);
     const RayOnRack hit = s.placed.CastAt(s.dirs[k], tie.leg, tie.face);
     const double sigma = config.noise.Sigma(hit.range);

@@ -105,6 +105,7 @@ struct RangeFitScratch {
     std::int32_t beam = 0;  ///< index into `beams`
     std::int16_t leg = 0;
     std::int16_t face = -1;  ///< RayOnRack::face; kPassed: the beam passed the leg
+    bool passed() const { return face == kPassed || face == kPassedNoEcho; }
   };
   static constexpr std::int16_t kPassed = -2;        ///< ... and returned from beyond it
   static constexpr std::int16_t kPassedNoEcho = -3;  ///< ... and returned no echo
