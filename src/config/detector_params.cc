@@ -183,6 +183,8 @@ std::vector<DetectorParam> MakeParams() {
       Param("verifier", "dropout", "", RACKDET_FIELD(double, verifier.dropout), Above(0, 1)),
       Param("verifier", "no_echo", "", RACKDET_FIELD(double, verifier.no_echo), Above(0, 0.999)),
       Param("verifier", "edge", "m", RACKDET_FIELD(double, verifier.edge), In(0, 0.1)),
+      Param("verifier", "touch_clearance", "m", RACKDET_FIELD(double, verifier.touch_clearance),
+            In(0, 0.1)),
       Param("verifier", "free_margin", "m", RACKDET_FIELD(double, verifier.free_margin),
             In(0, 0.5)),
       Param("verifier", "adjacent", "", RACKDET_FIELD(double, verifier.adjacent), Above(0, 1)),

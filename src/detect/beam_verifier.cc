@@ -19,7 +19,10 @@ BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_
   const double log_no_echo = std::log(config.dropout / config.no_echo);
   const double log_adjacent = std::log(config.adjacent);
   const double log_norm = -0.5 * std::log(2.0 * kPi);
-  unsigned touched = 0;  // legs with a return touching them (bit per leg, the first 32)
+  // Per leg (the first kTracked): whether a return touches it, and its hits' evidence.
+  constexpr std::size_t kTracked = 32;
+  unsigned touched = 0;
+  double hit_llr[kTracked] = {};
   for (std::size_t k = 0; k < beams->size(); ++k) {
     const auto i = static_cast<std::size_t>((*beams)[k]);
     const float raw = scan.ranges[i];
@@ -45,7 +48,10 @@ BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_
       } else if (r <= h + config.gate * sigma) {
         ++ev.hits;
         const double u = (r - h) / sigma;
-        ev.llr += log_norm - std::log(sigma) - 0.5 * u * u + std::log(std::max(sigma, range_max - h));
+        const double llr =
+            log_norm - std::log(sigma) - 0.5 * u * u + std::log(std::max(sigma, range_max - h));
+        const auto leg = static_cast<std::size_t>(hit.leg);
+        (leg < kTracked ? hit_llr[leg] : ev.llr) += llr;
       } else {
         ++ev.through;
         ev.llr += log_through;
@@ -53,21 +59,34 @@ BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_
       continue;
     }
     if (hit.what != RayOnRack::What::kNothing || !echo) continue;  // a panel, or open space
-    // Beside a leg: a return at its depth touches it.
+    // Beside a leg, clear of it by more than half the beam's footprint, `edge` and
+    // `touch_clearance` (nearer, the beam may have grazed the leg itself, or the pose be that
+    // far off): a return at its depth touches it.
     for (std::size_t leg = 0; leg < rack.legs.size(); ++leg) {
       const double reach = placed->LegReach(leg, dir);
-      if (reach >= 0.0 || reach < -config.free_margin) continue;
       const double depth = placed->leg_center(leg).dot(dir);
+      const double clear = 0.5 * scan.angle_increment * depth + config.edge + config.touch_clearance;
+      if (reach >= -clear || reach < -config.free_margin) continue;
       const double half = 0.5 * rack.legs[leg].size;
       if (std::abs(r - depth) <= half + config.gate * noise.Sigma(depth)) {
         ++ev.adjacent;
-        if (leg < 32) touched |= 1u << leg;
+        if (leg < kTracked) touched |= 1u << leg;
         break;
       }
     }
   }
-  // Whether a leg stands free is one fact per leg, however many beams show it.
-  for (; touched; touched &= touched - 1) ev.llr += log_adjacent;
+  // Whether a leg stands free is one fact per leg, however many beams show it. The hits of a
+  // touched leg count for nothing: the surface they found is there under both hypotheses
+  // (the touching object's, or part of it), so they cannot tell a rack's leg from a wider
+  // object's.
+  for (std::size_t leg = 0; leg < kTracked; ++leg) {
+    if ((touched >> leg) & 1u) {
+      ++ev.touched;
+      ev.llr += log_adjacent;
+    } else {
+      ev.llr += hit_llr[leg];
+    }
+  }
   return ev;
 }
 

@@ -225,6 +225,30 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
   }
 }
 
+bool Detector::FitAndWeigh(const RackModel& model, const Scan& scan, RoiVerdict* verdict,
+                           Detection* refined, SlotScratch& slot) const {
+  if (*verdict == RoiVerdict::kDetected && config_.range_fit.enabled) {
+    const RangeFitResult fit =
+        FitRanges(model, scan, refined->T_sensor_rack, config_.range_fit, &slot.range_fit);
+    refined->range_fit = fit.applied;
+    refined->range_beams = fit.beams;
+    refined->covariance = fit.covariance;
+    refined->T_sensor_rack = fit.T_sensor_rack;
+  }
+  refined->beam_llr = 0.0;  // not weighed
+  if (*verdict == RoiVerdict::kDetected && config_.verifier.enabled) {
+    const BeamEvidence ev =
+        ScoreBeams(model, scan, refined->T_sensor_rack, config_.range_fit.noise,
+                   config_.verifier, &slot.range_fit.placed, &slot.range_fit.beams,
+                   &slot.range_fit.dirs);
+    refined->beam_llr = ev.llr;
+    if (config_.verifier.reject && ev.llr < config_.verifier.min_llr)
+      *verdict = RoiVerdict::kBeamEvidence;
+    return true;
+  }
+  return false;
+}
+
 void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints* beams,
                       Hypothesis& h, SlotScratch& slot) const {
   RoiOutcome& o = h.outcome;
@@ -232,27 +256,37 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
   if (!o.accepted) return;
   const Rack& rack = racks_[static_cast<std::size_t>(o.rack_index)];
   const RackModel& model = rack.pipeline.model;
+  const MultiReferenceIcp* icp = IcpOf(rack);
+  const bool proposed = scan && config_.method == DetectionMethod::kProposed;
   RoiVerdict verdict = RoiVerdict::kDetected;
-  RefinePose(model, IcpOf(rack), o, points, config_, &verdict, &h.refined,
-             &slot.leg_fit);  // Eqs. (7)-(9), leg fit
-  if (verdict == RoiVerdict::kDetected && scan && config_.method == DetectionMethod::kProposed &&
-      config_.range_fit.enabled) {
-    const RangeFitResult fit =
-        FitRanges(model, *scan, h.refined.T_sensor_rack, config_.range_fit, &slot.range_fit);
-    h.refined.range_fit = fit.applied;
-    h.refined.range_beams = fit.beams;
-    h.refined.covariance = fit.covariance;
-    h.refined.T_sensor_rack = fit.T_sensor_rack;
-  }
-  if (verdict == RoiVerdict::kDetected && scan && config_.method == DetectionMethod::kProposed &&
-      config_.verifier.enabled) {
-    const BeamEvidence ev =
-        ScoreBeams(model, *scan, h.refined.T_sensor_rack, config_.range_fit.noise,
-                   config_.verifier, &slot.range_fit.placed, &slot.range_fit.beams,
-                   &slot.range_fit.dirs);
-    h.refined.beam_llr = o.beam_llr = ev.llr;
-    if (config_.verifier.reject && ev.llr < config_.verifier.min_llr)
-      verdict = RoiVerdict::kBeamEvidence;
+  slot.runner_up = IcpResult{};
+  RefinePose(model, icp, o, points, config_, &verdict, &h.refined, &slot.leg_fit,
+             proposed ? &slot.runner_up : nullptr);  // Eqs. (7)-(9), leg fit
+  if (proposed) {
+    bool weighed = FitAndWeigh(model, *scan, &verdict, &h.refined, slot);
+    // Eq. (8)'s truncated cost can prefer a view that shifts onto something beside the rack
+    // (the leg of a rack parked against it): when the beams refute the winner's pose, the
+    // runner-up view's pose is refined and weighed the same way, and kept if they accept it.
+    if (verdict == RoiVerdict::kBeamEvidence && slot.runner_up.converged && icp != nullptr) {
+      Detection& alt = slot.alternative;
+      alt.rack = h.refined.rack;
+      alt.score = h.refined.score;
+      alt.match_score = h.refined.match_score;
+      alt.range_fit = false;
+      alt.range_beams = 0;
+      alt.covariance.setZero();
+      alt.beam_llr = 0.0;
+      RoiVerdict second = RoiVerdict::kDetected;
+      RefineFromFit(model, *icp, slot.runner_up, o, points, config_, &second, &alt,
+                    &slot.leg_fit);
+      const bool alt_weighed = FitAndWeigh(model, *scan, &second, &alt, slot);
+      if (second == RoiVerdict::kDetected) {
+        std::swap(h.refined, alt);
+        verdict = second;
+        weighed = alt_weighed;
+      }
+    }
+    if (weighed) o.beam_llr = h.refined.beam_llr;
   }
   o.T_refined = h.refined.T_sensor_rack;
   o.fit_error = h.refined.fit_error;

@@ -400,8 +400,8 @@ IcpResult MultiReferenceIcp::RefineWith(int reference, const Points2& points_sen
   return Fit(reference, (*scratch).points_init, T_sensor_rack_init, *scratch);
 }
 
-IcpResult MultiReferenceIcp::Refine(const Points2& points_sensor,
-                                    const Pose2& T_sensor_rack_init) const {
+IcpResult MultiReferenceIcp::Refine(const Points2& points_sensor, const Pose2& T_sensor_rack_init,
+                                    IcpResult* runner_up) const {
   const Lease scratch(pool_);
   (*scratch).Reserve(points_sensor.size());
   const Points2& points_init = (*scratch).points_init;
@@ -410,19 +410,25 @@ IcpResult MultiReferenceIcp::Refine(const Points2& points_sensor,
   const int sensor = Region(T_rack_sensor.x, T_rack_sensor.y);
   bool any = false;
   for (int r = 0; r < size() && !any; ++r) any = IsCandidate(r, sensor);
-  IcpResult best;
+  IcpResult best, second;  // second: the best converged fit after `best`
   bool have = false;
+  // Eq. (8): converged fits beat unconverged ones, then the lowest score, then the index.
+  auto beats = [](const IcpResult& a, const IcpResult& b) {
+    return (a.converged && !b.converged) ||
+           (a.converged == b.converged && a.selection_cost < b.selection_cost);
+  };
   for (int r = 0; r < size(); ++r) {
     if (any && !IsCandidate(r, sensor)) continue;  // none near: every view
     IcpResult fit = Fit(r, points_init, T_sensor_rack_init, *scratch);
-    // Eq. (8): converged fits beat unconverged ones, then the lowest score, then the index.
-    const bool better = !have || (fit.converged && !best.converged) ||
-                        (fit.converged == best.converged && fit.selection_cost < best.selection_cost);
-    if (better) {
-      best = std::move(fit);
+    if (!have || beats(fit, best)) {
+      if (have && best.converged) second = best;
+      best = fit;
       have = true;
+    } else if (fit.converged && (!second.converged || beats(fit, second))) {
+      second = fit;
     }
   }
+  if (runner_up) *runner_up = second;
   return best;
 }
 

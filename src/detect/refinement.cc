@@ -16,7 +16,7 @@ Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const 
 
 void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
                 const Points2& points, const DetectorConfig& config, RoiVerdict* verdict,
-                Detection* out, LegFitScratch* scratch) {
+                Detection* out, LegFitScratch* scratch, IcpResult* runner_up) {
   Detection& d = *out;
   // Field by field, so that the strings keep their buffers.
   d.rack = rack.name;
@@ -32,12 +32,23 @@ void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOu
   d.leg_fit = false;
   *verdict = RoiVerdict::kDetected;
   if (icp == nullptr) return;
-  const IcpResult r = icp->Refine(points, roi.T_sensor_rack);
+  RefineFromFit(rack, *icp, icp->Refine(points, roi.T_sensor_rack, runner_up), roi, points, config,
+                verdict, out, scratch);
+}
+
+void RefineFromFit(const RackModel& rack, const MultiReferenceIcp& icp, const IcpResult& r,
+                   const RoiOutcome& roi, const Points2& points, const DetectorConfig& config,
+                   RoiVerdict* verdict, Detection* out, LegFitScratch* scratch) {
+  Detection& d = *out;
+  *verdict = RoiVerdict::kDetected;
+  d.leg_fit = false;
   d.T_sensor_rack = r.T_sensor_rack;
   d.fit_error = r.fit_error;
   d.reference = r.reference;
   if (r.reference >= 0)
-    d.reference_name = icp->references()[static_cast<std::size_t>(r.reference)].name;
+    d.reference_name = icp.references()[static_cast<std::size_t>(r.reference)].name;
+  else
+    d.reference_name.clear();
   d.icp_iterations = r.iterations;
   d.inliers = r.inliers;
   d.converged = r.converged;

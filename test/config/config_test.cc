@@ -433,6 +433,7 @@ outlier = 0.02
 dropout = 0.02
 no_echo = 0.2
 edge = 0.004
+touch_clearance = 0.007
 free_margin = 0.05
 adjacent = 0.1
 [detector.legs]

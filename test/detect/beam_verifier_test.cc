@@ -96,7 +96,30 @@ TEST(BeamVerifierTest, ALegFlushWithAWallLosesEvidence) {
   const BeamEvidence b = Score(rack, Exact(flush), kRack);
   EXPECT_EQ(a.adjacent, 0);
   EXPECT_GT(b.adjacent, 0);
+  EXPECT_EQ(b.touched, 1);
   EXPECT_LT(b.llr, a.llr);
+  EXPECT_GT(b.llr, 20.0);  // its three free legs still carry it
+}
+
+// Four posts where a rack's legs stand, but wider than its legs (10 cm: a pallet's blocks,
+// a cart's casters): each returns on beams that pass clear beside the rack's leg at its
+// depth. Its hits are the wider object's under both hypotheses: the evidence is against the
+// rack. (The beams that only graze a leg's own outline, within half their footprint plus the
+// clearances, touch nothing: the true rack has none.)
+TEST(BeamVerifierTest, WiderLegsAtARacksSpacingAreRefuted) {
+  const RackModel rack = RoundRack();  // 4 cm round legs
+  RaycastScene real, wide;
+  real.AddRackParts(rack, kRack, 0);
+  for (const RackLeg& leg : rack.legs) wide.AddCircle(kRack * leg.center, 0.05);
+  real.AddSegment({4.0, -3.0}, {4.0, 3.0});
+  wide.AddSegment({4.0, -3.0}, {4.0, 3.0});
+  const BeamEvidence a = Score(rack, Exact(real), kRack);
+  const BeamEvidence b = Score(rack, Exact(wide), kRack);
+  EXPECT_EQ(a.touched, 0);
+  EXPECT_GT(a.llr, 30.0);
+  EXPECT_GE(b.touched, 3);
+  EXPECT_GT(b.hits, 4);  // the beams on the rack's outline do find a surface there
+  EXPECT_LT(b.llr, 0.0);
 }
 
 }  // namespace

@@ -346,6 +346,46 @@ TEST(MultiReferenceIcp, RefineEqualsTheBestRefineWithOverTheCandidates) {
   }
 }
 
+// The runner-up is the best converged fit of the other candidate views, the same fit
+// RefineWith gives for its view; without a second converged view it is not converged.
+TEST(MultiReferenceIcp, RunnerUpIsTheBestOtherConvergedView) {
+  const RackModel rack = SquareRack();
+  const MultiReferenceIcp icp = MultiFor(rack, IcpConfig{});
+  int with_runner_up = 0;
+  for (const Trial& t : MakeTrials(rack, {RangeNoise(0.01), -1.0, 0}, 6)) {
+    IcpResult second;
+    const IcpResult best = icp.Refine(t.points, t.init, &second);
+    const IcpResult plain = icp.Refine(t.points, t.init);
+    EXPECT_EQ(best.T_sensor_rack.x, plain.T_sensor_rack.x);  // asking for it changes nothing
+    EXPECT_EQ(best.reference, plain.reference);
+    int converged_others = 0;
+    const IcpResult* expected = nullptr;
+    IcpResult best_other;
+    for (const int r : icp.CandidateReferences(t.init)) {
+      if (r == best.reference) continue;
+      const IcpResult other = icp.RefineWith(r, t.points, t.init);
+      if (!other.converged) continue;
+      ++converged_others;
+      if (expected == nullptr || other.selection_cost < best_other.selection_cost) {
+        best_other = other;
+        expected = &best_other;
+      }
+    }
+    if (converged_others == 0) {
+      EXPECT_FALSE(second.converged);
+      continue;
+    }
+    ++with_runner_up;
+    ASSERT_TRUE(second.converged);
+    EXPECT_NE(second.reference, best.reference);
+    EXPECT_EQ(second.reference, expected->reference);
+    EXPECT_EQ(second.T_sensor_rack.x, expected->T_sensor_rack.x);
+    EXPECT_EQ(second.T_sensor_rack.yaw, expected->T_sensor_rack.yaw);
+    EXPECT_GE(second.selection_cost, best.selection_cost);
+  }
+  EXPECT_GT(with_runner_up, 0);  // the trials exercise it
+}
+
 std::vector<std::string> CandidateNames(const MultiReferenceIcp& icp, const Pose2& init) {
   std::vector<std::string> names;
   for (const int r : icp.CandidateReferences(init)) {

@@ -18,11 +18,17 @@
 //   - no echo: a dropout under "rack" (`dropout`), an open background under "no rack"
 //     (`no_echo`): log(dropout / no_echo).
 // And the legs stand free: the rack has nothing within `free_margin` of a leg at scan
-// height. A beam passing beside a leg (its line within free_margin of the outline) that
+// height. A beam passing beside a leg (its line within free_margin of the outline, and clear
+// of it by more than half its footprint plus `edge` and `touch_clearance`: nearer, it may
+// have grazed the leg, or the pose be off by that much) that
 // returns at the leg's depth hit something touching the leg (a wall it is flush with, the
 // wider object it is part of): likely without a rack there, unlikely with one:
 // log(adjacent) per leg so touched (whether a leg stands free is one fact, however many
-// beams show it; per beam, two racks parked 1 cm apart would refute each other).
+// beams show it; per beam, two racks parked 1 cm apart would refute each other). The hits
+// on a touched leg count for nothing: the surface they found is there under both
+// hypotheses, the touching object's or part of it, so they cannot tell a rack's 4 cm leg
+// from a table's 6 cm one or a pallet's block. A rack with legs touching other things (a
+// wall, the next rack) is then carried by its free legs.
 // The sum is the hypothesis' evidence; a detection needs `min_llr`. The number of beams a
 // leg should get at its range, its occlusion and the sensor's noise all come from the model,
 // not from fixed counts.
@@ -56,6 +62,11 @@ struct BeamVerifierConfig {
   /// pose's error) may have missed the leg: a return beyond it there is no evidence.
   double edge = 0.003;
   double free_margin = 0.04;  ///< [m] around a leg nothing of the rack stands at scan height
+  /// [m] a beam touching a leg clears its outline by more than half its footprint, `edge`
+  /// and this: a pose off by a centimetre or two (few beams, the ICP's view on the wrong
+  /// side) shows the true leg's own beams beside the modelled one. Measured on data/scans:
+  /// 0 refuted one such rack-b in aisle-tim571 (18 mm off, its cell 99.12 -> 98.90 %).
+  double touch_clearance = 0.005;
   double adjacent = 0.05;     ///< [-] P(something touching a free-standing leg), per leg
 };
 
@@ -67,6 +78,7 @@ struct BeamEvidence {
   int no_echo = 0;       ///< beams through a leg without an echo
   int edge = 0;          ///< beams at a leg's silhouette returning beyond it (no evidence)
   int adjacent = 0;      ///< beams beside a leg returning at its depth (the llr counts legs)
+  int touched = 0;       ///< legs with such a beam (their hits count for nothing)
 };
 
 /// The evidence of `rack` at T_sensor_rack in `scan` under the sensor's `noise`. `placed`,

@@ -126,10 +126,16 @@ class Detector {
     LegFitScratch leg_fit;
     RangeFitScratch range_fit;
     LegCheckScratch leg_check;
+    IcpResult runner_up;    // the ICP's best converged fit of another view
+    Detection alternative;  // refined from it when the beams refute the winner's pose
   };
   // Refinement (ICP, leg fit, range fit) and leg checks of one hypothesis the cascade judged.
   void Verify(const Points2& points_sensor, const Scan* scan, const ScanPoints* beams,
               Hypothesis& h, SlotScratch& slot) const;
+  // The range fit and the beams' evidence of a refined pose (the proposed method); true when
+  // the beams were weighed.
+  bool FitAndWeigh(const RackModel& model, const Scan& scan, RoiVerdict* verdict,
+                   Detection* refined, SlotScratch& slot) const;
 
   DetectorConfig config_;
   std::vector<Rack> racks_;

@@ -124,8 +124,11 @@ class MultiReferenceIcp {
   /// or its normals are neither empty nor one per point.
   MultiReferenceIcp(std::vector<ReferenceView> references, const IcpConfig& config);
 
-  /// Eq. (8) over the candidate references (CandidateReferences), the best fit wins.
-  IcpResult Refine(const Points2& points_sensor, const Pose2& T_sensor_rack_init) const;
+  /// Eq. (8) over the candidate references (CandidateReferences), the best fit wins. With
+  /// `runner_up`, also the best converged fit of another view there (converged false when
+  /// there is none): the detector tries its pose when the beams refute the winner's.
+  IcpResult Refine(const Points2& points_sensor, const Pose2& T_sensor_rack_init,
+                   IcpResult* runner_up = nullptr) const;
   /// Eq. (7) against one reference (0 <= reference < size()).
   IcpResult RefineWith(int reference, const Points2& points_sensor,
                        const Pose2& T_sensor_rack_init) const;

@@ -21,10 +21,16 @@ namespace rackdet {
 Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
                      const Points2& points_sensor, const DetectorConfig& config,
                      RoiVerdict* verdict);
-/// The same into *detection (its strings keep their buffers), the leg fit in `scratch`.
+/// The same into *detection (its strings keep their buffers), the leg fit in `scratch`; with
+/// `runner_up`, the ICP's best converged fit of another view too (MultiReferenceIcp::Refine).
 void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
                 const Points2& points_sensor, const DetectorConfig& config, RoiVerdict* verdict,
-                Detection* detection, LegFitScratch* scratch);
+                Detection* detection, LegFitScratch* scratch, IcpResult* runner_up = nullptr);
+/// RefinePose's steps after the ICP, from its fit `fit` (of `icp`).
+void RefineFromFit(const RackModel& rack, const MultiReferenceIcp& icp, const IcpResult& fit,
+                   const RoiOutcome& roi, const Points2& points_sensor,
+                   const DetectorConfig& config, RoiVerdict* verdict, Detection* detection,
+                   LegFitScratch* scratch);
 
 /// The verdict of the leg evidence: kDetected, or the first check it fails. Every leg in
 /// view that nothing closer hides must show, standing free: legs flush with a wall, on a
