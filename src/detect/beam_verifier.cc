@@ -79,7 +79,7 @@ BeamEvidence ScoreBeams(const RackModel& rack, const Scan& scan, const Pose2& T_
   // touched leg count for nothing: the surface they found is there under both hypotheses
   // (the touching object's, or part of it), so they cannot tell a rack's leg from a wider
   // object's.
-  for (std::size_t leg = 0; leg < kTracked; ++leg) {
+  for (std::size_t leg = 0; leg < std::min(kTracked, rack.legs.size()); ++leg) {
     if ((touched >> leg) & 1u) {
       ++ev.touched;
       ev.llr += log_adjacent;

@@ -227,6 +227,9 @@ void Detector::PrepareSlots(std::size_t points, int pool_size, Scratch& scratch)
 
 bool Detector::FitAndWeigh(const RackModel& model, const Scan& scan, RoiVerdict* verdict,
                            Detection* refined, SlotScratch& slot) const {
+  refined->range_fit = false;  // not fitted
+  refined->range_beams = 0;
+  refined->covariance.setZero();
   if (*verdict == RoiVerdict::kDetected && config_.range_fit.enabled) {
     const RangeFitResult fit =
         FitRanges(model, scan, refined->T_sensor_rack, config_.range_fit, &slot.range_fit);
@@ -269,13 +272,6 @@ void Detector::Verify(const Points2& points, const Scan* scan, const ScanPoints*
     // runner-up view's pose is refined and weighed the same way, and kept if they accept it.
     if (verdict == RoiVerdict::kBeamEvidence && slot.runner_up.converged && icp != nullptr) {
       Detection& alt = slot.alternative;
-      alt.rack = h.refined.rack;
-      alt.score = h.refined.score;
-      alt.match_score = h.refined.match_score;
-      alt.range_fit = false;
-      alt.range_beams = 0;
-      alt.covariance.setZero();
-      alt.beam_llr = 0.0;
       RoiVerdict second = RoiVerdict::kDetected;
       RefineFromFit(model, *icp, slot.runner_up, o, points, config_, &second, &alt,
                     &slot.leg_fit);

@@ -14,11 +14,12 @@ Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const 
   return d;
 }
 
-void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
-                const Points2& points, const DetectorConfig& config, RoiVerdict* verdict,
-                Detection* out, LegFitScratch* scratch, IcpResult* runner_up) {
+namespace {
+
+// The detection at the ROI's own pose, before any refinement. Field by field, so that the
+// strings keep their buffers.
+void Unrefined(const RackModel& rack, const RoiOutcome& roi, Detection* out) {
   Detection& d = *out;
-  // Field by field, so that the strings keep their buffers.
   d.rack = rack.name;
   d.T_sensor_rack = roi.T_sensor_rack;
   d.score = roi.cascade_score;
@@ -30,8 +31,18 @@ void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOu
   d.inliers = 0;
   d.converged = false;
   d.leg_fit = false;
-  *verdict = RoiVerdict::kDetected;
-  if (icp == nullptr) return;
+}
+
+}  // namespace
+
+void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
+                const Points2& points, const DetectorConfig& config, RoiVerdict* verdict,
+                Detection* out, LegFitScratch* scratch, IcpResult* runner_up) {
+  if (icp == nullptr) {
+    Unrefined(rack, roi, out);
+    *verdict = RoiVerdict::kDetected;
+    return;
+  }
   RefineFromFit(rack, *icp, icp->Refine(points, roi.T_sensor_rack, runner_up), roi, points, config,
                 verdict, out, scratch);
 }
@@ -40,15 +51,13 @@ void RefineFromFit(const RackModel& rack, const MultiReferenceIcp& icp, const Ic
                    const RoiOutcome& roi, const Points2& points, const DetectorConfig& config,
                    RoiVerdict* verdict, Detection* out, LegFitScratch* scratch) {
   Detection& d = *out;
+  Unrefined(rack, roi, out);
   *verdict = RoiVerdict::kDetected;
-  d.leg_fit = false;
   d.T_sensor_rack = r.T_sensor_rack;
   d.fit_error = r.fit_error;
   d.reference = r.reference;
   if (r.reference >= 0)
     d.reference_name = icp.references()[static_cast<std::size_t>(r.reference)].name;
-  else
-    d.reference_name.clear();
   d.icp_iterations = r.iterations;
   d.inliers = r.inliers;
   d.converged = r.converged;

@@ -26,7 +26,8 @@ Detection RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const 
 void RefinePose(const RackModel& rack, const MultiReferenceIcp* icp, const RoiOutcome& roi,
                 const Points2& points_sensor, const DetectorConfig& config, RoiVerdict* verdict,
                 Detection* detection, LegFitScratch* scratch, IcpResult* runner_up = nullptr);
-/// RefinePose's steps after the ICP, from its fit `fit` (of `icp`).
+/// RefinePose's steps after the ICP, from its fit `fit` (of `icp`): *detection is set anew
+/// (its range fit and beam fields aside).
 void RefineFromFit(const RackModel& rack, const MultiReferenceIcp& icp, const IcpResult& fit,
                    const RoiOutcome& roi, const Points2& points_sensor,
                    const DetectorConfig& config, RoiVerdict* verdict, Detection* detection,
