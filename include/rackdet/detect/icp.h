@@ -73,8 +73,14 @@ struct IcpConfig {
   double final_max_distance = 0.03;    ///< [m] smallest gate (~3 sigma of the range noise)
   double gate_shrink = 0.8;            ///< [-] gate factor per iteration
   double sigma_factor = 3.0;           ///< [-] gate <= this x robust sigma of the distances
-  double translation_tolerance = 1e-4;  ///< [m] converged when the update is below ...
-  double rotation_tolerance = 1e-4;     ///< [rad] ... both tolerances
+  /// [m] converged when the update is below this and rotation_tolerance. The leg fit and
+  /// the range fit refine the pose after the ICP, whose part is the pairing and the choice
+  /// of view: 1e-4 polished each fit for ~4 more iterations (ICP 1.02 -> 0.70 M instructions
+  /// a scan on dock-approach-rack-a-tim571), and its final steps, pairs flipping in and
+  /// out of the gate, left round-leg fits with a larger fit error (recall 99.54 -> 99.66 %
+  /// on data/scans, 99.31 -> 99.43 % and 99.37 -> 99.48 % on seed offsets 500 and 300).
+  double translation_tolerance = 1e-3;
+  double rotation_tolerance = 1e-3;     ///< [rad] ... both tolerances
   int min_inliers = 6;                 ///< fewer pairs: not converged
   /// Drop pairs whose reference surface faces away from the sensor (needs normals): a LiDAR
   /// never sees a face from behind. Off reproduces the plain ICP of the paper's baseline.

@@ -76,7 +76,10 @@ struct LegFitConfig {
   /// return within the gate); 0: plain least squares.
   double huber = 1.345;
   double round_leg_prior = 1.0;  ///< [-] weight of the along-circle prior, relative to a residual
-  LegSurfaceFitConfig solver;
+  /// The solver stops at 1e-6 m or rad: a micrometre, where the range fit refines the pose
+  /// after it (1e-10, the oracle's, made the same poses to within 0.01 mm on data/scans at
+  /// 0.46 M instructions a scan on dock-approach-rack-a-tim571 instead of 0.35 M).
+  LegSurfaceFitConfig solver{50, 1e-6};
 };
 
 struct LegFitResult {
